@@ -1,0 +1,1 @@
+"""Drake systems (named ports, SI units, AutoDiffXd-convertible) for hinfblocks."""

@@ -1,0 +1,1 @@
+"""Factory functions that wire :mod:`hinfblocks.blocks` into closed loops and simulate them."""
