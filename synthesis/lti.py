@@ -58,7 +58,8 @@ class StateSpace:
     def __post_init__(self):
         D = np.atleast_2d(np.asarray(self.D, dtype=float))
         n_out, n_in = D.shape
-        A = np.asarray(self.A, dtype=float).reshape(-1, int(np.sqrt(np.size(self.A))))
+        A = np.asarray(self.A, dtype=float)
+        A = np.atleast_2d(A) if A.size else np.zeros((0, 0))
         n = A.shape[0]
         object.__setattr__(self, "A", as_matrix(A, "A", (n, n)) if n else np.zeros((0, 0)))
         object.__setattr__(
