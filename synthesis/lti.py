@@ -74,7 +74,8 @@ class StateSpace:
     def static(cls, gain) -> StateSpace:
         """A static gain ``y = gain @ u`` as a system with no states."""
         gain = np.atleast_2d(np.asarray(gain, dtype=float))
-        return cls(np.zeros((0, 0)), np.zeros((0, gain.shape[1])), np.zeros((gain.shape[0], 0)), gain)
+        p, m = gain.shape
+        return cls(np.zeros((0, 0)), np.zeros((0, m)), np.zeros((p, 0)), gain)
 
     @property
     def n_states(self) -> int:

@@ -50,7 +50,9 @@ def _normalize_signals(signals, kind: str) -> Signals:
         if not isinstance(name, str) or not name:
             raise ValueError(f"{kind} signal names must be non-empty strings; got {name!r}")
         if int(size) != size or size < 0:
-            raise ValueError(f"{kind} signal {name!r} must have a non-negative integer size; got {size}")
+            raise ValueError(
+                f"{kind} signal {name!r} must have a non-negative integer size; got {size}"
+            )
         out.append((name, int(size)))
     return tuple(out)
 
@@ -228,7 +230,8 @@ def _close(plant: GeneralizedPlant, K: StateSpace, measured: str, control: str,
     A, Bu, Cy, Dyu = plant.A, plant.B(control), plant.C(measured), plant.D(measured, control)
     Bw = plant.B(*rest_in) if rest_in else np.zeros((plant.n_states, 0))
     Cz = plant.C(*rest_out) if rest_out else np.zeros((0, plant.n_states))
-    Dzw = plant.D(rest_out, rest_in) if rest_out and rest_in else np.zeros((Cz.shape[0], Bw.shape[1]))
+    Dzw = (plant.D(rest_out, rest_in) if rest_out and rest_in
+           else np.zeros((Cz.shape[0], Bw.shape[1])))
     Dzu = plant.D(rest_out, control) if rest_out else np.zeros((0, Bu.shape[1]))
     Dyw = plant.D(measured, rest_in) if rest_in else np.zeros((Cy.shape[0], 0))
     Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
