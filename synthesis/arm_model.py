@@ -144,11 +144,9 @@ def arm_dynamics(x, u, params: ArmParameters, m=np):
     The accelerations solve :math:`M \\ddot\\theta = \\tau - h` with the closed-form
     2×2 inverse, :math:`\\det M = ac - b^2 r^2 \\ge ac - b^2 > 0`.
     """
-    r = scheduling_parameter(x[0], x[1], m)
-    s = m.sin(x[1] - x[0])
-    m11, m12, m22 = mass_matrix_entries(r, params)
-    f1 = u[0] + params.b * x[3] ** 2 * s
-    f2 = u[1] - params.b * x[2] ** 2 * s
+    m11, m12, m22 = mass_matrix_entries(scheduling_parameter(x[0], x[1], m), params)
+    h = bias_terms(x, params, m)
+    f1, f2 = u[0] - h[0], u[1] - h[1]
     det = m11 * m22 - m12 * m12
     return _stack(m, [x[2], x[3], (m22 * f1 - m12 * f2) / det, (m11 * f2 - m12 * f1) / det])
 
