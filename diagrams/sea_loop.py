@@ -23,13 +23,14 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import Linearize, VectorLogSink
+from pydrake.systems.primitives import VectorLogSink
 
 from ..blocks.controllers import StaticOutputFeedback, check_rate
 from ..blocks.sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
 from ..blocks.sources import HandMotion
 from ..synthesis.lti import STABILITY_MARGIN, StateSpace
 from ..synthesis.sea_model import SeaParameters, check_desired_stiffness
+from .linearization import linearize_at_rest
 
 #: The SEA models a loop can be built with.
 SEA_MODELS = ("identified", "cable")
@@ -131,19 +132,13 @@ def make_sea_loop(gain, stiffness_ratio: float | None = None, *,
 
 
 def linearize_loop(loop: Diagram, outputs=("torque_error", "commanded_speed")) -> StateSpace:
-    """Drake's ``Linearize`` of a continuous loop about rest, from ``handle_angle`` to ``outputs``.
+    """The continuous loop's AutoDiffXd linearization about rest, ``handle_angle`` → ``outputs``.
 
     The loop is linear, so rest (zero state, zero input) is an equilibrium and
-    the result is exact.
+    the result is exact. See :mod:`hinfblocks.diagrams.linearization` for why
+    this does not call Drake's ``Linearize`` directly.
     """
-    context = loop.CreateDefaultContext()
-    handle = loop.GetInputPort("handle_angle")
-    handle.FixValue(context, [0.0])
-    pieces = [Linearize(loop, context, input_port_index=handle.get_index(),
-                        output_port_index=loop.GetOutputPort(name).get_index())
-              for name in outputs]
-    return StateSpace(pieces[0].A(), pieces[0].B(), np.vstack([p.C() for p in pieces]),
-                      np.vstack([p.D() for p in pieces]))
+    return linearize_at_rest(loop, "handle_angle", outputs)
 
 
 def uncontrollable_poles(system: StateSpace, rtol: float = 1e-9) -> np.ndarray:
