@@ -342,7 +342,7 @@ def normalize_lft(lft: ParameterLFT, rtol: float = RANK_RTOL) -> ParameterLFT:
     :math:`(T S_{11} T^{-1}, T S_{12}, S_{21} T^{-1})` represents the same matrix
     function. Blocks whose :math:`S_{12,i}` is not of full row rank are left alone.
     """
-    transforms = []
+    transforms, identities = [], []
     for rows in _offsets(lft.blocks, 0).values():
         part = lft.S12[rows]
         k = len(rows)
@@ -352,11 +352,15 @@ def normalize_lft(lft: ParameterLFT, rtol: float = RANK_RTOL) -> ParameterLFT:
         _, _, pivots = scipy.linalg.qr(part, pivoting=True, mode="economic")
         chosen = np.sort(pivots[:k])
         transforms.append(np.linalg.inv(part[:, chosen]))
+        identities.append((rows, chosen))
     if not transforms:
         return lft
     T = scipy.linalg.block_diag(*transforms)
     T_inv = np.linalg.inv(T)
-    return ParameterLFT(T @ lft.S11 @ T_inv, T @ lft.S12, lft.S21 @ T_inv, lft.S22, lft.blocks,
+    S12 = T @ lft.S12
+    for rows, chosen in identities:  # exact by construction; remove the rounding
+        S12[np.ix_(rows, chosen)] = np.eye(len(rows))
+    return ParameterLFT(T @ lft.S11 @ T_inv, S12, lft.S21 @ T_inv, lft.S22, lft.blocks,
                         lft.parameters)
 
 

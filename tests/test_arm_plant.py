@@ -64,6 +64,11 @@ def test_closing_the_parameter_loop_gives_the_lpv_plant(exact):
 
 def test_exact_parameter_loop_is_well_posed_and_has_the_closed_form_feedthrough():
     plant = arm_generalized_plant(exact=True)
+    approx = arm_generalized_plant(exact=False)
+    # exact = the paper's eq. (5) except for D_rr = -M1 M0^-1
+    for block in (("B", "w_r"), ("B", "u"), ("C", "z_r"), ("D", "z_r", "u"), ("D", "z_r", "w")):
+        np.testing.assert_allclose(getattr(plant, block[0])(*block[1:]),
+                                   getattr(approx, block[0])(*block[1:]), rtol=1e-15, atol=1e-17)
     Drr = plant.D("z_r", "w_r")
     np.testing.assert_allclose(Drr, [[0, -B_ / C_], [-B_ / A_, 0]], rtol=1e-15)
     # I - r D_rr is invertible on |r| <= 1 iff the spectral radius b/sqrt(ac) < 1, i.e. ac > b².
