@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import VectorLogSink
+from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
 from ..blocks.controllers import StaticOutputFeedback, check_rate
 from ..blocks.sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
@@ -71,6 +71,55 @@ def resolve_desired_stiffness(stiffness_ratio: float | None, desired_stiffness: 
     return check_desired_stiffness(desired_stiffness)
 
 
+@dataclass(frozen=True)
+class SeaLoopPorts:
+    """The open ends of a loop added by :func:`add_sea_loop`.
+
+    ``handle_angle_inputs`` must all be driven by φ_h (rad); ``outputs`` maps
+    the names of :data:`LOGGED_SIGNALS` to their output ports.
+    """
+
+    handle_angle_inputs: tuple
+    outputs: dict
+
+
+def add_sea_loop(builder: DiagramBuilder, gain, desired_stiffness: float, *,
+                 model: str = "identified", rate_hz: float | None = None,
+                 speed_limit: float | None = None,
+                 params: SeaParameters | None = None) -> SeaLoopPorts:
+    """Add the blocks of the Fig. 2 loop to ``builder`` and connect them.
+
+    :func:`make_sea_loop` wraps the result in its own Diagram; a simulation
+    adds the blocks straight into its outer diagram (one nesting level less
+    per evaluation, which is most of the per-step cost in Drake).
+    """
+    params = params or SeaParameters()
+    if model not in SEA_MODELS:
+        raise ValueError(f"model must be one of {SEA_MODELS}; got {model!r}")
+    controller = builder.AddNamedSystem("controller", StaticOutputFeedback(gain, rate_hz))
+    stiffness = builder.AddNamedSystem("desired_stiffness", DesiredStiffness(desired_stiffness))
+    if model == "identified":
+        sea = builder.AddNamedSystem("sea", IdentifiedSEA(params, speed_limit))
+        builder.Connect(controller.commanded_speed_output, sea.commanded_speed_input)
+    else:
+        motor = builder.AddNamedSystem("motor", MotorVelocityLoop(params, speed_limit=speed_limit))
+        sea = builder.AddNamedSystem("sea", CableSEA(params))
+        builder.Connect(controller.commanded_speed_output, motor.commanded_speed_input)
+        builder.Connect(motor.motor_speed_output, sea.motor_speed_input)
+    builder.Connect(sea.interaction_torque_output, stiffness.interaction_torque_input)
+    builder.Connect(sea.interaction_torque_output, controller.interaction_torque_input)
+    builder.Connect(stiffness.torque_error_output, controller.torque_error_input)
+    return SeaLoopPorts(
+        handle_angle_inputs=(sea.handle_angle_input, stiffness.handle_angle_input),
+        outputs={
+            "desired_torque": stiffness.desired_torque_output,
+            "interaction_torque": sea.interaction_torque_output,
+            "torque_error": stiffness.torque_error_output,
+            "commanded_speed": controller.commanded_speed_output,
+        },
+    )
+
+
 def make_sea_loop(gain, stiffness_ratio: float | None = None, *,
                   desired_stiffness: float | None = None, model: str = "identified",
                   rate_hz: float | None = None, speed_limit: float | None = None,
@@ -100,32 +149,14 @@ def make_sea_loop(gain, stiffness_ratio: float | None = None, *,
     """
     params = params or SeaParameters()
     kd = resolve_desired_stiffness(stiffness_ratio, desired_stiffness, params)
-    if model not in SEA_MODELS:
-        raise ValueError(f"model must be one of {SEA_MODELS}; got {model!r}")
     builder = DiagramBuilder()
-    controller = builder.AddNamedSystem("controller", StaticOutputFeedback(gain, rate_hz))
-    stiffness = builder.AddNamedSystem("desired_stiffness", DesiredStiffness(kd))
-    if model == "identified":
-        sea = builder.AddNamedSystem("sea", IdentifiedSEA(params, speed_limit))
-        builder.Connect(controller.commanded_speed_output, sea.commanded_speed_input)
-        handle_inputs = [sea.handle_angle_input]
-    else:
-        motor = builder.AddNamedSystem("motor", MotorVelocityLoop(params, speed_limit=speed_limit))
-        sea = builder.AddNamedSystem("sea", CableSEA(params))
-        builder.Connect(controller.commanded_speed_output, motor.commanded_speed_input)
-        builder.Connect(motor.motor_speed_output, sea.motor_speed_input)
-        handle_inputs = [sea.handle_angle_input]
-    builder.Connect(sea.interaction_torque_output, stiffness.interaction_torque_input)
-    builder.Connect(sea.interaction_torque_output, controller.interaction_torque_input)
-    builder.Connect(stiffness.torque_error_output, controller.torque_error_input)
-    handle_inputs.append(stiffness.handle_angle_input)
-    handle_angle = builder.ExportInput(handle_inputs[0], "handle_angle")
-    for port in handle_inputs[1:]:
+    ports = add_sea_loop(builder, gain, kd, model=model, rate_hz=rate_hz,
+                         speed_limit=speed_limit, params=params)
+    handle_angle = builder.ExportInput(ports.handle_angle_inputs[0], "handle_angle")
+    for port in ports.handle_angle_inputs[1:]:
         builder.ConnectInput(handle_angle, port)
-    builder.ExportOutput(stiffness.desired_torque_output, "desired_torque")
-    builder.ExportOutput(sea.interaction_torque_output, "interaction_torque")
-    builder.ExportOutput(stiffness.torque_error_output, "torque_error")
-    builder.ExportOutput(controller.commanded_speed_output, "commanded_speed")
+    for name, port in ports.outputs.items():
+        builder.ExportOutput(port, name)
     diagram = builder.Build()
     diagram.set_name("sea_stiffness_loop")
     return diagram
@@ -244,20 +275,21 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
     if not np.isfinite(duration) or duration <= 0:
         raise ValueError(f"duration must be a positive number of seconds; got {duration}")
     kd = resolve_desired_stiffness(stiffness_ratio, desired_stiffness, params)
-    loop = make_sea_loop(gain, desired_stiffness=kd, model=model, rate_hz=rate,
-                         speed_limit=speed_limit, params=params)
     sample_time = 1.0 / (rate if rate is not None else DEFAULT_LOG_RATE_HZ)
 
     builder = DiagramBuilder()
-    builder.AddNamedSystem("loop", loop)
+    loop = add_sea_loop(builder, gain, kd, model=model, rate_hz=rate, speed_limit=speed_limit,
+                        params=params)
     hand = builder.AddNamedSystem("hand", HandMotion(amplitude, 0.0, end_hz, duration))
-    builder.Connect(hand.handle_angle_output, loop.GetInputPort("handle_angle"))
-    loggers = {}
-    for name in ("handle_angle", *LOGGED_SIGNALS):
-        logger = builder.AddNamedSystem(f"log_{name}", VectorLogSink(1, sample_time))
-        source = hand.handle_angle_output if name == "handle_angle" else loop.GetOutputPort(name)
-        builder.Connect(source, logger.get_input_port())
-        loggers[name] = logger
+    for port in loop.handle_angle_inputs:
+        builder.Connect(hand.handle_angle_output, port)
+    names = ("handle_angle", *LOGGED_SIGNALS)
+    stack = builder.AddNamedSystem("logged_signals", Multiplexer([1] * len(names)))
+    for i, name in enumerate(names):
+        source = hand.handle_angle_output if name == "handle_angle" else loop.outputs[name]
+        builder.Connect(source, stack.get_input_port(i))
+    logger = builder.AddNamedSystem("log", VectorLogSink(len(names), sample_time))
+    builder.Connect(stack.get_output_port(), logger.get_input_port())
     diagram = builder.Build()
 
     if integrator not in INTEGRATORS:
@@ -268,10 +300,9 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
         simulator.get_mutable_integrator().set_target_accuracy(INTEGRATION_ACCURACY)
     simulator.Initialize()
     simulator.AdvanceTo(duration)
-    context = simulator.get_context()
-    logs = {name: logger.FindLog(context) for name, logger in loggers.items()}
-    time = logs["handle_angle"].sample_times()
-    data = {name: log.data()[0] for name, log in logs.items()}
+    log = logger.FindLog(simulator.get_context())
+    time = log.sample_times()
+    data = dict(zip(names, log.data(), strict=True))
 
     linear = linearize_loop(make_sea_loop(gain, desired_stiffness=kd, model=model, rate_hz=None,
                                           params=params))
