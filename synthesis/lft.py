@@ -91,6 +91,8 @@ class ParameterLFT:
         object.__setattr__(self, "S21", _matrix(self.S21, "S21", (p, k)))
         object.__setattr__(self, "blocks", tuple((str(n), int(s)) for n, s in self.blocks))
         object.__setattr__(self, "parameters", tuple(self.parameters))
+        for name in ("S11", "S12", "S21", "S22"):  # shared by caches: keep them immutable
+            getattr(self, name).setflags(write=False)
         known = {q.name for q in self.parameters}
         names = [n for n, _ in self.blocks]
         if len(set(names)) != len(names) or not set(names) <= known:
@@ -399,7 +401,7 @@ def affine_coefficients(lpv: LPVModel) -> tuple[np.ndarray, dict[str, np.ndarray
     zero = {n: 0.0 for n in names}
 
     def system(values):
-        m = lpv._raw(values)
+        m = lpv.unchecked_matrices(values)
         return np.block([[m["A"], m["B"]], [m["C"], m["D"]]])
 
     G0 = system(zero)

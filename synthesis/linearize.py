@@ -94,6 +94,17 @@ def check_parameter_values(parameters: Sequence[SchedulingParameter], values) ->
     return {p.name: p.check(values[p.name]) for p in parameters}
 
 
+class _Symbols(dict):
+    """Parameter symbols by name; an unknown name raises a KeyError listing the known ones."""
+
+    def __missing__(self, key):
+        raise KeyError(f"unknown scheduling parameter {key!r}; the parameters are {list(self)}")
+
+
+def _symbols(parameters) -> _Symbols:
+    return _Symbols({p.name: ca.SX.sym(p.name) for p in parameters})
+
+
 @dataclass(frozen=True)
 class SymbolicModel:
     """:math:`\\dot x = f(x, u, p)`, :math:`y = g(x, u, p)` as CasADi SX expressions.
@@ -120,7 +131,7 @@ class SymbolicModel:
         """
         parameters = _parameters(parameters)
         x, u = ca.SX.sym("x", n_states), ca.SX.sym("u", n_inputs)
-        symbols = {p.name: ca.SX.sym(p.name) for p in parameters}
+        symbols = _symbols(parameters)
         xdot = ca.SX(dynamics(x, u, symbols))
         if xdot.shape != (n_states, 1):
             raise ValueError(f"dynamics must return {n_states} derivatives; got shape {xdot.shape}")
@@ -161,7 +172,7 @@ class LPVModel:
     def from_expressions(cls, parameters, matrices: Callable) -> LPVModel:
         """An LPV model from ``matrices(p) -> (A, B, C, D)`` written with CasADi operations."""
         parameters = _parameters(parameters)
-        symbols = {p.name: ca.SX.sym(p.name) for p in parameters}
+        symbols = _symbols(parameters)
         A, B, C, D = (ca.SX(M) for M in matrices(symbols))
         return cls(_lpv_function(parameters, symbols, (A, B, C, D)), parameters)
 
@@ -172,9 +183,10 @@ class LPVModel:
     def matrices(self, values: Mapping[str, float] | None = None, **kwargs) -> dict:
         """``{"A", "B", "C", "D"}`` as NumPy arrays at the given parameter values."""
         checked = check_parameter_values(self.parameters, {**(values or {}), **kwargs})
-        return self._raw(checked)
+        return self.unchecked_matrices(checked)
 
-    def _raw(self, values: Mapping[str, float]) -> dict:
+    def unchecked_matrices(self, values: Mapping[str, float]) -> dict:
+        """:meth:`matrices` without the range check (e.g. to read off affine coefficients)."""
         result = self.function(**{name: values[name] for name in self.parameter_names})
         return {key: np.array(result[key], dtype=float) for key in ("A", "B", "C", "D")}
 

@@ -113,3 +113,10 @@ def test_bad_parameter_declarations():
     with pytest.raises(ValueError, match="names must be unique"):
         LPVModel.from_expressions([SchedulingParameter("r", 0, 1), SchedulingParameter("r", 0, 2)],
                                   lambda p: (0, 0, 0, 0))
+
+
+def test_an_unknown_parameter_in_the_family_is_named():
+    model = arm_symbolic_model()
+    expected = r"unknown scheduling parameter 's'; the parameters are \['r'\]"
+    with pytest.raises(KeyError, match=expected):
+        linearize_family(model, lambda p: ca.vertcat(0, p["s"], 0, 0), lambda p: ca.vertcat(0, 0))
