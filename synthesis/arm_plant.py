@@ -221,7 +221,7 @@ def arm_generalized_plant(exact: bool = False, params: ArmParameters | None = No
     B1 = np.vstack([np.zeros((2, 2)), np.eye(2)])
     C2 = np.hstack([-np.eye(2), np.zeros((2, 2))])
     return GeneralizedPlant.from_blocks(
-        blocks["A"],
+        np.array(blocks["A"]),
         B={"w_r": blocks["B_r"], "w": B1, "u": blocks["B"]},
         C={"z_r": blocks["C_r"], "z": C1, "y": C2},
         D={("z_r", "w_r"): blocks["D_rr"], ("z_r", "u"): blocks["D_ru"],
