@@ -19,11 +19,12 @@ import argparse
 import time
 
 import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
 from hinfblocks.blocks.sources import chirp_phase
 from hinfblocks.diagrams.sea_loop import simulate_chirp
 from hinfblocks.synthesis.sea_model import SeaParameters
-from scipy.integrate import solve_ivp
-from scipy.linalg import expm
 
 DURATION = 10.0
 RATE_HZ = 2000.0
@@ -99,13 +100,17 @@ def main():
     simulate_chirp(gain, args.stiffness_ratio, duration=0.1)  # warm-up (imports, first build)
 
     rows = []
-    for label, rate, integrator, reference in [
-        ("2 kHz ZOH, runge_kutta3 (error-controlled)", RATE_HZ, "runge_kutta3", scipy_sampled),
-        ("2 kHz ZOH, runge_kutta2 (one step/sample)", RATE_HZ, "runge_kutta2", scipy_sampled),
-        ("continuous, runge_kutta3", None, "runge_kutta3", scipy_continuous),
+    for label, rate, integrator, discrete, reference in [
+        ("2 kHz, exact discrete plant (default)", RATE_HZ, "runge_kutta3", True, scipy_sampled),
+        ("2 kHz ZOH + continuous plant, runge_kutta3", RATE_HZ, "runge_kutta3", False,
+         scipy_sampled),
+        ("2 kHz ZOH + continuous plant, runge_kutta2", RATE_HZ, "runge_kutta2", False,
+         scipy_sampled),
+        ("continuous controller, runge_kutta3", None, "runge_kutta3", False, scipy_continuous),
     ]:
-        drake_time, result = best_of(lambda r=rate, i=integrator: simulate_chirp(
-            gain, args.stiffness_ratio, rate_hz=r, duration=DURATION, integrator=i), args.repeat)
+        drake_time, result = best_of(lambda r=rate, i=integrator, d=discrete: simulate_chirp(
+            gain, args.stiffness_ratio, rate_hz=r, duration=DURATION, integrator=i,
+            discrete_plant=d), args.repeat)
         scipy_time, error = best_of(lambda f=reference: f(gain, kd, params), 1)
         rows.append((label, drake_time, DURATION / drake_time, scipy_time, scipy_time / drake_time,
                      abs(result.max_abs_error - np.max(np.abs(error)))))

@@ -25,7 +25,7 @@ from pydrake.systems.primitives import (
     Saturation,
 )
 
-from ..synthesis.lti import StateSpace
+from ..synthesis.lti import StateSpace, zoh_discretization
 from ..synthesis.sea_model import SeaParameters, check_desired_stiffness
 
 
@@ -168,16 +168,31 @@ class IdentifiedSEA(Diagram):
     speed_limit : float or None
         Saturates the commanded speed to ±``speed_limit`` rad/s, as
         :class:`MotorVelocityLoop` does.
+    hold_period : float or None
+        If given (s), :math:`G_1` is realized by its exact zero-order-hold
+        discretization with this period (a discrete ``LinearSystem``): the
+        commanded speed is read at :math:`t = kT` and held until the next
+        sample, as a controller running at :math:`1/T` Hz holds it. Exact at
+        the sample instants (φ_h enters τ_h only through the static spring
+        path), and far cheaper to simulate than a continuous plant behind a
+        hold. Drive it with a controller *without* its own hold.
     """
 
-    def __init__(self, params: SeaParameters | None = None, speed_limit: float | None = None):
+    def __init__(self, params: SeaParameters | None = None, speed_limit: float | None = None,
+                 hold_period: float | None = None):
         super().__init__()
         self.params = params or SeaParameters()
         self.speed_limit = _check_speed_limit(speed_limit)
+        self.hold_period = None if hold_period is None else float(hold_period)
         g1 = self.params.g1()
         ks = self.params.spring_stiffness
         builder = DiagramBuilder()
-        actuator = builder.AddNamedSystem("identified_actuator", _linear_system(g1))
+        if self.hold_period is None:
+            realization = _linear_system(g1)
+        else:
+            Ad, Bd = zoh_discretization(g1, self.hold_period)
+            realization = LinearSystem(Ad, Bd, g1.C, g1.D, self.hold_period)
+        actuator = builder.AddNamedSystem("identified_actuator", realization)
         handle_spring = builder.AddNamedSystem("handle_side_spring", Gain(-ks, 1))
         torque = builder.AddNamedSystem("interaction_torque", Adder(2, 1))
         builder.Connect(actuator.get_output_port(), torque.get_input_port(0))

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.symbolic import Variable, sin
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import SymbolicVectorSystem
+from pydrake.systems.primitives import TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 
 def chirp_phase(t, start_hz: float, end_hz: float, duration: float):
@@ -13,18 +13,29 @@ def chirp_phase(t, start_hz: float, end_hz: float, duration: float):
     return 2.0 * np.pi * (start_hz * t + (end_hz - start_hz) * t * t / (2.0 * duration))
 
 
+#: Largest interpolation error of the chirp's piecewise-cubic representation, rad.
+#: A cubic Hermite interpolant with exact slopes errs by at most
+#: :math:`A (\omega h)^4 / 384` on knots :math:`h` apart, so the knot spacing is
+#: chosen from the highest frequency to keep the error below this (rounding-level
+#: against the ~1e-2 N·m signals the loop produces).
+CHIRP_INTERPOLATION_ERROR = 1e-10
+
+
 class HandMotion(Diagram):
-    """The hand's test motion of section 4.1: a linear chirp of the handle angle.
+    r"""The hand's test motion of section 4.1: a linear chirp of the handle angle.
 
     .. math::
 
-        \\varphi_h(t) = A \\sin\\!\\Big(2\\pi\\big(f_0 t + \\tfrac{f_1 - f_0}{2T} t^2\\big)\\Big),
+        \varphi_h(t) = A \sin\!\Big(2\pi\big(f_0 t + \tfrac{f_1 - f_0}{2T} t^2\big)\Big),
+        \qquad 0 \le t \le T,
 
     whose instantaneous frequency rises linearly from :math:`f_0` to
-    :math:`f_1` over :math:`T` seconds (paper: 1 rad, 0 → 5 Hz, 10 s). Built on
-    Drake's ``SymbolicVectorSystem``, so the sine is evaluated in C++; its one
-    state is the phase (rad), whose rate :math:`2\\pi f(t)` is linear in time, so
-    the integrator reproduces it exactly (up to rounding).
+    :math:`f_1` over :math:`T` seconds (paper: 1 rad, 0 → 5 Hz, 10 s).
+
+    Realized as Drake's ``TrajectorySource`` of a cubic Hermite interpolant
+    with the exact values and slopes on knots close enough that the error is
+    below :data:`CHIRP_INTERPOLATION_ERROR`: evaluated in C++, with no state,
+    so a loop with a discrete plant has nothing to integrate.
 
     .. pydrake_system::
 
@@ -39,7 +50,7 @@ class HandMotion(Diagram):
     start_hz, end_hz : float
         :math:`f_0, f_1` in Hz, ``0 <= start_hz``, ``0 < end_hz``.
     duration : float
-        :math:`T` in s (> 0); past it the chirp keeps sweeping.
+        :math:`T` in s (> 0): the motion is defined on ``[0, duration]``.
     """
 
     def __init__(self, amplitude: float = 1.0, start_hz: float = 0.0, end_hz: float = 5.0,
@@ -55,18 +66,29 @@ class HandMotion(Diagram):
             raise ValueError(f"start_hz must be >= 0 and end_hz > 0; got {start_hz}, {end_hz}")
         self.amplitude, self.start_hz, self.end_hz, self.duration = (
             float(amplitude), float(start_hz), float(end_hz), float(duration))
-        t, phase = Variable("t"), Variable("phase")
-        frequency_hz = self.start_hz + (self.end_hz - self.start_hz) * t / self.duration
+        omega_max = 2.0 * np.pi * max(self.start_hz, self.end_hz)
+        scale = max(abs(self.amplitude), 1e-300)
+        spacing = (384.0 * CHIRP_INTERPOLATION_ERROR / scale) ** 0.25 / omega_max
+        knots = np.linspace(0.0, self.duration, int(np.ceil(self.duration / spacing)) + 1)
+        trajectory = PiecewisePolynomial.CubicHermite(
+            knots, self.value(knots).reshape(1, -1), self.rate(knots).reshape(1, -1))
         builder = DiagramBuilder()
-        source = builder.AddNamedSystem("chirp", SymbolicVectorSystem(
-            time=t, state=[phase], dynamics=[2.0 * np.pi * frequency_hz],
-            output=[self.amplitude * sin(phase)]))
+        source = builder.AddNamedSystem("chirp", TrajectorySource(trajectory))
         builder.ExportOutput(source.get_output_port(), "handle_angle")
         builder.BuildInto(self)
         self.set_name("hand_motion")
         self.handle_angle_output = self.GetOutputPort("handle_angle")
 
+    def frequency_hz(self, t):
+        """Instantaneous frequency (Hz) at time ``t``."""
+        return self.start_hz + (self.end_hz - self.start_hz) * np.asarray(t, float) / self.duration
+
     def value(self, t):
-        """:math:`\\varphi_h(t)` in NumPy, for references computed outside Drake."""
+        r""":math:`\varphi_h(t)` (rad) in NumPy, for references computed outside Drake."""
         return self.amplitude * np.sin(chirp_phase(np.asarray(t, float), self.start_hz,
                                                    self.end_hz, self.duration))
+
+    def rate(self, t):
+        r""":math:`\dot\varphi_h(t)` (rad/s)."""
+        phase = chirp_phase(np.asarray(t, float), self.start_hz, self.end_hz, self.duration)
+        return self.amplitude * np.cos(phase) * 2.0 * np.pi * self.frequency_hz(t)

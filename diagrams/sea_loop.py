@@ -85,21 +85,33 @@ class SeaLoopPorts:
 
 def add_sea_loop(builder: DiagramBuilder, gain, desired_stiffness: float, *,
                  model: str = "identified", rate_hz: float | None = None,
-                 speed_limit: float | None = None,
-                 params: SeaParameters | None = None) -> SeaLoopPorts:
+                 speed_limit: float | None = None, params: SeaParameters | None = None,
+                 discrete_plant: bool = False) -> SeaLoopPorts:
     """Add the blocks of the Fig. 2 loop to ``builder`` and connect them.
 
     :func:`make_sea_loop` wraps the result in its own Diagram; a simulation
     adds the blocks straight into its outer diagram (one nesting level less
     per evaluation, which is most of the per-step cost in Drake).
+
+    With ``discrete_plant`` (identified model and a rate only) the hold moves
+    from the controller into the plant: :class:`IdentifiedSEA` with
+    ``hold_period = 1/rate_hz`` and a controller without its own hold. The
+    loop is then exactly the sampled-data loop at the sample instants, with no
+    continuous state to integrate.
     """
     params = params or SeaParameters()
     if model not in SEA_MODELS:
         raise ValueError(f"model must be one of {SEA_MODELS}; got {model!r}")
-    controller = builder.AddNamedSystem("controller", StaticOutputFeedback(gain, rate_hz))
+    rate_hz = check_rate(rate_hz)
+    if discrete_plant and (model != "identified" or rate_hz is None):
+        raise ValueError("discrete_plant needs model='identified' and a rate_hz; "
+                         f"got model={model!r}, rate_hz={rate_hz}")
+    controller_rate = None if discrete_plant else rate_hz
+    controller = builder.AddNamedSystem("controller", StaticOutputFeedback(gain, controller_rate))
     stiffness = builder.AddNamedSystem("desired_stiffness", DesiredStiffness(desired_stiffness))
     if model == "identified":
-        sea = builder.AddNamedSystem("sea", IdentifiedSEA(params, speed_limit))
+        hold = 1.0 / rate_hz if discrete_plant else None
+        sea = builder.AddNamedSystem("sea", IdentifiedSEA(params, speed_limit, hold_period=hold))
         builder.Connect(controller.commanded_speed_output, sea.commanded_speed_input)
     else:
         motor = builder.AddNamedSystem("motor", MotorVelocityLoop(params, speed_limit=speed_limit))
@@ -123,7 +135,7 @@ def add_sea_loop(builder: DiagramBuilder, gain, desired_stiffness: float, *,
 def make_sea_loop(gain, stiffness_ratio: float | None = None, *,
                   desired_stiffness: float | None = None, model: str = "identified",
                   rate_hz: float | None = None, speed_limit: float | None = None,
-                  params: SeaParameters | None = None) -> Diagram:
+                  params: SeaParameters | None = None, discrete_plant: bool = False) -> Diagram:
     """Build the closed loop of Fig. 2 as a Diagram with named, exported ports.
 
     Parameters
@@ -139,6 +151,8 @@ def make_sea_loop(gain, stiffness_ratio: float | None = None, *,
         Controller sample rate (zero-order hold); ``None`` for continuous time.
     speed_limit : float or None
         Commanded-speed saturation in rad/s (the experiment's 44 rad/s).
+    discrete_plant : bool
+        See :func:`add_sea_loop`.
 
     Returns
     -------
@@ -151,7 +165,7 @@ def make_sea_loop(gain, stiffness_ratio: float | None = None, *,
     kd = resolve_desired_stiffness(stiffness_ratio, desired_stiffness, params)
     builder = DiagramBuilder()
     ports = add_sea_loop(builder, gain, kd, model=model, rate_hz=rate_hz,
-                         speed_limit=speed_limit, params=params)
+                         speed_limit=speed_limit, params=params, discrete_plant=discrete_plant)
     handle_angle = builder.ExportInput(ports.handle_angle_inputs[0], "handle_angle")
     for port in ports.handle_angle_inputs[1:]:
         builder.ConnectInput(handle_angle, port)
@@ -249,7 +263,8 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
                    amplitude: float = 1.0, end_hz: float = 5.0,
                    speed_limit: float | None = None,
                    params: SeaParameters | None = None,
-                   integrator: str = "runge_kutta3") -> ChirpResult:
+                   integrator: str = "runge_kutta3",
+                   discrete_plant: bool | None = None) -> ChirpResult:
     """Simulate the hand's chirp (section 4.1) through the closed loop with Drake's Simulator.
 
     Parameters
@@ -263,7 +278,13 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
     end_hz : float
         Final chirp frequency in Hz.
     integrator : {"runge_kutta3", "runge_kutta2"}
-        See :data:`INTEGRATORS`.
+        See :data:`INTEGRATORS` (only the hand's chirp phase is integrated
+        when ``discrete_plant`` is set).
+    discrete_plant : bool or None
+        Simulate the sampled loop through the exact discretization of the
+        identified plant (see :func:`add_sea_loop`): the same samples (to
+        ~1e-8 N·m, tested), with nothing to integrate. ``None`` (default)
+        chooses it whenever it applies (identified model and a rate).
 
     Returns
     -------
@@ -276,10 +297,12 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
         raise ValueError(f"duration must be a positive number of seconds; got {duration}")
     kd = resolve_desired_stiffness(stiffness_ratio, desired_stiffness, params)
     sample_time = 1.0 / (rate if rate is not None else DEFAULT_LOG_RATE_HZ)
+    if discrete_plant is None:
+        discrete_plant = model == "identified" and rate is not None
 
     builder = DiagramBuilder()
     loop = add_sea_loop(builder, gain, kd, model=model, rate_hz=rate, speed_limit=speed_limit,
-                        params=params)
+                        params=params, discrete_plant=discrete_plant)
     hand = builder.AddNamedSystem("hand", HandMotion(amplitude, 0.0, end_hz, duration))
     for port in loop.handle_angle_inputs:
         builder.Connect(hand.handle_angle_output, port)

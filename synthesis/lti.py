@@ -213,3 +213,27 @@ def balanced_coordinates(system: StateSpace) -> np.ndarray:
     Lo = cholesky((Wo + Wo.T) / 2, lower=True)
     U, hsv, Vt = svd(Lo.T @ Lc)
     return Lc @ Vt.T @ np.diag(hsv**-0.5)
+
+
+def zoh_discretization(system: StateSpace, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization :math:`(A_d, B_d)` for a sample period in s.
+
+    .. math::
+
+        x[k+1] = A_d x[k] + B_d u[k], \\qquad
+        \\begin{bmatrix} A_d & B_d \\\\ 0 & I \\end{bmatrix}
+        = \\exp\\!\\left(\\begin{bmatrix} A & B \\\\ 0 & 0 \\end{bmatrix} T\\right),
+
+    exact at the sample instants when :math:`u` is held constant over each
+    period; :math:`C` and :math:`D` are unchanged.
+    """
+    from scipy.linalg import expm
+
+    period = float(period)
+    if not np.isfinite(period) or period <= 0:
+        raise ValueError(f"period must be a positive number of seconds; got {period}")
+    n, m = system.n_states, system.n_inputs
+    augmented = np.zeros((n + m, n + m))
+    augmented[:n, :n], augmented[:n, n:] = system.A, system.B
+    exponential = expm(augmented * period)
+    return exponential[:n, :n], exponential[:n, n:]

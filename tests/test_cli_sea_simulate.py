@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import pytest
+
 from hinfblocks.cli.main import main
 
 KEYS = {"max_abs_error", "sum_sq_error", "sample_time", "max_abs_speed", "stable", "poles"}

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from hinfblocks.synthesis.lti import (
     StateSpace,
     balanced_coordinates,

@@ -2,14 +2,15 @@
 
 import numpy as np
 import pytest
-from hinfblocks.blocks.controllers import StaticOutputFeedback
-from hinfblocks.blocks.sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
-from hinfblocks.blocks.sources import HandMotion
-from hinfblocks.synthesis.lti import StateSpace
-from hinfblocks.synthesis.sea_model import G1_DENOMINATOR, G1_NUMERATOR, SPRING_STIFFNESS
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, Linearize
+
+from hinfblocks.blocks.controllers import StaticOutputFeedback
+from hinfblocks.blocks.sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
+from hinfblocks.blocks.sources import CHIRP_INTERPOLATION_ERROR, HandMotion
+from hinfblocks.synthesis.lti import StateSpace
+from hinfblocks.synthesis.sea_model import G1_DENOMINATOR, G1_NUMERATOR, SPRING_STIFFNESS
 
 OMEGA = np.geomspace(1e-2, 1e3, 60)  # rad/s, covers the weight pole, the band and the G1 resonance
 RNG_SEED = 20261213
@@ -210,16 +211,19 @@ def test_static_output_feedback_sampled_holds_between_samples():
     assert block.commanded_speed_output.Eval(context)[0] == pytest.approx(2.0 - 6.0)
 
 
-def test_hand_motion_is_the_linear_chirp():
-    hand = HandMotion(amplitude=1.0, start_hz=0.0, end_hz=5.0, duration=10.0)
+@pytest.mark.parametrize("amplitude, end_hz, duration", [(1.0, 5.0, 10.0), (0.3, 12.0, 4.0)])
+def test_hand_motion_is_the_linear_chirp(amplitude, end_hz, duration):
+    hand = HandMotion(amplitude=amplitude, start_hz=0.0, end_hz=end_hz, duration=duration)
     simulator = Simulator(hand)
-    simulator.get_mutable_integrator().set_target_accuracy(1e-10)
-    for t in np.linspace(0.5, 10.0, 12):
+    times = np.linspace(0.0, duration, 997)
+    values = []
+    for t in times:
         simulator.AdvanceTo(t)
-        value = hand.handle_angle_output.Eval(simulator.get_context())[0]
-        # φ_h = sin(2π · 5 t² / (2 · 10)): the instantaneous frequency reaches 5 Hz at 10 s
-        assert value == pytest.approx(np.sin(2 * np.pi * 5.0 * t * t / 20.0), abs=1e-8)
-        assert value == pytest.approx(hand.value(t), abs=1e-8)
+        values.append(hand.handle_angle_output.Eval(simulator.get_context())[0])
+    # φ_h = A sin(2π f1 t² / (2T)): the instantaneous frequency reaches f1 at T
+    expected = amplitude * np.sin(2 * np.pi * end_hz * times**2 / (2 * duration))
+    np.testing.assert_allclose(values, expected, rtol=0, atol=CHIRP_INTERPOLATION_ERROR)
+    np.testing.assert_allclose(hand.value(times), expected, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize(

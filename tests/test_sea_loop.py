@@ -3,6 +3,7 @@ the paper's gain (unstable, yet its chirp figures match the paper), and bad inpu
 
 import numpy as np
 import pytest
+
 from hinfblocks.diagrams.sea_loop import (
     linearize_loop,
     make_sea_loop,
@@ -80,10 +81,27 @@ def test_a_stable_gain(rate_hz, expected):
     np.testing.assert_allclose(result.error, result.tau_d - result.tau_h, atol=1e-15)
 
 
+# The error-controlled integrator (1e-6) tracks a stable loop to ~1e-8 N·m; on the paper's
+# unstable loop its local errors grow with the unstable pair, so compare relatively there.
+@pytest.mark.parametrize("gain, rtol, atol", [(STABLE_GAIN, 0.0, 1e-7), (PAPER_GAIN, 1e-3, 1e-6)])
+def test_discrete_plant_gives_the_samples_of_the_held_loop(gain, rtol, atol):
+    held = simulate_chirp(gain, 0.6, rate_hz=2000.0, duration=5.0, discrete_plant=False)
+    exact = simulate_chirp(gain, 0.6, rate_hz=2000.0, duration=5.0, discrete_plant=True)
+    # The continuous plant behind the controller's hold (RK3, 1e-6) and the exact
+    # discretization agree at every sample to the integrator's accuracy.
+    np.testing.assert_allclose(exact.error, held.error, rtol=rtol, atol=atol)
+    np.testing.assert_allclose(exact.tau_h, held.tau_h, rtol=rtol, atol=atol)
+    # ω_d is held: the held loop logs, at t_k, the command of the previous period.
+    # ω_d = K y amplifies the torque differences by |K| (up to ~1.8e3 rad/s per N·m).
+    speed_atol = atol * np.abs(gain).max()
+    np.testing.assert_allclose(exact.omega_d[:-1], held.omega_d[1:], rtol=rtol, atol=speed_atol)
+    assert exact.stable == held.stable
+
+
 def test_cable_model_agrees_with_identified_and_its_motor_mode_is_marginal():
     cable = simulate_chirp(STABLE_GAIN, 0.6, model="cable", duration=3.0)
     identified = simulate_chirp(STABLE_GAIN, 0.6, model="identified", duration=3.0)
-    np.testing.assert_allclose(cable.error, identified.error, atol=1e-9)
+    np.testing.assert_allclose(cable.error, identified.error, atol=1e-7)  # RK3 at 1e-6 vs exact
     assert cable.stable
     linear = linearize_loop(make_sea_loop(STABLE_GAIN, 0.6, model="cable"))
     hidden = uncontrollable_poles(linear)
