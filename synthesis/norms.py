@@ -168,3 +168,47 @@ def grid_peak(system: StateSpace, band: tuple[float, float], points: int = 4000)
     if not np.isfinite(hi):
         peak = max(peak, _sigma_max(system, np.inf))
     return peak
+
+
+def bilinear_equivalent(A, B, C, D) -> StateSpace:
+    """The continuous system with the same frequency response as a discrete one, remapped.
+
+    With :math:`z = (1 + s)/(1 - s)` the unit circle :math:`z = e^{j\\theta}`
+    maps onto :math:`s = j\\tan(\\theta/2)`, so
+    :math:`G_d(e^{j\\theta}) = G_c(j\\tan(\\theta/2))` for
+
+    .. math::
+
+        A_c = (A + I)^{-1}(A - I), \\quad B_c = \\sqrt{2}\\,(A + I)^{-1}B, \\quad
+        C_c = \\sqrt{2}\\,C(A + I)^{-1}, \\quad D_c = D - C(A + I)^{-1}B.
+
+    Raises if :math:`-1` is an eigenvalue of ``A`` (then no such map exists).
+    """
+    A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C, D))
+    n = A.shape[0]
+    shifted = A + np.eye(n)
+    if np.linalg.cond(shifted) > 1e12:
+        raise ValueError("the discrete system has an eigenvalue at z = -1; "
+                         "its bilinear equivalent does not exist")
+    inv_B = np.linalg.solve(shifted, B)
+    inv_A = np.linalg.solve(shifted, A - np.eye(n))
+    C_inv = np.linalg.solve(shifted.T, C.T).T
+    return StateSpace(inv_A, np.sqrt(2.0) * inv_B, np.sqrt(2.0) * C_inv, D - C @ inv_B)
+
+
+def discrete_peak_gain(A, B, C, D, band: tuple[float, float] = (0.0, np.pi),
+                       rtol: float = PEAK_RTOL) -> PeakGain:
+    """Peak of :math:`\\sigma_{\\max}(G(e^{j\\theta}))` over ``band[0] <= θ <= band[1]`` rad/sample.
+
+    ``x[k+1] = A x[k] + B u[k], y = C x + D u``; the band is in normalized
+    frequency, :math:`0 \\le \\theta_{lo} < \\theta_{hi} \\le \\pi` (multiply by
+    the sample rate for rad/s). Computed through :func:`bilinear_equivalent`
+    and :func:`peak_gain`; the returned ``frequency`` is θ.
+    """
+    lo, hi = float(band[0]), float(band[1])
+    if not (0.0 <= lo < hi <= np.pi):
+        raise ValueError(f"band must satisfy 0 <= lo < hi <= pi (rad/sample); got ({lo}, {hi})")
+    continuous = bilinear_equivalent(A, B, C, D)
+    top = np.inf if hi >= np.pi else np.tan(hi / 2.0)
+    peak = peak_gain(continuous, (np.tan(lo / 2.0), top), rtol)
+    return PeakGain(peak.value, peak.upper, 2.0 * float(np.arctan(peak.frequency)))

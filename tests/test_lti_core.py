@@ -7,8 +7,9 @@ from hinfblocks.synthesis.lti import (
     StateSpace,
     balanced_coordinates,
     transfer_function_to_state_space,
+    zoh_discretization,
 )
-from hinfblocks.synthesis.norms import grid_peak, hinf_norm, peak_gain
+from hinfblocks.synthesis.norms import discrete_peak_gain, grid_peak, hinf_norm, peak_gain
 from hinfblocks.synthesis.plant import GeneralizedPlant, lft_lower, lft_upper
 
 
@@ -118,3 +119,30 @@ def test_balanced_coordinates_balance_the_gramians():
     omega = np.geomspace(0.1, 1e3, 30)
     np.testing.assert_allclose(balanced.frequency_response(omega), g.frequency_response(omega),
                                rtol=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_discrete_peak_gain_against_a_dense_grid_on_the_unit_circle(seed):
+    rng = np.random.default_rng(100 + seed)
+    n, p, m = 4, 2, 2
+    A = rng.normal(size=(n, n))
+    A *= 0.9 / np.max(np.abs(np.linalg.eigvals(A)))
+    B, C, D = rng.normal(size=(n, m)), rng.normal(size=(p, n)), rng.normal(size=(p, m))
+    for band in [(0.0, np.pi), (0.0, 0.3), (0.5, 2.0)]:
+        theta = np.linspace(*band, 20001)
+        grid = max(np.linalg.norm(C @ np.linalg.solve(np.exp(1j * t) * np.eye(n) - A, B) + D, 2)
+                   for t in theta)
+        peak = discrete_peak_gain(A, B, C, D, band)
+        assert grid <= peak.upper * (1 + 1e-9)
+        assert peak.value == pytest.approx(grid, rel=1e-4)
+        assert band[0] - 1e-12 <= peak.frequency <= band[1] + 1e-12
+
+
+def test_zoh_discretization_of_a_first_order_lag():
+    # 1/(s + a) sampled every T: A_d = e^{-aT}, B_d = (1 - e^{-aT}) / a.
+    a, T = 3.0, 0.01
+    Ad, Bd = zoh_discretization(transfer_function_to_state_space([1.0], [1.0, a]), T)
+    assert Ad[0, 0] == pytest.approx(np.exp(-a * T), rel=1e-14)
+    assert Bd[0, 0] == pytest.approx((1 - np.exp(-a * T)) / a, rel=1e-12)
+    with pytest.raises(ValueError, match="period must be a positive"):
+        zoh_discretization(transfer_function_to_state_space([1.0], [1.0, a]), 0.0)
