@@ -176,3 +176,27 @@ def characteristic_polynomial(gain, params: SeaParameters | None = None) -> np.n
     k1, k2 = check_gain(gain)
     return np.polysub(np.asarray(params.g1_denominator, float),
                       (k1 - k2) * np.asarray(params.g1_numerator, float))
+
+
+def interaction_impedance(gain, desired_stiffness: float,
+                          params: SeaParameters | None = None) -> StateSpace:
+    """The rendered impedance :math:`Z(s) = \\tau_h(s) / (-\\varphi_h(s))` of eq. (1), N·m/rad.
+
+    With :math:`G_1 = C(sI - A)^{-1}B`, :math:`\\tau_h = Cx - K_s\\varphi_h` and
+    :math:`\\omega_d = a\\tau_h - K_2K_d\\varphi_h` (:math:`a = K_1 - K_2`):
+
+    .. math::
+
+        \\dot x = (A + aBC)\\,x - (aK_s + K_2K_d)\\,B\\,\\varphi_h, \\qquad
+        Z = -C x + K_s .
+
+    The ideal rendering is :math:`Z = K_d`; the port seen by the hand in
+    velocity is :math:`\\hat Z(s) = Z(s)/s` (Fig. 5).
+    """
+    params = params or SeaParameters()
+    k1, k2 = check_gain(gain)
+    kd = check_desired_stiffness(desired_stiffness)
+    g1 = params.g1()
+    ks = params.spring_stiffness
+    a = k1 - k2
+    return StateSpace(g1.A + a * g1.B @ g1.C, -(a * ks + k2 * kd) * g1.B, -g1.C, [[ks]])
