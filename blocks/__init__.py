@@ -2,6 +2,7 @@
 
 from .arm import TwoLinkDirectDriveArm
 from .controllers import StaticOutputFeedback
+from .human import HumanArm, HumanArmParameters
 from .sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
 from .sources import HandMotion
 
@@ -9,6 +10,8 @@ __all__ = [
     "CableSEA",
     "DesiredStiffness",
     "HandMotion",
+    "HumanArm",
+    "HumanArmParameters",
     "IdentifiedSEA",
     "MotorVelocityLoop",
     "StaticOutputFeedback",
