@@ -20,6 +20,7 @@ import sys
 #: Modules that add subcommands, in the order their help is listed.
 SUBCOMMAND_MODULES = [
     "hinfblocks.cli.sea_simulate",
+    "hinfblocks.cli.sea_design",
     "hinfblocks.cli.arm_linearize",
 ]
 
