@@ -21,6 +21,7 @@ import sys
 SUBCOMMAND_MODULES = [
     "hinfblocks.cli.sea_simulate",
     "hinfblocks.cli.sea_design",
+    "hinfblocks.cli.reproduce_sea",
     "hinfblocks.cli.arm_linearize",
 ]
 
