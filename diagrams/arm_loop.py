@@ -1,0 +1,322 @@
+"""The arm experiment of Yu & Chen (2002), section 4: the arm, the references and a controller.
+
+::
+
+    ┌────────────┐ θ_d  ┌───────┐ y = θ_d − θ ┌────────────┐  τ  ┌──────────────────────┐
+    │ references ├─────>│ error ├────────────>│ controller ├────>│ TwoLinkDirectDriveArm│
+    └────────────┘      └───┬───┘      ┌─────>│ (LPV / LTI)│     └──┬──────────────┬────┘
+                            │ θ        │ r    └────────────┘        │ θ            │ r
+                            └──────────┼────────────────────────────┘              │
+                                       └───────────────────────────────────────────┘
+
+The loop's own blocks sit in an inner diagram (:func:`build_arm_loop`); the
+loggers sit in the outer one (:func:`simulate_arm`). References, the error and
+the LTI controller are Drake C++ primitives (``TrajectorySource``,
+``MatrixGain``, ``LinearSystem``); the arm and the scheduled controller are the
+Python blocks :class:`~hinfblocks.blocks.TwoLinkDirectDriveArm` and
+:class:`~hinfblocks.blocks.lft_controller.LftScheduledController`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import (
+    LinearSystem,
+    LogVectorOutput,
+    MatrixGain,
+    Multiplexer,
+    TrajectorySource,
+)
+from pydrake.trajectories import PiecewisePolynomial
+
+from ..blocks.arm import TwoLinkDirectDriveArm
+from ..blocks.lft_controller import LftScheduledController
+from ..synthesis.arm_model import ArmParameters
+from ..synthesis.lti import StateSpace
+from ..synthesis.scheduled import ScheduledController
+from .arm_metrics import JointMetrics, joint_metrics
+
+#: Integrator accuracy (relative, RK3 error control). Between 1e-4 and 1e-6 the
+#: paper-manoeuvre metrics agree to 1e-4 relative; 1e-5 runs at ~150x real time.
+INTEGRATOR_ACCURACY = 1e-5
+
+#: The loggers record every integration step (no fixed period): a periodic
+#: publish is a step boundary for the integrator, and at 1 ms it cut the speed
+#: from ~150x to 5x real time. The metrics weight samples by time.
+#: Knot spacing of the smooth references' cubic Hermite interpolants, s: with
+#: exact slopes the error is below A (ω h)⁴ / 384 ≈ 1e-10 rad for ω ≤ 2 rad/s.
+REFERENCE_KNOT_SPACING = 0.01
+
+
+@dataclass(frozen=True)
+class ArmManoeuvre:
+    """Joint references and the initial state of an arm experiment.
+
+    .. math::
+
+        \\theta_{1d}(t) = o_1 + A_1 \\operatorname{sgn}\\sin(2\\pi f_1 t), \\qquad
+        \\theta_{2d}(t) = o_2 + A_2 \\sin(2\\pi f_2 t)
+                         + \\tfrac{S}{2}\\,(1 - \\cos(2\\pi t / T)).
+
+    Defaults: the paper's manoeuvre, joint 1 a 0.125 Hz square wave, joint 2
+    :math:`0.5 + 0.5\\sin(0.25\\pi t)`. The paper prints no amplitude for the
+    square wave; we take :math:`0.5 \\pm 0.5` rad in phase with joint 2, which
+    keeps :math:`r = \\cos(\\theta_2 - \\theta_1)` in about [0.88, 1].
+    :func:`sweep_manoeuvre` adds the slow sweep :math:`S = \\pi` that carries r
+    across [-1, 1].
+
+    Attributes
+    ----------
+    name : str
+    joint1_offset, joint1_amplitude : float
+        :math:`o_1, A_1` in rad.
+    joint1_frequency_hz : float
+        :math:`f_1` in Hz.
+    joint2_offset, joint2_amplitude : float
+        :math:`o_2, A_2` in rad.
+    joint2_frequency_hz : float
+        :math:`f_2` in Hz.
+    joint2_sweep : float
+        :math:`S` in rad.
+    duration : float
+        :math:`T` in s.
+    initial_state : tuple of 4 floats
+        :math:`(\\theta_1, \\theta_2, \\dot\\theta_1, \\dot\\theta_2)` at t = 0 in rad, rad/s.
+    """
+
+    name: str = "paper"
+    joint1_offset: float = 0.5
+    joint1_amplitude: float = 0.5
+    joint1_frequency_hz: float = 0.125
+    joint2_offset: float = 0.5
+    joint2_amplitude: float = 0.5
+    joint2_frequency_hz: float = 0.125
+    joint2_sweep: float = 0.0
+    duration: float = 16.0
+    initial_state: tuple = (0.5, 0.5, 0.0, 0.0)
+
+    def __post_init__(self):
+        values = [self.joint1_offset, self.joint1_amplitude, self.joint1_frequency_hz,
+                  self.joint2_offset, self.joint2_amplitude, self.joint2_frequency_hz,
+                  self.joint2_sweep, self.duration]
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"manoeuvre {self.name!r}: all amplitudes, offsets and times must be "
+                             f"finite; got {values}")
+        if self.duration <= 0 or self.joint1_frequency_hz <= 0 or self.joint2_frequency_hz < 0:
+            raise ValueError(
+                f"manoeuvre {self.name!r}: duration and joint-1 frequency must be positive and "
+                f"joint-2 frequency non-negative; got duration {self.duration} s, "
+                f"f1 {self.joint1_frequency_hz} Hz, f2 {self.joint2_frequency_hz} Hz")
+        state = np.asarray(self.initial_state, dtype=float).ravel()
+        if state.size != 4 or not np.all(np.isfinite(state)):
+            raise ValueError(f"initial_state must be 4 finite numbers (θ1, θ2, θ1', θ2'); "
+                             f"got {self.initial_state}")
+        object.__setattr__(self, "initial_state", tuple(state.tolist()))
+
+    def joint1(self, t) -> np.ndarray:
+        """:math:`\\theta_{1d}(t)` (rad); at a switching instant the new value."""
+        t = np.asarray(t, dtype=float)
+        phase = np.mod(t * self.joint1_frequency_hz, 1.0)
+        return self.joint1_offset + self.joint1_amplitude * np.where(phase < 0.5, 1.0, -1.0)
+
+    def joint2(self, t) -> np.ndarray:
+        """:math:`\\theta_{2d}(t)` (rad)."""
+        t = np.asarray(t, dtype=float)
+        return (self.joint2_offset
+                + self.joint2_amplitude * np.sin(2 * np.pi * self.joint2_frequency_hz * t)
+                + 0.5 * self.joint2_sweep * (1 - np.cos(2 * np.pi * t / self.duration)))
+
+    def joint2_rate(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        w2, ws = 2 * np.pi * self.joint2_frequency_hz, 2 * np.pi / self.duration
+        return (self.joint2_amplitude * w2 * np.cos(w2 * t)
+                + 0.5 * self.joint2_sweep * ws * np.sin(ws * t))
+
+    def switch_times(self) -> np.ndarray:
+        """Instants where :math:`\\theta_{1d}` jumps, in (0, duration)."""
+        half = 0.5 / self.joint1_frequency_hz
+        return np.arange(half, self.duration - 1e-12, half)
+
+    def trajectory(self) -> PiecewisePolynomial:
+        """Both references as one piecewise-cubic trajectory (steps exact at the switches)."""
+        edges = np.concatenate([[0.0], self.switch_times(), [self.duration]])
+        pieces = None
+        for start, end in zip(edges[:-1], edges[1:], strict=True):
+            count = max(2, int(np.ceil((end - start) / REFERENCE_KNOT_SPACING)) + 1)
+            t = np.linspace(start, end, count)
+            mid = 0.5 * (start + end)
+            values = np.vstack([np.full_like(t, float(self.joint1(mid))), self.joint2(t)])
+            slopes = np.vstack([np.zeros_like(t), self.joint2_rate(t)])
+            piece = PiecewisePolynomial.CubicHermite(t, values, slopes)
+            if pieces is None:
+                pieces = piece
+            else:
+                pieces.ConcatenateInTime(piece)
+        return pieces
+
+
+def sweep_manoeuvre(duration: float = 16.0) -> ArmManoeuvre:
+    """A manoeuvre that sweeps r = cos(θ₂ − θ₁) across [-1, 1] and back.
+
+    Joint 1: a 0.125 Hz square wave of ±0.25 rad about 0; joint 2: the slow
+    sweep :math:`\\tfrac{\\pi}{2}(1 - \\cos(2\\pi t/T))` (0 → π → 0 rad) plus the
+    paper's 0.5 sin(0.25πt), so :math:`\\theta_2 - \\theta_1` runs over about
+    [-0.75, π + 0.75] rad.
+    """
+    return ArmManoeuvre(name="sweep", joint1_offset=0.0, joint1_amplitude=0.25,
+                        joint2_offset=0.0, joint2_amplitude=0.5, joint2_sweep=np.pi,
+                        duration=duration, initial_state=(0.0, 0.0, 0.0, 0.0))
+
+
+def _controller_system(controller):
+    if isinstance(controller, ScheduledController):
+        return LftScheduledController(controller), True
+    if isinstance(controller, StateSpace):
+        return LinearSystem(controller.A, controller.B, controller.C, controller.D), False
+    raise TypeError("controller must be a ScheduledController (LPV) or a StateSpace (LTI); "
+                    f"got {type(controller).__name__}")
+
+
+class ArmLoop(Diagram):
+    """The closed loop: references, error, controller and arm.
+
+    .. pydrake_system::
+
+        name: ArmLoop
+        output_ports:
+        - reference_angles
+        - joint_angles
+        - joint_torques
+        - scheduling_parameter
+
+    Ports (all out): ``reference_angles`` :math:`\\theta_d` (rad),
+    ``joint_angles`` θ (rad), ``joint_torques`` τ (N·m), ``scheduling_parameter``
+    r (dimensionless).
+
+    Parameters
+    ----------
+    controller : ScheduledController or StateSpace
+        The LPV controller :math:`u = F_l(K, r)\\, y` (fed r from the arm's
+        state), or an LTI controller from y to u (r not used).
+    manoeuvre : ArmManoeuvre
+    params : ArmParameters, optional
+        The arm simulated (default: the paper's).
+    """
+
+    def __init__(self, controller, manoeuvre: ArmManoeuvre = ArmManoeuvre(),
+                 params: ArmParameters | None = None):
+        super().__init__()
+        params = ArmParameters() if params is None else params
+        self.manoeuvre = manoeuvre
+        builder = DiagramBuilder()
+        arm = builder.AddNamedSystem("arm", TwoLinkDirectDriveArm(params.a, params.b, params.c))
+        reference = builder.AddNamedSystem("references", TrajectorySource(manoeuvre.trajectory()))
+        stack = builder.AddNamedSystem("stack", Multiplexer([2, 2]))
+        error = builder.AddNamedSystem("error", MatrixGain(np.hstack([np.eye(2), -np.eye(2)])))
+        law, scheduled = _controller_system(controller)
+        law = builder.AddNamedSystem("controller", law)
+        builder.Connect(reference.get_output_port(), stack.get_input_port(0))
+        builder.Connect(arm.GetOutputPort("joint_angles"), stack.get_input_port(1))
+        builder.Connect(stack.get_output_port(), error.get_input_port())
+        if scheduled:
+            builder.Connect(error.get_output_port(), law.GetInputPort("y"))
+            builder.Connect(arm.GetOutputPort("scheduling_parameter"),
+                            law.GetInputPort("scheduling_parameter"))
+            torque = law.GetOutputPort("u")
+        else:
+            builder.Connect(error.get_output_port(), law.get_input_port())
+            torque = law.get_output_port()
+        builder.Connect(torque, arm.GetInputPort("joint_torques"))
+        builder.ExportOutput(reference.get_output_port(), "reference_angles")
+        builder.ExportOutput(arm.GetOutputPort("joint_angles"), "joint_angles")
+        builder.ExportOutput(torque, "joint_torques")
+        builder.ExportOutput(arm.GetOutputPort("scheduling_parameter"), "scheduling_parameter")
+        builder.BuildInto(self)
+        self.set_name("arm_loop")
+        self.arm = arm
+        self.reference_angles_output = self.GetOutputPort("reference_angles")
+        self.joint_angles_output = self.GetOutputPort("joint_angles")
+        self.joint_torques_output = self.GetOutputPort("joint_torques")
+        self.scheduling_parameter_output = self.GetOutputPort("scheduling_parameter")
+
+
+@dataclass(frozen=True)
+class ArmRun:
+    """Result of :func:`simulate_arm`.
+
+    Attributes
+    ----------
+    manoeuvre : ArmManoeuvre
+    controller_kind : str
+        ``"lpv"`` or ``"lti"``.
+    time : ndarray
+        Log instants, s.
+    reference, angles, torques : ndarray, shape (N, 2)
+        :math:`\\theta_d` (rad), θ (rad), τ (N·m).
+    r : ndarray, shape (N,)
+        The scheduling parameter.
+    joints : tuple of JointMetrics
+    wall_time_s : float
+        Wall time of ``AdvanceTo`` (s).
+    """
+
+    manoeuvre: ArmManoeuvre
+    controller_kind: str
+    time: np.ndarray = field(repr=False)
+    reference: np.ndarray = field(repr=False)
+    angles: np.ndarray = field(repr=False)
+    torques: np.ndarray = field(repr=False)
+    r: np.ndarray = field(repr=False)
+    joints: tuple[JointMetrics, ...] = ()
+    wall_time_s: float = 0.0
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated seconds per wall second."""
+        return self.manoeuvre.duration / self.wall_time_s
+
+    def to_dict(self) -> dict:
+        return {"manoeuvre": self.manoeuvre.name, "controller": self.controller_kind,
+                "duration_s": self.manoeuvre.duration,
+                "initial_state": list(self.manoeuvre.initial_state),
+                "r_range": [float(self.r.min()), float(self.r.max())],
+                "joints": [j.to_dict() for j in self.joints],
+                "wall_time_s": self.wall_time_s, "realtime_factor": self.realtime_factor}
+
+
+def simulate_arm(controller, manoeuvre: ArmManoeuvre = ArmManoeuvre(),
+                 params: ArmParameters | None = None,
+                 accuracy: float = INTEGRATOR_ACCURACY) -> ArmRun:
+    """Run the experiment with Drake's Simulator (RK3, error-controlled) and measure it."""
+    builder = DiagramBuilder()
+    loop = builder.AddNamedSystem("loop", ArmLoop(controller, manoeuvre, params))
+    logs = {name: LogVectorOutput(loop.GetOutputPort(name), builder)
+            for name in ("reference_angles", "joint_angles", "joint_torques",
+                         "scheduling_parameter")}
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    arm_context = loop.arm.GetMyMutableContextFromRoot(context)
+    arm_context.SetContinuousState(np.asarray(manoeuvre.initial_state))
+    integrator = simulator.get_mutable_integrator()
+    integrator.set_target_accuracy(accuracy)
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(manoeuvre.duration)
+    wall = time.perf_counter() - start
+    data = {name: log.FindLog(context) for name, log in logs.items()}
+    t = data["joint_angles"].sample_times()
+    reference = data["reference_angles"].data().T
+    angles = data["joint_angles"].data().T
+    torques = data["joint_torques"].data().T
+    r = data["scheduling_parameter"].data().ravel()
+    switches = manoeuvre.switch_times()
+    joints = (joint_metrics(t, reference[:, 0], angles[:, 0], torques[:, 0], switches),
+              joint_metrics(t, reference[:, 1], angles[:, 1], torques[:, 1], None))
+    kind = "lpv" if isinstance(controller, ScheduledController) else "lti"
+    return ArmRun(manoeuvre, kind, t, reference, angles, torques, r, joints, wall)
