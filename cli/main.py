@@ -23,6 +23,7 @@ SUBCOMMAND_MODULES = [
     "hinfblocks.cli.sea_design",
     "hinfblocks.cli.reproduce_sea",
     "hinfblocks.cli.arm_linearize",
+    "hinfblocks.cli.arm_design",
 ]
 
 GROUPS = {
