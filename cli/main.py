@@ -24,6 +24,7 @@ SUBCOMMAND_MODULES = [
     "hinfblocks.cli.reproduce_sea",
     "hinfblocks.cli.arm_linearize",
     "hinfblocks.cli.arm_design",
+    "hinfblocks.cli.reproduce_arm",
 ]
 
 GROUPS = {

@@ -1,0 +1,29 @@
+"""``hinfblocks reproduce arm``: files written, findings consistent with independent bounds."""
+
+from __future__ import annotations
+
+import json
+
+from hinfblocks.cli.main import main
+
+
+def test_reproduce_arm_writes_the_report(tmp_path, capsys):
+    assert main(["reproduce", "arm", "--out", str(tmp_path), "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    saved = json.loads((tmp_path / "arm_report.json").read_text())
+    assert saved["gamma"]["ours_optimal"] == printed["gamma"]["ours_optimal"]
+    for name in ("arm_report.md", "arm_fig4_paper.png", "arm_fig4_sweep.png"):
+        assert (tmp_path / name).stat().st_size > 1000
+    g = saved["gamma"]
+    assert g["dc_lower_bound_by_r"]["0"] < g["dc_lower_bound"] < g["ours_optimal"]
+    assert g["paper"] < g["dc_lower_bound_by_r"]["0"]
+    assert g["paper_form_certified_radius"] < 0.1
+    assert saved["lti"]["ratio_robust_to_scheduled"] > 1.0
+    sweep = saved["simulation"]["sweep"]
+    assert sweep["lpv"]["r_range"][0] < -0.99 and sweep["lpv"]["r_range"][1] > 0.99
+    paper = saved["simulation"]["paper"]
+    assert paper["reference_r_range"][0] > 0.87
+    conditioning = saved["backoff_conditioning"]
+    assert conditioning[0]["cond_X_cl"] > conditioning[-1]["cond_X_cl"]
+    report = (tmp_path / "arm_report.md").read_text()
+    assert "unreachable" in report and "Finding:" in report
