@@ -1,0 +1,71 @@
+"""Arm benchmark: LFT gain-scheduled design time, and the 16 s experiment in Drake vs SciPy.
+
+Run: ``python benchmarks/bench_arm.py``. Targets (issue 5): design ≤ 0.5 s;
+the Drake loop ≥ 50x real time. The SciPy reference integrates the same
+equations (eq. 1 and u = F_l(K, r)(θ_d − θ)) with ``solve_ivp`` (RK45 at the
+Drake integrator's tolerance), piecewise between the reference's jumps.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from hinfblocks.diagrams.arm_loop import INTEGRATOR_ACCURACY, ArmManoeuvre, simulate_arm
+from hinfblocks.synthesis.arm_model import ArmParameters, arm_dynamics, scheduling_parameter
+from hinfblocks.synthesis.arm_plant import arm_generalized_plant
+from hinfblocks.synthesis.lft_synthesis import lft_synthesis
+
+REPEATS = 5
+
+
+def scipy_experiment(controller, manoeuvre: ArmManoeuvre, rtol: float) -> float:
+    """Wall time of the same closed loop with ``solve_ivp``."""
+    params = ArmParameters()
+
+    def rhs(t, state):
+        x, xk = state[:4], state[4:]
+        y = np.array([manoeuvre.joint1(t), manoeuvre.joint2(t)]) - x[:2]
+        K = controller.frozen(scheduling_parameter(x[0], x[1]))
+        u = K.C @ xk + K.D @ y
+        return np.concatenate([arm_dynamics(x, u, params), K.A @ xk + K.B @ y])
+
+    state = np.concatenate([manoeuvre.initial_state, np.zeros(controller.n_states)])
+    edges = [0.0, *manoeuvre.switch_times(), manoeuvre.duration]
+    start = time.perf_counter()
+    for t0, t1 in zip(edges[:-1], edges[1:], strict=True):
+        # Evaluate the reference inside the piece (the square wave jumps at its ends).
+        state = solve_ivp(rhs, (t0 + 1e-12, t1 - 1e-12), state, rtol=rtol, atol=rtol).y[:, -1]
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    plant = arm_generalized_plant()
+    design_times, verify_times = [], []
+    for _ in range(REPEATS):
+        d = lft_synthesis(plant, (2,), backoff=1.1)
+        design_times.append(d.design_time_s)
+        verify_times.append(d.verify_time_s)
+    exact_times = [lft_synthesis(arm_generalized_plant(exact=True), (2,), backoff=1.1)
+                   .design_time_s for _ in range(REPEATS)]
+    manoeuvre = ArmManoeuvre()
+    drake_walls = [simulate_arm(d.controller, manoeuvre).wall_time_s for _ in range(REPEATS)]
+    scipy_walls = [scipy_experiment(d.controller, manoeuvre, INTEGRATOR_ACCURACY)
+                   for _ in range(2)]
+    print("Arm benchmark (median of runs; this machine)")
+    print(f"{'item':<52}{'value':>12}  target")
+    print(f"{'LFT design, approximate LFT (Steps 1-5), s':<52}{np.median(design_times):>12.3f}"
+          "  <= 0.5")
+    print(f"{'LFT design, exact LFT (Steps 1-5), s':<52}{np.median(exact_times):>12.3f}  <= 0.5")
+    print(f"{'frozen-r check, 41 points, s':<52}{np.median(verify_times):>12.3f}")
+    drake = manoeuvre.duration / np.median(drake_walls)
+    scipy = manoeuvre.duration / np.median(scipy_walls)
+    print(f"{'Drake diagram, 16 s experiment, x real time':<52}{drake:>12.1f}  >= 50")
+    print(f"{'SciPy solve_ivp (RK45), same equations, x real time':<52}{scipy:>12.1f}")
+    print(f"(integrator accuracy {INTEGRATOR_ACCURACY:g} in both)")
+
+
+if __name__ == "__main__":
+    main()
