@@ -325,19 +325,31 @@ def check_certificate(system: StateSpace, rng: FrequencyRange, bound: float, P, 
 def well_conditioned(system: StateSpace) -> tuple[StateSpace, np.ndarray | None]:
     """The system in balanced coordinates when it is stable and minimal, else as given.
 
-    Returns ``(system, T)`` with ``x = T x_balanced`` (``T`` None when unchanged).
+    Returns ``(system, T)`` with ``x = T x_balanced`` (``T`` None when unchanged;
+    ``n x r`` when only the minimal part, of order r, is kept).
     The LMI of a lightly damped or widely spread closed loop is far better
     conditioned in these coordinates (the same input-output map).
     """
     if not system.is_stable():
         return system, None
+    basis = np.eye(system.n_states)
     try:
         T = balanced_coordinates(system)
     except (np.linalg.LinAlgError, ValueError):
-        return system, None
+        # Not minimal: balance the minimal part (the same input-output map).
+        from .fixed_modes import movable_part
+
+        minimal, basis, _ = movable_part(system.A, system.B, system.C)
+        if minimal.n_states == 0:
+            return system, None
+        system = StateSpace(minimal.A, minimal.B, minimal.C, system.D)
+        try:
+            T = balanced_coordinates(system)
+        except (np.linalg.LinAlgError, ValueError):
+            return system, basis
     if not np.all(np.isfinite(T)) or np.linalg.cond(T) > 1e12:
-        return system, None
-    return system.similarity(T), T
+        return system, basis
+    return system.similarity(T), basis @ T
 
 
 # --------------------------------------------------------------------------------------
@@ -454,7 +466,7 @@ def certify(system: StateSpace, rng: FrequencyRange, bound: float,
         return GkypAnalysis(False, bound, None, infinite, np.inf, FAILED, str(error))
     grid = grid_peak(system, rng.band)
     balanced, T = well_conditioned(system)
-    problem = _analysis_problem(rng.kind, system.n_states, system.n_inputs, system.n_outputs,
+    problem = _analysis_problem(rng.kind, balanced.n_states, system.n_inputs, system.n_outputs,
                                 False)
     problem.set(balanced, rng, bound)
     status = solve(problem.problem, stats)

@@ -1,0 +1,308 @@
+"""Static output-feedback specifications on a generalized plant in standard form (8).
+
+::
+
+    ẋ = A x + B_w w + B_u u,    z_k = C_k x + D_kw w + D_ku u,    y = C_y x + D_yw w,
+
+closed by :math:`u = K y` (eqs. 9-11 of the SEA paper). A specification is a
+list of frequency-domain gain bounds, one of which is the *objective* (its
+bound is the :math:`\\gamma` the synthesis minimizes or relaxes), and a decay
+margin on the closed-loop poles the gain can move.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import SynthesisError
+from .fixed_modes import movable_part
+from .gkyp import FrequencyRange
+from .lti import STABILITY_MARGIN, StateSpace
+from .plant import GeneralizedPlant
+
+
+def _names(value) -> tuple[str, ...]:
+    names = (value,) if isinstance(value, str) else tuple(value)
+    if not names or not all(isinstance(n, str) and n for n in names):
+        raise ValueError(f"signal names must be non-empty strings; got {value!r}")
+    return names
+
+
+@dataclass(frozen=True)
+class GainBound:
+    """:math:`\\sigma_{\\max}(T_{z w}(j\\omega)) \\le \\gamma` for ω in ``range``.
+
+    Attributes
+    ----------
+    output, input : str or tuple of str
+        Performance output and exogenous input signal names of the plant.
+    range : FrequencyRange
+    bound : float or None
+        :math:`\\gamma` (same units as the channel). ``None`` only for an
+        objective whose starting level the synthesis chooses.
+    label : str
+        A name for messages and reports (e.g. ``"gamma_e"``).
+    """
+
+    output: tuple[str, ...]
+    input: tuple[str, ...]
+    range: FrequencyRange
+    bound: float | None = None
+    label: str = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "output", _names(self.output))
+        object.__setattr__(self, "input", _names(self.input))
+        if not isinstance(self.range, FrequencyRange):
+            raise TypeError(f"range must be a FrequencyRange; got {type(self.range).__name__}")
+        if self.bound is not None:
+            bound = float(self.bound)
+            if not (np.isfinite(bound) and bound > 0):
+                raise ValueError(f"bound {self.name} must be a positive finite gain; got {bound}")
+            object.__setattr__(self, "bound", bound)
+
+    @property
+    def name(self) -> str:
+        return self.label or f"|T[{','.join(self.output)}<-{','.join(self.input)}]|"
+
+    def time_scaled(self, omega0: float) -> GainBound:
+        return GainBound(self.output, self.input, self.range.time_scaled(omega0), self.bound,
+                         self.label)
+
+    def with_bound(self, bound: float) -> GainBound:
+        return GainBound(self.output, self.input, self.range, bound, self.label)
+
+    def describe(self) -> str:
+        level = "?" if self.bound is None else f"{self.bound:.6g}"
+        return f"{self.name} <= {level} on the {self.range.describe()}"
+
+
+@dataclass(frozen=True)
+class DecayMargin:
+    """Every closed-loop pole the gain can move has real part <= -sigma (rad/s).
+
+    Attributes
+    ----------
+    sigma : float
+        The margin in rad/s (>= 0; 0 asks for stability only, with the
+        strictness margin of the LMIs).
+    plant : GeneralizedPlant or None
+        The loop ``u -> y`` the margin applies to (signals named like the
+        synthesis plant's control and measurement). ``None``: the minimal
+        part of the synthesis plant's ``u -> y`` (its fixed modes, which no
+        static gain moves, are excluded and only required to be stable).
+    """
+
+    sigma: float = 0.0
+    plant: GeneralizedPlant | None = None
+
+    def __post_init__(self):
+        sigma = float(self.sigma)
+        if not (np.isfinite(sigma) and sigma >= 0):
+            raise ValueError(f"decay margin sigma must be finite and >= 0 rad/s; got {self.sigma}")
+        object.__setattr__(self, "sigma", sigma)
+
+
+@dataclass(frozen=True)
+class Channel:
+    """The matrices of one bound's channel, taken from the plant by name."""
+
+    bound: GainBound
+    Bw: np.ndarray
+    Cz: np.ndarray
+    Dzw: np.ndarray
+    Dzu: np.ndarray
+    Dyw: np.ndarray
+    w_columns: np.ndarray
+
+
+@dataclass(frozen=True)
+class SofProblem:
+    """A static output-feedback problem ``u = K y`` on a generalized plant.
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+        Standard form (8): no feedthrough from ``control`` to ``measured``.
+    objective : GainBound
+        The bound whose level :math:`\\gamma` is minimized (refinement) or
+        relaxed (the paper's step 3).
+    constraints : tuple of GainBound
+        Further bounds with fixed levels (e.g. the control effort (4), a
+        high-frequency cap on :math:`|T_{we}|`).
+    decay : DecayMargin
+    measured, control : str
+        Signal names of ``y`` and ``u``.
+    """
+
+    plant: GeneralizedPlant
+    objective: GainBound
+    constraints: tuple[GainBound, ...] = ()
+    decay: DecayMargin = field(default_factory=DecayMargin)
+    measured: str = "y"
+    control: str = "u"
+
+    def __post_init__(self):
+        object.__setattr__(self, "constraints", tuple(self.constraints))
+        for bound in self.constraints:
+            if bound.bound is None:
+                raise ValueError(f"constraint {bound.name} needs a bound; got None")
+        plant = self.plant
+        plant.size(self.measured)
+        plant.size(self.control)
+        Dyu = plant.D(self.measured, self.control)
+        if np.any(Dyu != 0):
+            raise ValueError(
+                f"the plant must be in standard form (8) with D[{self.measured!r},"
+                f"{self.control!r}] = 0; got {Dyu.tolist()}"
+            )
+        for bound in self.bounds:
+            for name in bound.output:
+                if name == self.measured:
+                    raise ValueError(f"bound {bound.name} uses the measurement {name!r} as output")
+                plant.output_slice(name)
+            for name in bound.input:
+                if name == self.control:
+                    raise ValueError(f"bound {bound.name} uses the control {name!r} as input")
+                plant.input_slice(name)
+
+    @property
+    def bounds(self) -> tuple[GainBound, ...]:
+        """The objective first, then the constraints."""
+        return (self.objective, *self.constraints)
+
+    def with_objective_bound(self, gamma: float) -> SofProblem:
+        return SofProblem(self.plant, self.objective.with_bound(gamma), self.constraints,
+                          self.decay, self.measured, self.control)
+
+    def time_scaled(self, omega0: float) -> SofProblem:
+        """The same problem in the time unit ``1/omega0`` s; static gains are unchanged.
+
+        :math:`(A, B) \\to (A, B)/\\omega_0`, frequencies and the decay margin
+        divided by :math:`\\omega_0`: :math:`G(s)` becomes :math:`G(\\omega_0 \\tilde s)`,
+        so every bound holds for one problem iff it holds for the other, and
+        :math:`A + B_u K C_y` scales by :math:`1/\\omega_0`.
+        """
+        omega0 = float(omega0)
+        if not (np.isfinite(omega0) and omega0 > 0):
+            raise ValueError(f"omega0 must be a positive finite rad/s; got {omega0}")
+
+        def scale(plant):
+            s = plant.system
+            return GeneralizedPlant(StateSpace(s.A / omega0, s.B / omega0, s.C, s.D),
+                                    plant.inputs, plant.outputs, plant.state_names)
+
+        decay_plant = None if self.decay.plant is None else scale(self.decay.plant)
+        return SofProblem(scale(self.plant), self.objective.time_scaled(omega0),
+                          tuple(c.time_scaled(omega0) for c in self.constraints),
+                          DecayMargin(self.decay.sigma / omega0, decay_plant),
+                          self.measured, self.control)
+
+    def input_scaled(self, c: float) -> SofProblem:
+        """The same problem with the exogenous inputs ``w = c w̃``: every level scales by ``c``.
+
+        :math:`B_w, D_{zw}, D_{yw}` are multiplied by ``c``, so
+        :math:`T_{z\\tilde w} = c\\,T_{zw}` and each bound :math:`\\gamma_k` becomes
+        :math:`c\\gamma_k`; static gains are unchanged.
+        """
+        c = float(c)
+        if not (np.isfinite(c) and c > 0):
+            raise ValueError(f"input scale must be positive and finite; got {c}")
+        exo = set(self.exogenous)
+        s = self.plant.system
+        cols = np.concatenate([np.arange(s.n_inputs)[self.plant.input_slice(name)]
+                               for name, _ in self.plant.inputs if name in exo])
+        B, D = s.B.copy(), s.D.copy()
+        B[:, cols] *= c
+        D[:, cols] *= c
+        plant = GeneralizedPlant(StateSpace(s.A, B, s.C, D), self.plant.inputs,
+                                 self.plant.outputs, self.plant.state_names)
+
+        def level(bound):
+            return bound if bound.bound is None else bound.with_bound(bound.bound * c)
+
+        return SofProblem(plant, level(self.objective), tuple(level(b) for b in self.constraints),
+                          self.decay, self.measured, self.control)
+
+    def exogenous_scale(self) -> float:
+        """``||[B_w; D_zw; D_yw]||_2`` of the exogenous inputs the bounds use."""
+        exo = list(self.exogenous)
+        s = self.plant.system
+        cols = np.concatenate([np.arange(s.n_inputs)[self.plant.input_slice(n)] for n in exo])
+        return float(np.linalg.norm(np.vstack([s.B[:, cols], s.D[:, cols]]), 2))
+
+    def natural_frequency(self) -> float:
+        """The modulus of the plant's fastest mode (rad/s; 1 for a plant whose modes are all 0)."""
+        eig = np.abs(np.linalg.eigvals(self.plant.A)) if self.plant.n_states else np.zeros(0)
+        top = float(eig.max()) if eig.size else 0.0
+        return top if top > 0 else 1.0
+
+    # -- derived data -----------------------------------------------------------------
+    @property
+    def exogenous(self) -> tuple[str, ...]:
+        """Exogenous input groups used by any bound, in plant order."""
+        used = {name for bound in self.bounds for name in bound.input}
+        return tuple(name for name, _ in self.plant.inputs if name in used)
+
+    def channels(self) -> tuple[Channel, ...]:
+        plant, exo = self.plant, self.exogenous
+        offsets, start = {}, 0
+        for name in exo:
+            offsets[name] = np.arange(start, start + plant.size(name))
+            start += plant.size(name)
+        result = []
+        for bound in self.bounds:
+            cols = np.concatenate([offsets[name] for name in bound.input])
+            result.append(Channel(
+                bound,
+                plant.B(*bound.input),
+                plant.C(*bound.output),
+                plant.D(list(bound.output), list(bound.input)),
+                plant.D(list(bound.output), self.control),
+                plant.D(self.measured, list(bound.input)),
+                cols,
+            ))
+        return tuple(result)
+
+    @property
+    def Bu(self) -> np.ndarray:
+        return self.plant.B(self.control)
+
+    @property
+    def Cy(self) -> np.ndarray:
+        return self.plant.C(self.measured)
+
+    @property
+    def Dyw(self) -> np.ndarray:
+        return self.plant.D(self.measured, list(self.exogenous))
+
+    def decay_loop(self) -> tuple[StateSpace, np.ndarray]:
+        """``(loop, fixed_modes)``: the ``u -> y`` system the decay margin applies to.
+
+        Raises :class:`SynthesisError` if a fixed mode is unstable (no static
+        gain can stabilize the plant).
+        """
+        if self.decay.plant is not None:
+            loop_plant = self.decay.plant
+            loop = StateSpace(loop_plant.A, loop_plant.B(self.control),
+                              loop_plant.C(self.measured), np.zeros((
+                                  loop_plant.size(self.measured), loop_plant.size(self.control))))
+            if (loop.n_outputs, loop.n_inputs) != (self.plant.size(self.measured),
+                                                   self.plant.size(self.control)):
+                raise ValueError(
+                    f"the decay plant's {self.control!r} -> {self.measured!r} has shape "
+                    f"{loop.n_outputs}x{loop.n_inputs}; the synthesis plant's is "
+                    f"{self.plant.size(self.measured)}x{self.plant.size(self.control)}"
+                )
+            _, _, fixed = movable_part(self.plant.A, self.Bu, self.Cy)
+        else:
+            loop, _, fixed = movable_part(self.plant.A, self.Bu, self.Cy)
+        if fixed.size and fixed.real.max() >= -STABILITY_MARGIN:
+            raise SynthesisError(
+                f"the plant has fixed modes {np.round(fixed[fixed.real >= -STABILITY_MARGIN], 6)} "
+                f"that no static gain {self.measured!r} -> {self.control!r} moves, and they are "
+                "not stable: measure or actuate more signals"
+            )
+        return loop, fixed
