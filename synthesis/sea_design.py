@@ -1,0 +1,79 @@
+"""SEA stiffness-rendering designs (section 4 of Yu & Zou 2019) on the general SOF machinery.
+
+:func:`sea_problem` states the paper's specification (3) on the plant of
+:mod:`~hinfblocks.synthesis.sea_plant`, optionally with the control-effort
+bound (4) and a high-frequency cap on :math:`|T_{we}|` (the water-bed peak),
+and a decay margin on the SEA loop's poles; :func:`design` runs one method.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .gkyp import FrequencyRange
+from .sea_model import BAND_HZ, SeaParameters
+from .sea_plant import sea_generalized_plant
+from .sof import full_frequency_synthesis, paper_synthesis
+from .sof_problem import DecayMargin, GainBound, SofProblem
+from .sof_refine import refined_synthesis
+from .sof_verify import SofResult
+
+METHODS = ("paper", "refined", "full-frequency")
+#: Default decay margin on the SEA loop poles, rad/s (the "Must show" value).
+DEFAULT_DECAY = 0.5
+
+#: Table 1 of the paper: Z_d/K_s -> the γ_e it used.
+TABLE1_GAMMA = {0.1: 0.143, 0.2: 0.132, 0.3: 0.120, 0.4: 0.108, 0.5: 0.094, 0.6: 0.080,
+                0.7: 0.066, 0.8: 0.050, 0.9: 0.030, 1.0: 0.001}
+
+
+def sea_problem(stiffness_ratio: float, *, band_hz: float = BAND_HZ, decay: float = DEFAULT_DECAY,
+                gamma: float | None = None, effort_bound: float | None = None,
+                waterbed_bound: float | None = None, waterbed_hz: float | None = None,
+                params: SeaParameters | None = None) -> SofProblem:
+    """The SEA stiffness-rendering problem for :math:`Z_d = R K_s`.
+
+    Parameters
+    ----------
+    stiffness_ratio : float
+        :math:`R = Z_d / K_s` (>= 0).
+    band_hz : float
+        Interaction band :math:`\\omega_l / 2\\pi` in Hz (5 Hz in the paper).
+    decay : float
+        Decay margin σ (rad/s) on the SEA loop poles (roots of
+        :math:`1 - (K_1 - K_2) G_1 = 0`); the weight's pole is not counted.
+    gamma : float, optional
+        Starting level :math:`\\gamma_e` of :math:`|T_{w\\tilde e}|` on the band.
+    effort_bound : float, optional
+        :math:`\\gamma_u` of eq. (4), rad/s per rad, on the same band.
+    waterbed_bound, waterbed_hz : float, optional
+        :math:`|T_{we}(j\\omega)| \\le` ``waterbed_bound`` (N·m/rad) for
+        :math:`|\\omega| \\ge 2\\pi` ``waterbed_hz``.
+    """
+    if not (np.isfinite(band_hz) and band_hz > 0):
+        raise ValueError(f"band_hz must be a positive finite frequency in Hz; got {band_hz}")
+    plant = sea_generalized_plant(stiffness_ratio=stiffness_ratio, params=params)
+    omega_l = 2 * np.pi * band_hz
+    objective = GainBound("e_tilde", "w", FrequencyRange.low(omega_l), gamma, "gamma_e")
+    constraints = []
+    if effort_bound is not None:
+        constraints.append(GainBound("u_out", "w", FrequencyRange.low(omega_l), effort_bound,
+                                     "gamma_u"))
+    if (waterbed_bound is None) != (waterbed_hz is None):
+        raise ValueError("give both waterbed_bound and waterbed_hz, or neither; got "
+                         f"waterbed_bound={waterbed_bound}, waterbed_hz={waterbed_hz}")
+    if waterbed_bound is not None:
+        constraints.append(GainBound("e_out", "w", FrequencyRange.high(2 * np.pi * waterbed_hz),
+                                     waterbed_bound, "gamma_we_high"))
+    return SofProblem(plant, objective, tuple(constraints), DecayMargin(decay))
+
+
+def design(problem: SofProblem, method: str = "refined", gamma: float | None = None) -> SofResult:
+    """Run one method of :data:`METHODS` on ``problem``."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}; got {method!r}")
+    if method == "paper":
+        return paper_synthesis(problem, gamma)
+    if method == "full-frequency":
+        return full_frequency_synthesis(problem, gamma)
+    return refined_synthesis(problem, gamma=gamma)
