@@ -28,8 +28,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Multiplexer, SymbolicVectorSystem, VectorLogSink
 
 from ..blocks.human import HumanArm, HumanArmParameters
-from ..synthesis.sea_model import SeaParameters
-from .sea_loop import INTEGRATION_ACCURACY, add_sea_loop, resolve_desired_stiffness
+from ..synthesis.sea_model import SeaParameters, resolve_desired_stiffness
+from .sea_loop import INTEGRATION_ACCURACY, add_sea_loop
 
 #: Energies are compared relative to the arm's initial energy; the integrator's
 #: relative accuracy (1e-6) bounds the metering error well below this.

@@ -29,7 +29,7 @@ from ..blocks.controllers import StaticOutputFeedback, check_rate
 from ..blocks.sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
 from ..blocks.sources import HandMotion
 from ..synthesis.lti import STABILITY_MARGIN, StateSpace
-from ..synthesis.sea_model import SeaParameters, check_desired_stiffness
+from ..synthesis.sea_model import SeaParameters, resolve_desired_stiffness
 from .linearization import linearize_at_rest
 
 #: The SEA models a loop can be built with.
@@ -53,22 +53,6 @@ INTEGRATION_ACCURACY = 1e-6
 #: log sample (about 1.8x faster; ~1e-5 relative error on stable loops, but
 #: several percent on a growing unstable mode).
 INTEGRATORS = ("runge_kutta3", "runge_kutta2")
-
-
-def resolve_desired_stiffness(stiffness_ratio: float | None, desired_stiffness: float | None,
-                              params: SeaParameters) -> float:
-    """K_d in N·m/rad from exactly one of ``stiffness_ratio`` (Z_d/K_s) or ``desired_stiffness``."""
-    if (stiffness_ratio is None) == (desired_stiffness is None):
-        raise ValueError(
-            "give exactly one of stiffness_ratio (Z_d/K_s) or desired_stiffness (K_d in N·m/rad); "
-            f"got stiffness_ratio={stiffness_ratio}, desired_stiffness={desired_stiffness}"
-        )
-    if stiffness_ratio is not None:
-        ratio = float(stiffness_ratio)
-        if not np.isfinite(ratio) or ratio < 0:
-            raise ValueError(f"stiffness_ratio must be finite and >= 0; got {stiffness_ratio}")
-        return ratio * params.spring_stiffness
-    return check_desired_stiffness(desired_stiffness)
 
 
 @dataclass(frozen=True)

@@ -135,6 +135,22 @@ def check_desired_stiffness(desired_stiffness: float) -> float:
     return kd
 
 
+def resolve_desired_stiffness(stiffness_ratio: float | None, desired_stiffness: float | None,
+                              params: SeaParameters) -> float:
+    """K_d in N·m/rad from exactly one of ``stiffness_ratio`` (Z_d/K_s) or ``desired_stiffness``."""
+    if (stiffness_ratio is None) == (desired_stiffness is None):
+        raise ValueError(
+            "give exactly one of stiffness_ratio (Z_d/K_s) or desired_stiffness (K_d in N·m/rad); "
+            f"got stiffness_ratio={stiffness_ratio}, desired_stiffness={desired_stiffness}"
+        )
+    if stiffness_ratio is not None:
+        ratio = float(stiffness_ratio)
+        if not np.isfinite(ratio) or ratio < 0:
+            raise ValueError(f"stiffness_ratio must be finite and >= 0; got {stiffness_ratio}")
+        return ratio * params.spring_stiffness
+    return check_desired_stiffness(desired_stiffness)
+
+
 def closed_loop_responses(gain, desired_stiffness: float, s: np.ndarray,
                           params: SeaParameters | None = None) -> dict[str, np.ndarray]:
     """Closed-loop transfer functions of the stiffness-rendering loop at complex points ``s``.

@@ -45,7 +45,7 @@ from .sea_model import (
     WEIGHT_DENOMINATOR,
     WEIGHT_NUMERATOR,
     SeaParameters,
-    check_desired_stiffness,
+    resolve_desired_stiffness,
 )
 
 #: The paper's performance vector z = [ẽ, u] as output signal names.
@@ -53,22 +53,6 @@ Z_SIGNALS = ("e_tilde", "u_out")
 #: Signal group sizes of :func:`sea_generalized_plant`.
 INPUTS = (("w", 1), ("u", 1))
 OUTPUTS = (("e_tilde", 1), ("u_out", 1), ("e_out", 1), ("y", 2))
-
-
-def resolve_stiffness(desired_stiffness: float | None, stiffness_ratio: float | None,
-                      params: SeaParameters) -> float:
-    """K_d in N·m/rad from exactly one of K_d or the ratio Z_d/K_s."""
-    if (desired_stiffness is None) == (stiffness_ratio is None):
-        raise ValueError(
-            "give exactly one of desired_stiffness (K_d, N·m/rad) or stiffness_ratio (Z_d/K_s); "
-            f"got desired_stiffness={desired_stiffness}, stiffness_ratio={stiffness_ratio}"
-        )
-    if stiffness_ratio is not None:
-        ratio = float(stiffness_ratio)
-        if not np.isfinite(ratio) or ratio < 0:
-            raise ValueError(f"stiffness_ratio must be finite and >= 0; got {stiffness_ratio}")
-        return ratio * params.spring_stiffness
-    return check_desired_stiffness(desired_stiffness)
 
 
 def sea_generalized_plant(desired_stiffness: float | None = None, *,
@@ -99,7 +83,7 @@ def sea_generalized_plant(desired_stiffness: float | None = None, *,
         Inputs ``w``, ``u``; outputs ``e_tilde``, ``u_out``, ``e_out``, ``y``.
     """
     params = params or SeaParameters()
-    kd = resolve_stiffness(desired_stiffness, stiffness_ratio, params)
+    kd = resolve_desired_stiffness(stiffness_ratio, desired_stiffness, params)
     ks = params.spring_stiffness
     g1 = params.g1()
     we = transfer_function_to_state_space(weight_numerator, weight_denominator)

@@ -94,8 +94,8 @@ def test_z_signals_are_named_outputs():
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    ({}, "exactly one of desired_stiffness"),
-    ({"desired_stiffness": 0.03, "stiffness_ratio": 0.5}, "exactly one of desired_stiffness"),
+    ({}, "exactly one of stiffness_ratio"),
+    ({"desired_stiffness": 0.03, "stiffness_ratio": 0.5}, "exactly one of stiffness_ratio"),
     ({"stiffness_ratio": -0.5}, "stiffness_ratio must be finite and >= 0"),
     ({"desired_stiffness": np.nan}, "desired_stiffness .* must be finite"),
     ({"stiffness_ratio": 0.5, "weight_denominator": (1.0, -1.0)}, "weight W_e must be stable"),
