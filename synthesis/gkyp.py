@@ -43,6 +43,7 @@ the frequency-domain inequality only. Every analysis is cross-checked against
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 
@@ -158,6 +159,23 @@ class FrequencyRange:
         if self.kind == "full":
             return self
         return FrequencyRange(self.kind, self.omega1 / omega0, self.omega2 / omega0)
+
+    def reciprocal(self, c: float) -> FrequencyRange:
+        """The image of the range under :math:`s \\mapsto c/s` (``c > 0`` in rad²/s²).
+
+        :math:`\\nu = c/\\omega`: a low range becomes a high one and back, a middle
+        range :math:`[\\omega_1, \\omega_2]` becomes :math:`[c/\\omega_2, c/\\omega_1]`
+        (a high range when :math:`\\omega_1 = 0`), the full axis stays itself.
+        """
+        c = float(c)
+        w1, w2 = self.omega1, self.omega2
+        if self.kind == "low":
+            return FrequencyRange.high(c / w1)
+        if self.kind == "high":
+            return FrequencyRange.low(c / w1)
+        if self.kind == "middle":
+            return FrequencyRange.high(c / w2) if w1 == 0 else FrequencyRange.middle(c / w2, c / w1)
+        return self
 
     def describe(self) -> str:
         lo, hi = self.band
@@ -304,6 +322,24 @@ class GkypCertificate:
     lmi_max_eigenvalue: float
     q_min_eigenvalue: float
     realization: np.ndarray | None = None
+    frequency_map: float | None = None
+
+    def certified_system(self, system: StateSpace) -> tuple[StateSpace, FrequencyRange]:
+        """The system and range (P, Q) are a certificate for, built from the analysed ``system``.
+
+        ``frequency_map`` ``c`` (rad²/s²) means the LMI was solved for
+        :math:`G(c/s)` (:func:`reciprocal_system`) on ``range.reciprocal(c)``;
+        ``realization`` ``T`` then maps the coordinates of that system.
+        """
+        rng = self.range
+        if self.frequency_map is not None:
+            system = reciprocal_system(system, self.frequency_map)
+            rng = rng.reciprocal(self.frequency_map)
+        if self.realization is not None:
+            T = self.realization
+            T_left = np.linalg.pinv(T)
+            system = StateSpace(T_left @ system.A @ T, T_left @ system.B, system.C @ T, system.D)
+        return system, rng
 
 
 def check_certificate(system: StateSpace, rng: FrequencyRange, bound: float, P, Q,
@@ -320,6 +356,41 @@ def check_certificate(system: StateSpace, rng: FrequencyRange, bound: float, P, 
     if lmi_max < -margin and q_min > 0:
         return GkypCertificate(rng, float(bound), P, Q, lmi_max, q_min, realization)
     return None
+
+
+def reciprocal_system(system: StateSpace, c: float) -> StateSpace:
+    """A realization of :math:`G(c/s)` for ``c > 0`` (rad²/s²) and an invertible ``A``.
+
+    .. math::
+
+        G(c/s) = -CA^{-1}\\,(sI - cA^{-1})^{-1}\\,cA^{-1}B + D - CA^{-1}B,
+
+    so a mode at :math:`\\lambda` moves to :math:`c/\\lambda` (a stable system
+    stays stable) and :math:`G(0)` becomes the feedthrough. On a low range a
+    closed loop with modes far faster than the band, which only shape its
+    response there through their static gains, gives a GKYP LMI whose
+    blocks span ~1e6 (the :math:`\\Psi` term weighs :math:`\\dot x^T Q \\dot x`);
+    after the map those modes are slow and outside the (high) range, and the
+    LMI is well scaled (see :func:`certify`).
+    """
+    A_inv = np.linalg.inv(system.A)
+    return StateSpace(c * A_inv, c * A_inv @ system.B, -system.C @ A_inv,
+                      system.D - system.C @ A_inv @ system.B)
+
+
+def reciprocal_scale(system: StateSpace, rng: FrequencyRange) -> float:
+    """The ``c`` of :func:`reciprocal_system` that maps the band onto itself (rad²/s²).
+
+    The product of the band edges (the edge of a low or high range stays
+    where it is, a middle range maps onto itself); for the full axis the
+    product of the largest and smallest pole moduli (the spectrum's spread is kept).
+    """
+    if rng.kind in ("low", "high"):
+        return rng.omega1**2
+    if rng.kind == "middle":
+        return rng.omega1 * rng.omega2 if rng.omega1 > 0 else rng.omega2**2
+    moduli = np.abs(system.poles())
+    return float(moduli.max() * moduli.min())
 
 
 def well_conditioned(system: StateSpace) -> tuple[StateSpace, np.ndarray | None]:
@@ -444,7 +515,13 @@ def certify(system: StateSpace, rng: FrequencyRange, bound: float,
     """Certify :math:`\\sigma_{\\max}(G(j\\omega)) < \\gamma` on ``rng`` by the GKYP LMI.
 
     The LMI is solved in balanced coordinates when the system is stable and
-    minimal (:func:`well_conditioned`; the certificate records ``T``). The
+    minimal (:func:`well_conditioned`; the certificate records ``T``). When
+    that finds no certificate although the peak is below the bound, and the
+    system is stable, the LMI is solved once more for :math:`G(c/s)` on the
+    mapped range (:func:`reciprocal_system`; the certificate records ``c``):
+    the same frequency-domain inequality, in variables that stay well scaled
+    when the loop has modes far faster than a low band (a refined SOF loop
+    can have a pole 300x faster than the band it shapes). The
     answer is cross-checked: a NumPy certificate for a bound below the
     level-set peak is a contradiction and raises :class:`VerificationError`.
     A peak below the bound without a certificate is reported (``certified``
@@ -465,16 +542,14 @@ def certify(system: StateSpace, rng: FrequencyRange, bound: float,
         infinite = PeakGain(np.inf, np.inf, np.nan)
         return GkypAnalysis(False, bound, None, infinite, np.inf, FAILED, str(error))
     grid = grid_peak(system, rng.band)
-    balanced, T = well_conditioned(system)
-    problem = _analysis_problem(rng.kind, balanced.n_states, system.n_inputs, system.n_outputs,
-                                False)
-    problem.set(balanced, rng, bound)
-    status = solve(problem.problem, stats)
-    certificate = None
-    if status != FAILED and problem.P[0].value is not None:
-        P = hermitian_value(problem.P)
-        Q = hermitian_value(problem.Q) if problem.Q is not None else None
-        certificate = check_certificate(balanced, rng, bound, P, Q, realization=T)
+    status, certificate = _solve_certificate(system, rng, bound, stats)
+    if certificate is None and peak.value < bound and system.is_stable():
+        # An ill-scaled LMI (modes far from the band): retry on G(c/s), see reciprocal_system.
+        c = reciprocal_scale(system, rng)
+        status, certificate = _solve_certificate(reciprocal_system(system, c), rng.reciprocal(c),
+                                                 bound, stats)
+        if certificate is not None:
+            certificate = dataclasses.replace(certificate, range=rng, frequency_map=c)
     if certificate is not None and peak.value > bound * (1 + CONSISTENCY_RTOL):
         raise VerificationError(
             f"GKYP certificate for gain {bound:.6g} on the {rng.describe()} contradicts the "
@@ -489,6 +564,21 @@ def certify(system: StateSpace, rng: FrequencyRange, bound: float,
                   f"{peak.value:.6g} is below the bound {bound:.6g}: the bound is within the "
                   "strictness margin of the peak or the realization is ill-conditioned")
     return GkypAnalysis(False, bound, None, peak, grid, status, reason)
+
+
+def _solve_certificate(system: StateSpace, rng: FrequencyRange, bound: float,
+                       stats: SolverStats | None) -> tuple[str, GkypCertificate | None]:
+    """One GKYP feasibility SDP at ``bound`` in balanced coordinates, re-checked in NumPy."""
+    balanced, T = well_conditioned(system)
+    problem = _analysis_problem(rng.kind, balanced.n_states, system.n_inputs, system.n_outputs,
+                                False)
+    problem.set(balanced, rng, bound)
+    status = solve(problem.problem, stats)
+    if status == FAILED or problem.P[0].value is None:
+        return status, None
+    P = hermitian_value(problem.P)
+    Q = hermitian_value(problem.Q) if problem.Q is not None else None
+    return status, check_certificate(balanced, rng, bound, P, Q, realization=T)
 
 
 def smallest_bound(system: StateSpace, rng: FrequencyRange,

@@ -106,3 +106,41 @@ def test_bad_bound_and_system():
         certify(StateSpace.static([[1.0]]), FrequencyRange.low(1.0), 2.0)
     with pytest.raises(TypeError, match="must be a FrequencyRange"):
         certify(system, (0, 1), 2.0)
+
+
+def fast_mode_loop() -> StateSpace:
+    """A refined SOF loop (tests/test_sof_properties.py, seed 0): a mode at -278 rad/s whose
+    static gain 69.6 cancels the feedthrough -69.3, leaving a peak of 0.096 on |ω| <= 1."""
+    return StateSpace([[-278.51740769, -2.49699242], [2.49699242, -1.08119285]],
+                      [[139.18452959], [-0.62071905]], [[139.18452959, 0.62071905]],
+                      [[-69.29493533]])
+
+
+def test_a_loop_with_a_mode_far_above_a_low_band_is_certified():
+    """The direct LMI's blocks span ~1e6 here (Clarabel: inaccurate, no certificate); the
+    certificate of G(c/s) on the mapped range proves the same inequality."""
+    system, rng_ = fast_mode_loop(), FrequencyRange.low(1.0)
+    peak = peak_gain(system, rng_.band).value
+    assert peak == pytest.approx(0.0961, abs=1e-4)
+    for factor in (1.0001, 1.01):
+        analysis = certify(system, rng_, factor * peak)
+        assert analysis.certified
+        cert = analysis.certificate
+        mapped, mapped_range = cert.certified_system(system)
+        L = gkyp_matrix(mapped, mapped_range, cert.bound, cert.P, cert.Q)
+        assert np.linalg.eigvalsh(L).max() < 0 and np.linalg.eigvalsh(cert.Q).min() > 0
+    assert not certify(system, rng_, 0.999 * peak).certified
+
+
+@pytest.mark.parametrize("rng_", RANGES + [FrequencyRange.middle(0.0, 2.0)],
+                         ids=lambda r: f"{r.kind}{r.omega1:g}")
+def test_reciprocal_map_preserves_the_band_peak(rng_):
+    from hinfblocks.synthesis.gkyp import reciprocal_scale, reciprocal_system
+
+    system = random_stable(3)
+    c = reciprocal_scale(system, rng_)
+    mapped = reciprocal_system(system, c)
+    s = 0.4 + 1.3j
+    np.testing.assert_allclose(mapped.evaluate(s), system.evaluate(c / s), rtol=1e-10)
+    assert peak_gain(mapped, rng_.reciprocal(c).band).value == pytest.approx(
+        peak_gain(system, rng_.band).value, rel=1e-6)
