@@ -82,7 +82,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, RuntimeError) as error:
         print(f"hinfblocks: error: {error}", file=sys.stderr)
         return 2
-    print(json.dumps(result) if args.json else text)
+    try:
+        print(json.dumps(result) if args.json else text)
+    except BrokenPipeError:  # the reader (e.g. `| head`) closed the pipe: not an error
+        sys.stderr.close()
     return 0
 
 
