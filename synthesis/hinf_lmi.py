@@ -38,10 +38,20 @@ import numpy as np
 from scipy.linalg import block_diag
 
 from .errors import SynthesisError, VerificationError
-from .lmi import LMI_MARGIN, SolverStats, commutant_variable, max_eigenvalue, null_basis, solve, sym
+from .lmi_structure import commutant_variable, max_eigenvalue, null_basis, spd_power, sym
 from .lti import StateSpace
 from .norms import hinf_norm
 from .plant import GeneralizedPlant
+from .sdp import (
+    SOLVED,
+    STRICT_MARGIN,
+    SdpFailure,
+    SolveRecord,
+    negative_definite,
+    positive_definite,
+    solve,
+    solve_or_raise,
+)
 from .standard_form import StandardForm, x_lmi, y_lmi
 
 #: Default back-off of the design γ above the optimum: near the optimum the
@@ -90,7 +100,7 @@ class ProjectedSolution:
         Scaling blocks on the scaled channels (``0 x 0`` for plain H∞).
     gamma : float
         The performance level the LMIs were solved at (or minimized to).
-    stats : SolverStats
+    stats : SolveRecord
     """
 
     X: np.ndarray
@@ -98,7 +108,7 @@ class ProjectedSolution:
     L: np.ndarray
     J: np.ndarray
     gamma: float
-    stats: SolverStats
+    stats: SolveRecord
 
 
 class ProjectedLmis:
@@ -142,12 +152,11 @@ class ProjectedLmis:
             self.L = commutant_variable(groups, "L")
             self.J = commutant_variable(groups, "J")
             scaling_constraints.append(
-                cp.bmat([[self.L, np.eye(kd)], [np.eye(kd), self.J]]) >> LMI_MARGIN * np.eye(2 * kd)
-            )
-        coupling = cp.bmat([[self.X, np.eye(n)], [np.eye(n), self.Y]]) >> LMI_MARGIN * np.eye(2 * n)
+                positive_definite(cp.bmat([[self.L, np.eye(kd)], [np.eye(kd), self.J]])))
+        coupling = positive_definite(cp.bmat([[self.X, np.eye(n)], [np.eye(n), self.Y]]))
 
         base = [coupling] + scaling_constraints
-        self.margin = cp.Parameter(nonneg=True, name="margin", value=LMI_MARGIN)
+        self.margin = cp.Parameter(nonneg=True, name="margin", value=STRICT_MARGIN)
         t = cp.Variable(name="t")
         w_central = self.gamma_value if weight == "paper" else 1.0
         # Largest margin at a given γ (norms capped so that the problem is bounded).
@@ -163,21 +172,21 @@ class ProjectedLmis:
         self._max_margin = cp.Problem(cp.Maximize(t), margin_lmis + cap)
         # Central solution: the smallest bounds on X, Y (and L, J) at a given margin.
         bounds = cp.Variable(4, name="bounds")
-        central = [M << -self.margin * np.eye(M.shape[0])
+        central = [negative_definite(M, self.margin)
                    for M in self._lmis(self.gamma_value, w_central)]
-        central.append(cp.bmat([[self.X, np.eye(n)], [np.eye(n), self.Y]])
-                       >> self.margin * np.eye(2 * n))
+        central.append(positive_definite(cp.bmat([[self.X, np.eye(n)], [np.eye(n), self.Y]]),
+                                         self.margin))
         central += [self.X << bounds[0] * np.eye(n), self.Y << bounds[1] * np.eye(n)]
         if kd and not self.fixed_scaling:
             central += [self.L << bounds[2] * np.eye(kd), self.J << bounds[3] * np.eye(kd),
-                        cp.bmat([[self.L, np.eye(kd)], [np.eye(kd), self.J]])
-                        >> self.margin * np.eye(2 * kd)]
+                        positive_definite(cp.bmat([[self.L, np.eye(kd)], [np.eye(kd), self.J]]),
+                                          self.margin)]
         else:
             central += [bounds[2:] == 0]
         self._central = cp.Problem(cp.Minimize(cp.sum(bounds)), central)
         if weight == "normalized":
             self.gamma = cp.Variable(nonneg=True, name="gamma_min")
-            strict = [M << -LMI_MARGIN * np.eye(M.shape[0]) for M in self._lmis(self.gamma, 1.0)]
+            strict = [negative_definite(M) for M in self._lmis(self.gamma, 1.0)]
             self.gamma_cap = cp.Parameter(nonneg=True, name="gamma_cap", value=MIN_GAMMA_CAPS[0])
             capped = [self.X << self.gamma_cap * np.eye(n), self.Y << self.gamma_cap * np.eye(n)]
             if kd and not self.fixed_scaling:
@@ -203,7 +212,7 @@ class ProjectedLmis:
         self.L.value = L
         self.J.value = 0.5 * (np.linalg.inv(L) + np.linalg.inv(L).T)
 
-    def _result(self, gamma: float, stats: SolverStats) -> ProjectedSolution:
+    def _result(self, gamma: float, stats: SolveRecord) -> ProjectedSolution:
         def value(expr):
             return np.zeros((0, 0)) if isinstance(expr, np.ndarray) else np.asarray(expr.value)
 
@@ -219,31 +228,46 @@ class ProjectedLmis:
         for cap in MIN_GAMMA_CAPS:
             self.gamma_cap.value = cap
             try:
-                stats = solve(self._min_gamma, what if cap == MIN_GAMMA_CAPS[0]
-                              else f"{what} (norms ≤ {cap:g})")
-            except SynthesisError as error:
-                if "infeasible" in str(error):
+                stats = solve_or_raise(self._min_gamma, what if cap == MIN_GAMMA_CAPS[0]
+                                       else f"{what} (norms ≤ {cap:g})")
+            except SdpFailure as error:
+                if error.infeasible:  # a tighter cap cannot make it feasible
                     raise
                 failure = error
                 continue
             return self._result(float(self.gamma.value), stats)
         raise failure
 
+    def gamma_at_scaling(self, L: np.ndarray) -> float:
+        """One probe of the smallest γ at the fixed scaling ``L`` (``inf`` when not solved).
+
+        For searches over scalings: a single Clarabel solve at the standard
+        tolerance and the first norm cap, no ladder; only a :data:`SOLVED`
+        status counts (an inaccurate value could mislead the search). The
+        scaling a search settles on is solved again by :meth:`minimize_gamma`.
+        """
+        self.set_scaling(L)
+        self.gamma_cap.value = MIN_GAMMA_CAPS[0]
+        if solve(self._min_gamma, fallback=False) != SOLVED or self.gamma.value is None:
+            return np.inf
+        return float(self.gamma.value)
+
     def max_margin(self, gamma: float, what: str = "largest margin") -> float:
         """The largest :math:`t` with both LMIs :math:`\\preceq -tI` and the couplings
         :math:`\\succeq tI` at ``gamma``, norms capped by :data:`MARGIN_NORM_CAPS` in turn
-        (the first cap at which the margin exceeds :data:`LMI_MARGIN`)."""
+        (the first cap at which the margin exceeds the strictness margin
+        :data:`~hinfblocks.synthesis.sdp.STRICT_MARGIN`)."""
         self.gamma_value.value = float(gamma)
         t_max, failure = -np.inf, None
         for cap in MARGIN_NORM_CAPS:
             self.cap.value = cap
             try:
-                solve(self._max_margin, f"{what} at γ = {gamma:.6g} (norms ≤ {cap:g})")
-            except SynthesisError as error:
+                solve_or_raise(self._max_margin, f"{what} at γ = {gamma:.6g} (norms ≤ {cap:g})")
+            except SdpFailure as error:
                 failure = error
                 continue
             t_max = float(self._t.value)
-            if t_max > LMI_MARGIN:
+            if t_max > STRICT_MARGIN:
                 return t_max
         if failure is not None and not np.isfinite(t_max):
             raise failure
@@ -260,22 +284,23 @@ class ProjectedLmis:
         Raises
         ------
         SynthesisError
-            When the LMIs are infeasible at ``gamma`` (:math:`t^* \\le` :data:`LMI_MARGIN`).
+            When the LMIs are infeasible at ``gamma``
+            (:math:`t^* \\le` :data:`~hinfblocks.synthesis.sdp.STRICT_MARGIN`).
         """
         t_max = self.max_margin(gamma, what)
-        if not t_max > LMI_MARGIN:
+        if not t_max > STRICT_MARGIN:
             raise SynthesisError(
                 f"{what}: the LMIs are infeasible at γ = {gamma:.6g} (largest margin {t_max:.3g}); "
                 "raise γ"
             )
         self.margin.value = CENTRAL_MARGIN_FRACTION * t_max
-        stats = solve(self._central, f"{what} at γ = {gamma:.6g}")
+        stats = solve_or_raise(self._central, f"{what} at γ = {gamma:.6g}")
         return self._result(gamma, stats)
 
     def feasible(self, gamma: float) -> bool:
-        """Whether the LMIs hold at ``gamma`` with margin above :data:`LMI_MARGIN` (bisection)."""
+        """Whether the LMIs hold at ``gamma`` with a margin above the strictness margin."""
         try:
-            return self.max_margin(gamma, "feasibility") > LMI_MARGIN
+            return self.max_margin(gamma, "feasibility") > STRICT_MARGIN
         except SynthesisError:
             return False
 
@@ -328,13 +353,13 @@ class ControllerLmiSolution:
         The infimum :math:`t^*` of :math:`\\lambda_{\\max}` of the equilibrated LMI (20) over all Ω.
     max_eigenvalue : float
         :math:`\\lambda_{\\max}` of LMI (20) at the returned Ω, evaluated in NumPy.
-    stats : SolverStats
+    stats : SolveRecord
     """
 
     Omega: np.ndarray
     best_margin: float
     max_eigenvalue: float
-    stats: SolverStats
+    stats: SolveRecord
 
 
 def lmi20_matrix(form: StandardForm, P: np.ndarray, S_d: np.ndarray, T_d: np.ndarray,
@@ -354,20 +379,16 @@ def lmi20_matrix(form: StandardForm, P: np.ndarray, S_d: np.ndarray, T_d: np.nda
     mw, pz = S.shape[0], T.shape[0]
     PX = np.hstack([Bt.T @ P, np.zeros((Bt.shape[1], mw)), D12t.T])
     Q = np.hstack([Ct, D21t, np.zeros((Ct.shape[0], pz))])
-    Psi = 0.5 * (Psi + Psi.T)
-    if isinstance(Omega, np.ndarray):
-        E = PX.T @ Omega @ Q
-        return Psi + E + E.T, Psi, PX, Q
+    Psi = sym(Psi)
     E = PX.T @ Omega @ Q
     return sym(Psi + E + E.T), Psi, PX, Q
 
 
 def _inverse_sqrt(M: np.ndarray, what: str) -> np.ndarray:
-    evals, evecs = np.linalg.eigh(0.5 * (M + M.T))
-    if evals.size and evals.min() <= 0:
-        raise SynthesisError(f"Step 4: {what} is not positive definite (smallest eigenvalue "
-                             f"{evals.min():.3g}); increase the back-off")
-    return evecs @ np.diag(evals**-0.5) @ evecs.T
+    try:
+        return spd_power(M, -0.5, what)
+    except ValueError as error:
+        raise SynthesisError(f"Step 4: {error}; increase the back-off") from None
 
 
 def _row_basis(M: np.ndarray, what: str):
@@ -413,10 +434,10 @@ def solve_controller_lmi(form: StandardForm, P: np.ndarray, S_d: np.ndarray, T_d
     Psi_e, PX_e, Q_e = T @ Psi @ T, PX @ T, Q @ T
     WP, WQ = null_basis(PX_e), null_basis(Q_e)
     best = max(max_eigenvalue(WP.T @ Psi_e @ WP), max_eigenvalue(WQ.T @ Psi_e @ WQ))
-    if not best < -LMI_MARGIN:
+    if not best < -STRICT_MARGIN:
         raise SynthesisError(
             f"Step 4: LMI (20) has no solution Ω for the reconstructed X_cl and scalings "
-            f"(best attainable largest eigenvalue {best:.3g} is not below -{LMI_MARGIN:g}); "
+            f"(best attainable largest eigenvalue {best:.3g} is not below -{STRICT_MARGIN:g}); "
             "increase the back-off"
         )
     # Orthonormal row bases: P_X = R_P U_P^T, Q = R_Q U_Q^T, and the variable
@@ -431,7 +452,7 @@ def solve_controller_lmi(form: StandardForm, P: np.ndarray, S_d: np.ndarray, T_d
     norm_bound = cp.bmat([[tau * np.eye(n_rows), Omega_t], [Omega_t.T, tau * np.eye(n_cols)]])
     problem = cp.Problem(cp.Minimize(tau),
                          [M << target * np.eye(M.shape[0]), norm_bound >> 0])
-    stats = solve(problem, f"Step 4 (LMI 20 for the controller) at γ = {gamma:.6g}")
+    stats = solve_or_raise(problem, f"Step 4 (LMI 20 for the controller) at γ = {gamma:.6g}")
     left = np.linalg.solve(R_P.T, np.asarray(Omega_t.value))
     Omega_value = np.linalg.solve(R_Q.T, left.T).T
     worst = max_eigenvalue(lmi20_matrix(form, P, S_d, T_d, gamma, Omega_value)[0])
@@ -473,7 +494,7 @@ class HinfDesign:
         Condition number of :math:`X_{cl}`.
     scaling : ndarray
         The fixed scaling :math:`L` (``0 x 0`` for a plain design).
-    solver_stats : tuple of SolverStats
+    solver_stats : tuple of SolveRecord
     design_time_s : float
         Wall time of the whole design including verification (s).
     """
@@ -499,15 +520,11 @@ def scaled_closed_loop_norm(closed_loop: StateSpace, L: np.ndarray, gamma: float
     plain H∞ norm. Computed by :func:`hinfblocks.synthesis.norms.hinf_norm`.
     """
     kd = L.shape[0]
-    evals, evecs = np.linalg.eigh(0.5 * (L + L.T))
-    if evals.size and evals.min() <= 0:
-        raise ValueError(
-            f"the scaling must be positive definite; smallest eigenvalue {evals.min()}")
-    half = evecs @ np.diag(np.sqrt(evals)) @ evecs.T if kd else np.zeros((0, 0))
-    half_inv = evecs @ np.diag(1 / np.sqrt(evals)) @ evecs.T if kd else np.zeros((0, 0))
+    half = spd_power(L, 0.5, "the scaling") if kd else L
+    half_inv = spd_power(L, -0.5, "the scaling") if kd else L
     mp, pp = closed_loop.n_inputs - kd, closed_loop.n_outputs - kd
-    right = block_diag(half_inv, np.eye(mp) / np.sqrt(gamma)) if kd else np.eye(mp) / np.sqrt(gamma)
-    left = block_diag(half, np.eye(pp) / np.sqrt(gamma)) if kd else np.eye(pp) / np.sqrt(gamma)
+    right = block_diag(half_inv, np.eye(mp) / np.sqrt(gamma))
+    left = block_diag(half, np.eye(pp) / np.sqrt(gamma))
     scaled = StateSpace(closed_loop.A, closed_loop.B @ right, left @ closed_loop.C,
                         left @ closed_loop.D @ right)
     return gamma * hinf_norm(scaled).upper
@@ -572,17 +589,36 @@ def hinf_lmi_synthesis(plant: GeneralizedPlant, performance: tuple[str, str] = (
     return finish_lti_design(lmis, form, L, optimum, backoff, gamma, start)
 
 
+#: Relative slack below the optimum at which an explicit design γ is still
+#: accepted (and raised to the optimum for the central solution): the optimum
+#: is known to the solver's relative accuracy, about 1e-8.
+GAMMA_OPT_RTOL = 1e-7
+
+
+def design_gamma(gamma_opt: float, backoff: float, gamma: float | None, what: str) -> float:
+    """The design γ: ``backoff * gamma_opt``, or the explicit ``gamma`` if given.
+
+    Raises
+    ------
+    SynthesisError
+        When ``gamma`` is below the feasible optimum of ``what``; the message
+        gives the optimum.
+    """
+    gamma_design = backoff * gamma_opt if gamma is None else float(gamma)
+    if gamma_design < gamma_opt * (1 - GAMMA_OPT_RTOL):
+        raise SynthesisError(
+            f"γ = {gamma_design:.6g} is below the feasible optimum γ_opt = {gamma_opt:.6g} of "
+            f"{what}; ask for γ ≥ {gamma_opt:.6g}"
+        )
+    return gamma_design
+
+
 def finish_lti_design(lmis: ProjectedLmis, form: StandardForm, L: np.ndarray,
                       optimum: ProjectedSolution, backoff: float, gamma: float | None,
                       start: float) -> HinfDesign:
     """Steps 2-4 and verification after ``minimize_gamma`` (shared with the robust LTI design)."""
     gamma_opt = optimum.gamma
-    gamma_design = backoff * gamma_opt if gamma is None else float(gamma)
-    if gamma_design < gamma_opt * (1 - 1e-7):
-        raise SynthesisError(
-            f"γ = {gamma_design:.6g} is below the feasible optimum γ_opt = {gamma_opt:.6g}; "
-            f"ask for γ ≥ {gamma_opt:.6g}"
-        )
+    gamma_design = design_gamma(gamma_opt, backoff, gamma, "the projected LMIs")
     solution = lmis.central(max(gamma_design, gamma_opt), "H∞ synthesis: central solution")
     P = reconstruct_lyapunov(solution.X, solution.Y)
     J = np.linalg.inv(L) if L.size else L

@@ -54,12 +54,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import SynthesisError, VerificationError
-from .hinf_lmi import DEFAULT_BACKOFF, ProjectedLmis, reconstruct_lyapunov, solve_controller_lmi
-from .lft_verify import DEFAULT_POINTS, FrozenGridCheck, frozen_grid_check
-from .lmi import SolverStats
+from .hinf_lmi import (
+    DEFAULT_BACKOFF,
+    ProjectedLmis,
+    design_gamma,
+    reconstruct_lyapunov,
+    solve_controller_lmi,
+)
+from .lft_verify import FrozenGridCheck, frozen_grid_check
 from .lti import StateSpace
 from .plant import GeneralizedPlant
 from .scheduled import ParameterBlocks, ScheduledController, WellPosedness, well_posedness
+from .sdp import SolveRecord
 from .standard_form import StandardForm
 
 #: Relative width at which the bisection of the paper's form stops.
@@ -96,7 +102,7 @@ class LftDesign:
         :math:`X_{cl}`.
     scaling : ndarray
         :math:`\\bar L` on ``[z_r, z_Kr]``.
-    solver_stats : tuple of SolverStats
+    solver_stats : tuple of SolveRecord
     design_time_s : float
         Synthesis wall time (Steps 1-5), s.
     verify_time_s : float
@@ -115,7 +121,7 @@ class LftDesign:
     condition_numbers: dict
     lyapunov: np.ndarray
     scaling: np.ndarray
-    solver_stats: tuple[SolverStats, ...] = field(repr=False)
+    solver_stats: tuple[SolveRecord, ...] = field(repr=False)
     design_time_s: float = 0.0
     verify_time_s: float = 0.0
 
@@ -244,12 +250,7 @@ def lft_synthesis(plant: GeneralizedPlant, blocks, parameter: tuple[str, str] = 
         normalized = ProjectedLmis(f, groups=blocks.groups).minimize_gamma(
             "Theorem 1 (normalized form, to bracket the paper's form)")
         gamma_opt = _bisect_paper_form(lmis, normalized.gamma * (1 + 10 * BISECTION_RTOL))
-    gamma_design = backoff * gamma_opt if gamma is None else float(gamma)
-    if gamma_design < gamma_opt * (1 - 1e-7):
-        raise SynthesisError(
-            f"γ = {gamma_design:.6g} is below the feasible optimum γ_opt = {gamma_opt:.6g} of "
-            f"Theorem 1 ({form} form); ask for γ ≥ {gamma_opt:.6g}"
-        )
+    gamma_design = design_gamma(gamma_opt, backoff, gamma, f"Theorem 1 ({form} form)")
     solution = lmis.central(max(gamma_design, gamma_opt), "Theorem 1: central solution")
     stats.append(solution.stats)
     # Step 2: closed-loop Lyapunov matrix; Step 3: scalings (same construction, eq. 28).
@@ -282,7 +283,6 @@ def lft_synthesis(plant: GeneralizedPlant, blocks, parameter: tuple[str, str] = 
                   "X_cl": np.linalg.cond(X_cl), "L3": np.linalg.cond(solution.L),
                   "J3": np.linalg.cond(solution.J), "L_bar": np.linalg.cond(L_bar)}
     verify_start = time.perf_counter()
-    points = points if points is not None else (DEFAULT_POINTS if blocks.n_parameters == 1 else 9)
     frozen = frozen_grid_check(plant, controller, gamma_design, blocks, points, radius,
                                parameter, performance, measurement, control) if verify else None
     if frozen is not None and not frozen.passed:

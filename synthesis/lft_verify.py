@@ -29,8 +29,12 @@ from .scheduled import ParameterBlocks, ScheduledController
 #: Relative slack between a frozen H∞ norm and γ (norm accuracy 1e-7).
 FROZEN_RTOL = 1e-6
 
-#: Default number of grid points per parameter (the issue asks for ≥ 41 on [-1, 1]).
+#: Default number of grid points for one parameter (the issue asks for ≥ 41 on [-1, 1]).
 DEFAULT_POINTS = 41
+
+#: Default points per parameter with several parameters: the tensor grid has
+#: 9^q points (81 for two), each an H∞ norm computation.
+MULTI_PARAMETER_POINTS = 9
 
 
 @dataclass(frozen=True)
@@ -86,11 +90,17 @@ def frozen_closed_loop(plant: GeneralizedPlant, controller, p, blocks: Parameter
 
 
 def frozen_grid_check(plant: GeneralizedPlant, controller, gamma: float,
-                      blocks: ParameterBlocks, points: int = DEFAULT_POINTS,
+                      blocks: ParameterBlocks, points: int | None = None,
                       radius: float = 1.0, parameter: tuple[str, str] = ("z_r", "w_r"),
                       performance: tuple[str, str] = ("z", "w"), measurement: str = "y",
                       control: str = "u") -> FrozenGridCheck:
-    """Check the closed loop on ``points`` values per parameter over ``[-radius, radius]``."""
+    """Check the closed loop on ``points`` values per parameter over ``[-radius, radius]``.
+
+    ``points`` defaults to :data:`DEFAULT_POINTS` for one parameter and
+    :data:`MULTI_PARAMETER_POINTS` per parameter otherwise.
+    """
+    if points is None:
+        points = DEFAULT_POINTS if blocks.n_parameters == 1 else MULTI_PARAMETER_POINTS
     grid = blocks.grid(points, radius)
     norms, abscissas = [], []
     for p in grid:

@@ -33,9 +33,9 @@ import cvxpy as cp
 import numpy as np
 from scipy.linalg import block_diag
 
-from .errors import SynthesisError
-from .lmi import LMI_MARGIN, SolverStats, commutant_variable, solve
+from .lmi_structure import commutant_variable, spd_power
 from .lti import StateSpace, balanced_coordinates
+from .sdp import SdpFailure, SolveRecord, negative_definite, positive_definite, solve_or_raise
 from .standard_form import scaled_bounded_real_matrix
 
 #: Caps on the norms of P and L, tried in turn (in balanced, preconditioned
@@ -56,13 +56,13 @@ class ScaledAnalysisResult:
         Smallest γ of the scaled bounded-real LMI.
     P, L : ndarray
         The Lyapunov matrix (in the system's own coordinates) and the scaling.
-    stats : SolverStats
+    stats : SolveRecord
     """
 
     gamma: float
     P: np.ndarray
     L: np.ndarray
-    stats: SolverStats
+    stats: SolveRecord
 
 
 class ScaledAnalysis:
@@ -92,12 +92,10 @@ class ScaledAnalysis:
         self.cap = cp.Parameter(nonneg=True, name="cap", value=ANALYSIS_NORM_CAPS[0])
         M = scaled_bounded_real_matrix(self.A, self.B, self.C, self.D, self.P, self.L,
                                        self.gamma, kd)
-        constraints = [M << -LMI_MARGIN * np.eye(M.shape[0]),
-                       self.P >> LMI_MARGIN * np.eye(n_states),
+        constraints = [negative_definite(M), positive_definite(self.P),
                        self.P << self.cap * np.eye(n_states)]
         if kd:
-            constraints += [self.L >> LMI_MARGIN * np.eye(kd),
-                            self.L << self.cap * np.eye(kd)]
+            constraints += [positive_definite(self.L), self.L << self.cap * np.eye(kd)]
         self.problem = cp.Problem(cp.Minimize(self.gamma), constraints)
 
     def solve(self, system: StateSpace, scaling_hint: np.ndarray | None = None,
@@ -124,11 +122,7 @@ class ScaledAnalysis:
             )
         half = np.eye(kd)
         if scaling_hint is not None and kd:
-            evals, evecs = np.linalg.eigh(0.5 * (scaling_hint + scaling_hint.T))
-            if evals.min() <= 0:
-                raise ValueError("scaling_hint must be positive definite; smallest eigenvalue "
-                                 f"{evals.min():.3g}")
-            half = evecs @ np.diag(np.sqrt(evals)) @ evecs.T
+            half = spd_power(scaling_hint, 0.5, "scaling_hint")
         left = block_diag(half, np.eye(p - kd))
         right = block_diag(np.linalg.inv(half), np.eye(m - kd))
         conditioned = StateSpace(system.A, system.B @ right, left @ system.C,
@@ -142,9 +136,9 @@ class ScaledAnalysis:
         for cap in ANALYSIS_NORM_CAPS:
             self.cap.value = cap
             try:
-                stats = solve(self.problem, f"{what} (norms ≤ {cap:g})")
+                stats = solve_or_raise(self.problem, f"{what} (norms ≤ {cap:g})")
                 break
-            except SynthesisError as error:
+            except SdpFailure as error:
                 failure = error
         else:
             raise failure

@@ -65,7 +65,7 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
-from .lmi import null_basis, sym
+from .lmi_structure import null_basis, sym
 from .lti import StateSpace
 from .plant import GeneralizedPlant
 
