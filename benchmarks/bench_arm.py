@@ -1,9 +1,10 @@
 """Arm benchmark: LFT gain-scheduled design time, and the 16 s experiment in Drake vs SciPy.
 
 Run: ``python benchmarks/bench_arm.py``. Targets (issue 5): design ≤ 0.5 s;
-the Drake loop ≥ 50x real time. The SciPy reference integrates the same
-equations (eq. 1 and u = F_l(K, r)(θ_d − θ)) with ``solve_ivp`` (RK45 at the
-Drake integrator's tolerance), piecewise between the reference's jumps.
+the Drake loop ≥ 50x real time; the robust LTI search over scalings ≤ 5 s.
+The SciPy reference integrates the same equations (eq. 1 and
+u = F_l(K, r)(θ_d − θ)) with ``solve_ivp`` (RK45 at the Drake integrator's
+tolerance), piecewise between the reference's jumps.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from hinfblocks.diagrams.arm_loop import INTEGRATOR_ACCURACY, ArmManoeuvre, simu
 from hinfblocks.synthesis.arm_model import ArmParameters, arm_dynamics, scheduling_parameter
 from hinfblocks.synthesis.arm_plant import arm_generalized_plant
 from hinfblocks.synthesis.lft_synthesis import lft_synthesis
+from hinfblocks.synthesis.robust_lti import robust_lti_synthesis
 
 REPEATS = 5
 
@@ -50,6 +52,7 @@ def main() -> None:
         verify_times.append(d.verify_time_s)
     exact_times = [lft_synthesis(arm_generalized_plant(exact=True), (2,), backoff=1.1)
                    .design_time_s for _ in range(REPEATS)]
+    searches = [robust_lti_synthesis(plant, (2,), backoff=1.1).search for _ in range(3)]
     manoeuvre = ArmManoeuvre()
     drake_walls = [simulate_arm(d.controller, manoeuvre).wall_time_s for _ in range(REPEATS)]
     scipy_walls = [scipy_experiment(d.controller, manoeuvre, INTEGRATOR_ACCURACY)
@@ -60,6 +63,8 @@ def main() -> None:
           "  <= 0.5")
     print(f"{'LFT design, exact LFT (Steps 1-5), s':<52}{np.median(exact_times):>12.3f}  <= 0.5")
     print(f"{'frozen-r check, 41 points, s':<52}{np.median(verify_times):>12.3f}")
+    label = f"robust LTI search, {searches[0].evaluations} scalings L, s"
+    print(f"{label:<52}{np.median([s.time_s for s in searches]):>12.3f}  <= 5")
     drake = manoeuvre.duration / np.median(drake_walls)
     scipy = manoeuvre.duration / np.median(scipy_walls)
     print(f"{'Drake diagram, 16 s experiment, x real time':<52}{drake:>12.1f}  >= 50")

@@ -7,7 +7,11 @@ and the LTI baselines. JSON keys (public):
 * ``gamma_optimal``, ``gamma_design``, ``backoff``, ``form`` (``"approximate"``/``"exact"``);
 * ``frozen_worst_norm``, ``frozen_worst_r``, ``frozen_points`` — the worst
   :math:`\\|T_{zw}\\|_\\infty` of the closed loop at frozen r on the grid;
-* ``lti_robust_gamma`` (robust LTI, r unmeasured, D-K over constant scalings),
+* ``lti_robust_gamma`` (robust LTI, r unmeasured, constant scalings: the best
+  γ(L) found by a grid + Nelder–Mead search over L, an upper bound on the
+  robust LTI optimum), ``lti_robust_bound`` (that statement in words),
+  ``lti_robust_scaling`` (the L found), ``lti_robust_scalings_evaluated``,
+  ``lti_robust_grid_scalings``, ``lti_robust_search_time_s``,
   ``lti_robust_gamma_design``, ``lti_robust_frozen_worst_norm``,
   ``lti_nominal_gamma`` (the nominal H∞ optimum at r = 0);
 * ``dc_lower_bound`` (largest over :math:`|r| \\le 1`), ``dc_lower_bound_r0``,
@@ -31,6 +35,7 @@ and the LTI baselines. JSON keys (public):
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,11 +67,16 @@ class ArmDesigns:
 
 
 def design_arm(exact: bool = False, backoff: float = DEFAULT_ARM_BACKOFF,
-               with_lti: bool = True) -> ArmDesigns:
-    """Scheduled design, robust LTI baseline and nominal LTI optimum for the arm."""
+               with_lti: bool = True,
+               progress: Callable[[str], None] | None = None) -> ArmDesigns:
+    """Scheduled design, robust LTI baseline and nominal LTI optimum for the arm.
+
+    ``progress`` receives the robust LTI search's progress lines.
+    """
     plant = arm_generalized_plant(exact=exact)
     scheduled = lft_synthesis(plant, (2,), backoff=backoff)
-    robust = robust_lti_synthesis(plant, (2,), backoff=backoff) if with_lti else None
+    robust = (robust_lti_synthesis(plant, (2,), backoff=backoff, progress=progress)
+              if with_lti else None)
     nominal = hinf_lmi_synthesis(lft_upper(plant, np.zeros((2, 2)))).gamma_optimal \
         if with_lti else float("nan")
     return ArmDesigns(exact, scheduled, robust, nominal)
@@ -84,9 +94,13 @@ def design_summary(designs: ArmDesigns, backoff: float) -> dict:
         "frozen_worst_r": float(d.frozen.worst_parameter[0]),
         "frozen_points": int(len(d.frozen.norms)),
         "lti_robust_gamma": robust.gamma_optimal,
+        "lti_robust_bound": robust.bound_statement(),
+        "lti_robust_scaling": robust.scaling.tolist(),
+        "lti_robust_scalings_evaluated": robust.search.evaluations,
+        "lti_robust_grid_scalings": robust.search.grid_evaluations,
+        "lti_robust_search_time_s": robust.search.time_s,
         "lti_robust_gamma_design": robust.gamma_design,
         "lti_robust_frozen_worst_norm": robust.frozen.worst_norm,
-        "lti_robust_dk_history": list(robust.history),
         "lti_nominal_gamma": designs.nominal_gamma,
         "dc_lower_bound": bound,
         "dc_lower_bound_r": bound_r,
@@ -119,9 +133,9 @@ def format_design(s: dict) -> str:
          f"{s['dc_lower_bound']:.4f} at r = {s['dc_lower_bound_r']:g} "
          f"({s['dc_lower_bound_r0']:.4f} at r = 0)"),
         ("paper's γ", f"{s['paper_gamma']} (below the DC bound: unreachable)"),
-        ("robust LTI γ (r unmeasured, D-K)",
+        ("robust LTI γ (r unmeasured, upper bound)",
          f"{s['lti_robust_gamma']:.5f} ({s['lti_robust_gamma'] / s['gamma_optimal']:.3f}x "
-         "the scheduled γ)"),
+         f"the scheduled γ; best of {s['lti_robust_scalings_evaluated']} scalings L)"),
         ("nominal LTI γ at r = 0", f"{s['lti_nominal_gamma']:.5f}"),
     ]
     width = max(len(label) for label, _ in rows)
@@ -132,6 +146,7 @@ def format_design(s: dict) -> str:
         f"LMI (20) max eigenvalue {s['lmi20_max_eigenvalue']:.3g}",
         f"  cond: X_cl {c['X_cl']:.3g}, L_bar {c['L_bar']:.3g}, Y {c['Y']:.3g}, X {c['X']:.3g}; "
         f"min σ(I - r D_Krr) = {s['controller_well_posedness']:.3f}",
+        f"  robust LTI: {s['lti_robust_bound']}",
     ]
     return "\n".join(lines)
 

@@ -67,8 +67,8 @@ def run(args) -> dict:
     designs = {}
     for exact in (False, True):
         name = "exact" if exact else "approximate"
-        progress(f"designing on the {name} LFT (scheduled + robust LTI by D-K)")
-        designs[name] = design_arm(exact, DEFAULT_ARM_BACKOFF)
+        progress(f"designing on the {name} LFT (scheduled + robust LTI search over L)")
+        designs[name] = design_arm(exact, DEFAULT_ARM_BACKOFF, progress=progress)
     approx = designs["approximate"]
     plant = arm_generalized_plant(exact=False)
     blocks = approx.scheduled.controller.blocks
@@ -89,7 +89,11 @@ def run(args) -> dict:
     robust = approx.robust
     report["lti"] = {
         "robust_gamma": robust.gamma_optimal, "robust_frozen_worst_norm": robust.frozen.worst_norm,
-        "robust_dk_history": list(robust.history), "nominal_gamma_r0": approx.nominal_gamma,
+        "robust_bound": robust.bound_statement(), "robust_scaling": robust.scaling.tolist(),
+        "robust_scalings_evaluated": robust.search.evaluations,
+        "robust_grid_scalings": robust.search.grid_evaluations,
+        "robust_identity_scaling_gamma": robust.search.identity_gamma,
+        "robust_search_time_s": robust.search.time_s, "nominal_gamma_r0": approx.nominal_gamma,
         "ratio_robust_to_scheduled": robust.gamma_optimal / approx.scheduled.gamma_optimal,
     }
     progress("cross-checking the approximate design on the exact plant")
@@ -191,8 +195,14 @@ def format_report(r: dict) -> str:
         "",
         "## Scheduled against LTI",
         "",
-        f"- Robust LTI (r unmeasured, constant scalings, D-K from L = I, local optimum): "
-        f"γ = {lti['robust_gamma']:.4f}; worst frozen norm {lti['robust_frozen_worst_norm']:.4f}.",
+        f"- Robust LTI (r unmeasured, one LTI controller, constant scaling L on the parameter "
+        f"channel): {lti['robust_bound']}. L found: "
+        f"{np.round(lti['robust_scaling'], 4).tolist()} (γ at L = I: "
+        f"{lti['robust_identity_scaling_gamma']:.2f}; the overall size of L matters, so the "
+        f"search is over all 3 entries). Worst frozen norm "
+        f"{lti['robust_frozen_worst_norm']:.4f}. The robust LTI optimum lies between the "
+        f"scheduled γ_opt {g['ours_optimal']:.4f} (an LTI controller is a scheduled one that "
+        f"ignores r) and this value.",
         f"- Scheduled γ_opt is **{100 * (1 - 1 / lti['ratio_robust_to_scheduled']):.0f}% lower** "
         f"(robust LTI / scheduled = {lti['ratio_robust_to_scheduled']:.3f}).",
         f"- Nominal LTI optimum at r = 0 (no robustness): {lti['nominal_gamma_r0']:.4f}.",

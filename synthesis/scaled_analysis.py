@@ -19,7 +19,7 @@ Yu & Chen's Lemma 1 in the form with weight 1 on the parameter channel). It
 bounds :math:`\\|F_u(G, \\Delta(t))\\|` for every parameter trajectory in the
 range, so :math:`\\gamma_a` of the closed loop of the augmented plant with a
 rebuilt LFT controller is a second, independent formulation of the optimal γ
-(it cannot be below it), and it is the D-step of the robust LTI design.
+(it cannot be below it).
 
 The problem is compiled once per shape with the closed-loop matrices as cvxpy
 Parameters (DPP), so re-solving it costs only the solver time.

@@ -10,8 +10,8 @@ from hinfblocks.diagrams.arm_loop import ArmManoeuvre, simulate_arm, sweep_manoe
 from hinfblocks.diagrams.arm_metrics import joint_metrics
 from hinfblocks.synthesis.arm_model import ArmParameters, arm_dynamics, scheduling_parameter
 from hinfblocks.synthesis.arm_plant import arm_generalized_plant
+from hinfblocks.synthesis.hinf_lmi import hinf_lmi_synthesis
 from hinfblocks.synthesis.lft_synthesis import lft_synthesis
-from hinfblocks.synthesis.robust_lti import robust_lti_synthesis
 
 
 @pytest.fixture(scope="module")
@@ -70,8 +70,10 @@ def test_paper_manoeuvre_keeps_r_near_one_and_sweep_covers_the_range(design):
     assert np.isfinite(run.joints[0].rms_error) and run.joints[0].max_abs_torque > 0
 
 
-def test_lti_controller_runs_through_a_linear_system(design):
-    robust = robust_lti_synthesis(arm_generalized_plant(), (2,), max_iterations=3)
+def test_lti_controller_runs_through_a_linear_system():
+    """A constant-scaled LTI design at (about) the scaling the robust search finds."""
+    robust = hinf_lmi_synthesis(arm_generalized_plant(), scaled=("z_r", "w_r"),
+                                scaling=np.diag([0.0857, 0.292]), backoff=1.1)
     run = simulate_arm(robust.controller, ArmManoeuvre(duration=4.0))
     assert run.controller_kind == "lti"
     assert np.all(np.isfinite(run.angles))

@@ -2,16 +2,36 @@
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import io
 import json
 
 import numpy as np
 import pytest
 
+from hinfblocks.cli import arm_design
 from hinfblocks.cli.main import main
 from hinfblocks.synthesis.arm_plant import arm_generalized_plant
 from hinfblocks.synthesis.lti import StateSpace
 from hinfblocks.synthesis.norms import hinf_norm
 from hinfblocks.synthesis.plant import lft_lower, lft_upper
+
+
+@pytest.fixture(scope="module", autouse=True)
+def shared_designs():
+    """The commands run end to end, but each (exact, backoff) is designed once per module:
+    ``design_arm`` (scheduled design, robust LTI search, nominal optimum) is memoized."""
+    original = arm_design.design_arm
+    cached = functools.cache(lambda exact, backoff: original(exact, backoff))
+
+    def design_arm(exact=False, backoff=arm_design.DEFAULT_ARM_BACKOFF, with_lti=True,
+                   progress=None):
+        return cached(exact, backoff)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(arm_design, "design_arm", design_arm)
+        yield
 
 
 def run_json(capsys, argv):
@@ -20,9 +40,7 @@ def run_json(capsys, argv):
 
 
 @pytest.fixture(scope="module")
-def design_json():
-    import contextlib
-    import io
+def design_json(shared_designs):
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         assert main(["arm", "design", "--json"]) == 0
@@ -52,6 +70,11 @@ def test_design_json_keys_and_values(design_json):
     assert s["gamma_optimal"] < s["lti_robust_gamma"]
     assert s["frozen_points"] >= 41
     assert s["controller"]["n_r"] == 2
+    # The robust LTI baseline is stated as what it is: a search's upper bound.
+    assert "upper bound" in s["lti_robust_bound"]
+    assert s["lti_robust_scalings_evaluated"] > s["lti_robust_grid_scalings"] > 0
+    L = np.asarray(s["lti_robust_scaling"])
+    assert L.shape == (2, 2) and np.linalg.eigvalsh(L).min() > 0
 
 
 def test_controller_rebuilt_from_json_meets_the_bound(design_json):
@@ -64,6 +87,14 @@ def test_controller_rebuilt_from_json_meets_the_bound(design_json):
 
 
 def test_design_table_mentions_the_papers_gamma(capsys):
+    assert main(["arm", "design"]) == 0
+    text = capsys.readouterr().out
+    assert "approximate LFT" in text and "1.0324" in text and "robust LTI" in text
+    assert "upper bound" in text
+
+
+@pytest.mark.slow
+def test_exact_design_table(capsys):
     assert main(["arm", "design", "--exact"]) == 0
     text = capsys.readouterr().out
     assert "exact LFT" in text and "1.0324" in text and "robust LTI" in text

@@ -16,8 +16,7 @@ from hinfblocks.synthesis.lft_synthesis import (
     lft_synthesis,
 )
 from hinfblocks.synthesis.lft_verify import frozen_closed_loop, frozen_grid_check
-from hinfblocks.synthesis.plant import GeneralizedPlant, lft_lower, lft_upper
-from hinfblocks.synthesis.robust_lti import robust_lti_synthesis
+from hinfblocks.synthesis.plant import GeneralizedPlant, lft_upper
 from hinfblocks.synthesis.scaled_analysis import scaled_analysis_gamma
 from hinfblocks.synthesis.scheduled import ParameterBlocks
 
@@ -158,18 +157,6 @@ def test_frozen_controller_equals_the_lft_of_k(design):
         for s in (0.3j, 2.0j, 1.0 + 1.0j):
             np.testing.assert_allclose(ours.evaluate(s), reference.evaluate(s), rtol=1e-9,
                                        atol=1e-9)
-
-
-def test_scheduled_gamma_is_below_the_robust_lti_gamma(approx_plant, design):
-    robust = robust_lti_synthesis(approx_plant, (2,))
-    assert robust.frozen.passed
-    # D-K never increases γ, and it improves on the starting scaling L = I.
-    assert robust.history[-1] <= robust.history[0]
-    assert design.gamma_optimal < robust.gamma_optimal
-    assert robust.gamma_optimal / design.gamma_optimal > 1.3
-    # The robust LTI controller ignores r: its frozen closed loops are those of one K.
-    loop = lft_lower(lft_upper(approx_plant, np.eye(2)), robust.controller).system
-    assert loop.is_stable()
 
 
 def test_exact_lft_design_runs_and_checks():

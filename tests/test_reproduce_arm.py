@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from hinfblocks.cli.main import main
 
 
+@pytest.mark.slow
 def test_reproduce_arm_writes_the_report(tmp_path, capsys):
+    """The whole report (about 11 s): two LFTs x (scheduled design + robust LTI search), the
+    paper's form by bisection, four back-offs, four 16 s simulations, two figures."""
     assert main(["reproduce", "arm", "--out", str(tmp_path), "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
     saved = json.loads((tmp_path / "arm_report.json").read_text())
@@ -19,6 +24,8 @@ def test_reproduce_arm_writes_the_report(tmp_path, capsys):
     assert g["paper"] < g["dc_lower_bound_by_r"]["0"]
     assert g["paper_form_certified_radius"] < 0.1
     assert saved["lti"]["ratio_robust_to_scheduled"] > 1.0
+    assert saved["lti"]["robust_scalings_evaluated"] > saved["lti"]["robust_grid_scalings"]
+    assert "upper bound" in saved["lti"]["robust_bound"]
     sweep = saved["simulation"]["sweep"]
     assert sweep["lpv"]["r_range"][0] < -0.99 and sweep["lpv"]["r_range"][1] > 0.99
     paper = saved["simulation"]["paper"]
