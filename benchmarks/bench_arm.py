@@ -12,11 +12,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from hinfblocks.diagrams.arm_loop import INTEGRATOR_ACCURACY, ArmManoeuvre, simulate_arm
-from hinfblocks.synthesis.arm_model import ArmParameters, arm_dynamics, scheduling_parameter
 from hinfblocks.synthesis.arm_plant import arm_generalized_plant
+from hinfblocks.synthesis.arm_simulation import simulate_loop
 from hinfblocks.synthesis.lft_synthesis import lft_synthesis
 from hinfblocks.synthesis.robust_lti import robust_lti_synthesis
 
@@ -25,21 +24,10 @@ REPEATS = 5
 
 def scipy_experiment(controller, manoeuvre: ArmManoeuvre, rtol: float) -> float:
     """Wall time of the same closed loop with ``solve_ivp``."""
-    params = ArmParameters()
-
-    def rhs(t, state):
-        x, xk = state[:4], state[4:]
-        y = np.array([manoeuvre.joint1(t), manoeuvre.joint2(t)]) - x[:2]
-        K = controller.frozen(scheduling_parameter(x[0], x[1]))
-        u = K.C @ xk + K.D @ y
-        return np.concatenate([arm_dynamics(x, u, params), K.A @ xk + K.B @ y])
-
-    state = np.concatenate([manoeuvre.initial_state, np.zeros(controller.n_states)])
-    edges = [0.0, *manoeuvre.switch_times(), manoeuvre.duration]
     start = time.perf_counter()
-    for t0, t1 in zip(edges[:-1], edges[1:], strict=True):
-        # Evaluate the reference inside the piece (the square wave jumps at its ends).
-        state = solve_ivp(rhs, (t0 + 1e-12, t1 - 1e-12), state, rtol=rtol, atol=rtol).y[:, -1]
+    simulate_loop(controller, lambda t: [manoeuvre.joint1(t), manoeuvre.joint2(t)],
+                  manoeuvre.switch_times(), manoeuvre.duration, manoeuvre.initial_state,
+                  rtol=rtol, atol=rtol)
     return time.perf_counter() - start
 
 

@@ -6,7 +6,9 @@ Writes ``arm_report.md``, ``arm_report.json``, ``arm_fig4_paper.png`` and
 form and what it certifies), ``lti`` (robust and nominal LTI γ, ratio),
 ``simulation`` (per manoeuvre and controller: metrics and r range),
 ``exact_vs_approximate``, ``backoff_conditioning``, ``slow_poles``,
-``paper_typos``, ``settings``.
+``sweep_velocity_terms`` (per controller: joint RMS from Drake, from SciPy with and without
+the velocity terms h of eq. (1), the joint-1 error h causes and its cross term, h₁'s size,
+the frozen torque sensitivity at r = 0), ``paper_typos``, ``settings``.
 """
 
 from __future__ import annotations
@@ -22,8 +24,12 @@ from ..diagrams.arm_loop import ArmManoeuvre, simulate_arm, sweep_manoeuvre
 from ..synthesis.arm_bounds import dc_lower_bound, dc_lower_bound_over_range
 from ..synthesis.arm_model import ArmParameters
 from ..synthesis.arm_plant import arm_generalized_plant
+from ..synthesis.arm_simulation import simulate_loop
 from ..synthesis.lft_synthesis import lft_synthesis
 from ..synthesis.lft_verify import frozen_closed_loop, frozen_grid_check
+from ..synthesis.lti import StateSpace
+from ..synthesis.plant import lft_upper
+from ..synthesis.scheduled import ScheduledController
 from .arm_design import DEFAULT_ARM_BACKOFF, PAPER_GAMMA, design_arm, joint_table
 from .arm_plots import plot_arm_runs
 
@@ -32,6 +38,13 @@ BACKOFFS = (1.001, 1.01, 1.05, 1.1)
 
 #: Frozen r at which the closed-loop poles are listed.
 POLE_R = (-1.0, 0.0, 1.0)
+
+#: Samples of the SciPy runs of the velocity-term study (5 ms apart over 16 s).
+VELOCITY_SAMPLES = 3201
+
+#: Frequencies (rad/s) of the torque-sensitivity comparison: DC, and the band of
+#: h₁ = -b θ̇₂² sin(θ2 − θ1) on the sweep (θ̇₂ varies at 2π/16 and 2π/8 rad/s).
+SENSITIVITY_OMEGAS = (0.0, 0.5)
 
 PAPER_TYPOS = [
     "(9): the bottom row of K(s) should read [D_Kr1 D_Krr] (printed [D_K1 D_K1r]).",
@@ -50,10 +63,57 @@ def progress(message: str):
     print(f"[reproduce arm] {message}", file=sys.stderr, flush=True)
 
 
-def _poles(plant, controller, blocks, r) -> list:
-    loop = frozen_closed_loop(plant, controller, r, blocks)
-    poles = loop.poles()
-    return [float(poles.real.max()), [complex(p) for p in poles[:3]]]
+def _spectral_abscissa(plant, controller, blocks, r) -> float:
+    return float(frozen_closed_loop(plant, controller, r, blocks).spectral_abscissa())
+
+
+def _torque_sensitivity(plant, controller, r: float, omegas) -> list[float]:
+    """:math:`|\\theta_1 / d_1|(j\\omega)` (rad per N·m) of the loop frozen at r, for a torque
+    disturbance :math:`d_1` added to :math:`\\tau_1` (an unmodelled torque such as h₁)."""
+    frozen = lft_upper(plant, r * np.eye(plant.size("w_r")))
+    K = controller.frozen(r) if isinstance(controller, ScheduledController) else controller
+    A, Bu, Cy, n = frozen.A, frozen.B("u"), frozen.C("y"), frozen.n_states
+    loop = StateSpace(np.block([[A + Bu @ K.D @ Cy, Bu @ K.C], [K.B @ Cy, K.A]]),
+                      np.vstack([Bu[:, :1], np.zeros((K.n_states, 1))]),
+                      np.hstack([np.eye(1, n), np.zeros((1, K.n_states))]), np.zeros((1, 1)))
+    return [float(abs(loop.evaluate(1j * w)[0, 0])) for w in omegas]
+
+
+def _velocity_term_evidence(plant, controllers: dict, manoeuvre, drake_runs: dict) -> dict:
+    """Joint-1 error of each controller on ``manoeuvre`` with and without the velocity terms h
+    of eq. (1) (SciPy, :func:`simulate_loop`), its split into the part h causes and the rest,
+    and the frozen torque sensitivity at r = 0 (where |sin(θ2 − θ1)| = 1)."""
+    t = np.linspace(0.0, manoeuvre.duration, VELOCITY_SAMPLES)
+    args = (lambda ti: [manoeuvre.joint1(ti), manoeuvre.joint2(ti)], manoeuvre.switch_times(),
+            manoeuvre.duration, manoeuvre.initial_state)
+    b = ArmParameters().b
+    out = {}
+    for kind, controller in controllers.items():
+        full = simulate_loop(controller, *args, t_eval=t, rtol=1e-8, atol=1e-10)
+        plain = simulate_loop(controller, *args, velocity_terms=False, t_eval=t, rtol=1e-8,
+                              atol=1e-10)
+        own, caused = plain.error[:, 0], full.error[:, 0] - plain.error[:, 0]
+        x = full.arm_state
+        h1 = -b * x[:, 3] ** 2 * np.sin(x[:, 1] - x[:, 0])
+        r_sim = np.cos(x[:, 1] - x[:, 0])
+        out[kind] = {
+            "rms_drake": [j.rms_error for j in drake_runs[kind].joints],
+            "max_abs_torque_Nm": [j.max_abs_torque for j in drake_runs[kind].joints],
+            "rms_scipy": full.rms_error().tolist(),
+            "rms_without_velocity_terms": plain.rms_error().tolist(),
+            "joint1_rms_error_caused_by_h": float(np.sqrt(np.trapezoid(caused**2, t) / t[-1])),
+            "joint1_cross_term_rad2": float(2 * np.trapezoid(own * caused, t) / t[-1]),
+            "h1_rms_Nm": float(np.sqrt(np.trapezoid(h1**2, t) / t[-1])),
+            "h1_max_Nm": float(np.abs(h1).max()),
+            "h1_peak_time_s": float(t[np.argmax(np.abs(h1))]),
+            "h1_peak_r": float(np.cos(np.subtract(*x[np.argmax(np.abs(h1)), [1, 0]]))),
+            "h1_rms_over_r_abs_below_half_Nm": float(np.sqrt(np.mean(h1[np.abs(r_sim) < 0.5]**2))),
+            "h1_rms_over_r_abs_above_half_Nm": float(np.sqrt(np.mean(h1[np.abs(r_sim) >= 0.5]**2))),
+            "torque_sensitivity_r0": dict(zip(
+                [f"{w:g} rad/s" for w in SENSITIVITY_OMEGAS],
+                _torque_sensitivity(plant, controller, 0.0, SENSITIVITY_OMEGAS), strict=True)),
+        }
+    return out
 
 
 def run(args) -> dict:
@@ -120,7 +180,7 @@ def run(args) -> dict:
              "lmi20_max_eigenvalue": d.lmi20_max_eigenvalue, **{f"cond_{k}": v for k, v in
                                                                 d.condition_numbers.items()}})
     report["slow_poles"] = {
-        f"{kind}, r = {r:g}": _poles(plant, controller, blocks, r)[0]
+        f"{kind}, r = {r:g}": _spectral_abscissa(plant, controller, blocks, r)
         for kind, controller in (("scheduled", approx.scheduled.controller),
                                  ("robust LTI", robust.controller)) for r in POLE_R}
     report["simulation"] = {}
@@ -139,6 +199,11 @@ def run(args) -> dict:
             {"LFT gain-scheduled": runs["lpv"], "robust LTI": runs["lti"]},
             out / f"arm_fig4_{manoeuvre.name}.png",
             f"Arm, {manoeuvre.name} manoeuvre: LFT gain-scheduled vs robust LTI H∞"))
+        if manoeuvre.name == "sweep":
+            progress("sweep: SciPy with and without the velocity terms h of eq. (1)")
+            report["sweep_velocity_terms"] = _velocity_term_evidence(
+                plant, {"lpv": approx.scheduled.controller, "lti": robust.controller},
+                manoeuvre, runs)
     report["figures"] = figures
     report["paper_typos"] = PAPER_TYPOS
     report["elapsed_s"] = time.perf_counter() - start
@@ -160,6 +225,44 @@ def _verdict_sweep(sim: dict) -> str:
                 f"(RMS error changes {-gains[0]:+.0f}%, {-gains[1]:+.0f}%)")
     return (f"mixed: RMS error {gains[0]:+.0f}% (joint 1), {gains[1]:+.0f}% (joint 2) lower with "
             "scheduling")
+
+
+def _velocity_paragraph(v: dict) -> str:
+    lpv, lti = v["lpv"], v["lti"]
+    sens_lpv, sens_lti = (list(x["torque_sensitivity_r0"].values()) for x in (lpv, lti))
+    plain = [lpv["rms_without_velocity_terms"], lti["rms_without_velocity_terms"]]
+
+    def word(ours, theirs):
+        return "better" if ours < theirs else "worse"
+
+    anti = lti["joint1_cross_term_rad2"] < min(0.0, lpv["joint1_cross_term_rad2"])
+    return (
+        "Why joint 1 differs here (investigated). The loop is not at fault: a SciPy "
+        "integration of the same equations gives joint-1 RMS "
+        f"{lpv['rms_scipy'][0]:.4f} (LPV) and {lti['rms_scipy'][0]:.4f} (LTI) against Drake's "
+        f"{lpv['rms_drake'][0]:.4f} and {lti['rms_drake'][0]:.4f}, and the block is tested "
+        "against F_l(K, r) to 1e-12. What the LPV model leaves out is the velocity term "
+        f"h₁ = −b θ̇₂² sin(θ2 − θ1) of eq. (1): on the sweep it reaches {lpv['h1_max_Nm']:.2f} "
+        f"N·m at t = {lpv['h1_peak_time_s']:.1f} s (r = {lpv['h1_peak_r']:.2f}), RMS "
+        f"{lpv['h1_rms_Nm']:.2f} overall, {lpv['h1_rms_over_r_abs_below_half_Nm']:.2f} while "
+        f"|r| < 0.5 and {lpv['h1_rms_over_r_abs_above_half_Nm']:.2f} while |r| ≥ 0.5 (peak "
+        f"control torque {max(lpv['max_abs_torque_Nm']):.2f} N·m). "
+        f"Without h the scheduled controller tracks joint 1 {word(plain[0][0], plain[1][0])}: "
+        f"RMS {plain[0][0]:.4f} vs {plain[1][0]:.4f}. The joint-1 error h causes is "
+        f"{lpv['joint1_rms_error_caused_by_h']:.3f} (LPV) vs "
+        f"{lti['joint1_rms_error_caused_by_h']:.3f} rad RMS (frozen torque sensitivity "
+        f"|θ1/τ1| at r = 0: {sens_lpv[0]:.2f} vs {sens_lti[0]:.2f} rad/(N·m) at DC, "
+        f"{sens_lpv[1]:.2f} vs {sens_lti[1]:.2f} at 0.5 rad/s — no integral action in either "
+        "loop, both slow); its cross term with the rest of the error is "
+        f"{lpv['joint1_cross_term_rad2']:+.3f} (LPV) and {lti['joint1_cross_term_rad2']:+.3f} "
+        "rad² (LTI)"
+        + (", i.e. for the LTI loop h happens to cancel part of the tracking error. "
+           if anti else ". ")
+        + f"Joint 2 without h: {plain[0][1]:.3f} (LPV) vs {plain[1][1]:.3f} rad "
+        f"({word(plain[0][1], plain[1][1])} with scheduling). The H∞ criterion weights θ, θ̇ "
+        "and τ, not tracking (the reference is not an input of the design), so a lower γ need "
+        "not mean better tracking."
+    )
 
 
 def format_report(r: dict) -> str:
@@ -220,6 +323,8 @@ def format_report(r: dict) -> str:
                       f"{s['r_range'][1]:.3f}], {s['realtime_factor']:.0f}x real time", "",
                       "```", joint_table(s["joints"]), "```", ""]
         lines += [f"Finding: {_verdict_sweep(sim)}.", ""]
+        if name == "sweep" and "sweep_velocity_terms" in r:
+            lines += [_velocity_paragraph(r["sweep_velocity_terms"]), ""]
     lines += [
         "## Exact against approximate LFT (M_e ≈ ac)",
         "",

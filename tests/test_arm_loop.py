@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 from hinfblocks.diagrams.arm_loop import ArmManoeuvre, simulate_arm, sweep_manoeuvre
 from hinfblocks.diagrams.arm_metrics import joint_metrics
-from hinfblocks.synthesis.arm_model import ArmParameters, arm_dynamics, scheduling_parameter
 from hinfblocks.synthesis.arm_plant import arm_generalized_plant
+from hinfblocks.synthesis.arm_simulation import simulate_loop
 from hinfblocks.synthesis.hinf_lmi import hinf_lmi_synthesis
 from hinfblocks.synthesis.lft_synthesis import lft_synthesis
 
@@ -20,31 +19,12 @@ def design():
 
 
 def scipy_run(controller, manoeuvre, t_eval):
-    """The same loop written out by hand: arm eq. (1) and u = F_l(K, r)(θ_d − θ)."""
-    params = ArmParameters()
-    n = controller.n_states
-    switches = list(manoeuvre.switch_times())
-
-    def rhs(t, state):
-        x, xk = state[:4], state[4:]
-        theta_d = np.array([manoeuvre.joint1(t), manoeuvre.joint2(t)])
-        y = theta_d - x[:2]
-        K = controller.frozen(scheduling_parameter(x[0], x[1]))
-        u = K.C @ xk + K.D @ y
-        return np.concatenate([arm_dynamics(x, u, params), K.A @ xk + K.B @ y])
-
-    state = np.concatenate([manoeuvre.initial_state, np.zeros(n)])
-    edges = [0.0] + switches + [manoeuvre.duration]
-    out = []
-    for start, end in zip(edges[:-1], edges[1:], strict=True):
-        mask = (t_eval >= start) & (t_eval <= end)
-        # Integrate piece by piece so the solver never steps across a reference jump.
-        sol = solve_ivp(rhs, (start, end), state, t_eval=t_eval[mask], rtol=1e-10, atol=1e-10,
-                        method="DOP853", first_step=1e-4)
-        out.append(sol.y[:2].T)
-        state = solve_ivp(rhs, (start, end), state, rtol=1e-10, atol=1e-10,
-                          method="DOP853").y[:, -1]
-    return np.vstack(out)
+    """The same loop integrated by SciPy: arm eq. (1) and u = F_l(K, r)(θ_d − θ)."""
+    run = simulate_loop(controller, lambda t: [manoeuvre.joint1(t), manoeuvre.joint2(t)],
+                        manoeuvre.switch_times(), manoeuvre.duration, manoeuvre.initial_state,
+                        t_eval=t_eval, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(run.time, t_eval)
+    return run.arm_state[:, :2]
 
 
 def test_drake_loop_matches_solve_ivp(design):
@@ -77,6 +57,44 @@ def test_lti_controller_runs_through_a_linear_system():
     run = simulate_arm(robust.controller, ArmManoeuvre(duration=4.0))
     assert run.controller_kind == "lti"
     assert np.all(np.isfinite(run.angles))
+
+
+def test_scipy_loop_matches_the_exact_linear_solution():
+    """With b = 0 the arm is two double integrators θ̈ = diag(1/a, 1/c) τ, so with an LTI
+    controller and piecewise-constant references the loop has a closed-form solution (a matrix
+    exponential per piece); the velocity terms vanish too, so both settings must give it."""
+    from scipy.linalg import expm
+
+    from hinfblocks.synthesis.arm_model import ArmParameters
+
+    params = ArmParameters(b=0.0)
+    K = hinf_lmi_synthesis(arm_generalized_plant(), scaled=("z_r", "w_r"),
+                           scaling=np.diag([0.0857, 0.292]), backoff=1.1).controller
+    manoeuvre = ArmManoeuvre(duration=6.0, joint2_amplitude=0.0)
+    Bu = np.vstack([np.zeros((2, 2)), np.diag([1 / params.a, 1 / params.c])])
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [np.zeros((2, 4))]])
+    C = np.hstack([np.eye(2), np.zeros((2, 2))])
+    # State [x; x_K], input θ_d: u = C_K x_K + D_K (θ_d − C x).
+    Acl = np.block([[A - Bu @ K.D @ C, Bu @ K.C], [-K.B @ C, K.A]])
+    Bcl = np.vstack([Bu @ K.D, K.B])
+    M = np.block([[Acl, Bcl], [np.zeros((2, Acl.shape[0] + 2))]])
+    t = np.array([0.7, 2.2, 3.9, 5.5])
+    state = np.concatenate([manoeuvre.initial_state, np.zeros(K.n_states)])
+    edges, exact, now = [0.0, *manoeuvre.switch_times()], [], 0.0
+    for ti in t:
+        for edge in [e for e in edges if now < e < ti]:
+            level = [manoeuvre.joint1(now), manoeuvre.joint2(now)]
+            state = (expm(M * (edge - now)) @ np.concatenate([state, level]))[:-2]
+            now = edge
+        level = [manoeuvre.joint1(now), manoeuvre.joint2(now)]
+        state = (expm(M * (ti - now)) @ np.concatenate([state, level]))[:-2]
+        now = ti
+        exact.append(state[:2])
+    for velocity_terms in (True, False):
+        run = simulate_loop(K, lambda s: [manoeuvre.joint1(s), manoeuvre.joint2(s)],
+                            manoeuvre.switch_times(), manoeuvre.duration,
+                            manoeuvre.initial_state, params, velocity_terms, t_eval=t)
+        np.testing.assert_allclose(run.arm_state[:, :2], exact, atol=1e-6)
 
 
 def test_metrics_of_a_first_order_step():

@@ -32,5 +32,13 @@ def test_reproduce_arm_writes_the_report(tmp_path, capsys):
     assert paper["reference_r_range"][0] > 0.87
     conditioning = saved["backoff_conditioning"]
     assert conditioning[0]["cond_X_cl"] > conditioning[-1]["cond_X_cl"]
+    # The sweep investigation: SciPy agrees with Drake, and the velocity terms h are measured.
+    velocity = saved["sweep_velocity_terms"]
+    for kind in ("lpv", "lti"):
+        v = velocity[kind]
+        assert abs(v["rms_scipy"][0] - v["rms_drake"][0]) < 1e-3
+        assert v["h1_max_Nm"] > v["h1_rms_Nm"] > 0
+        assert v["joint1_rms_error_caused_by_h"] > 0
     report = (tmp_path / "arm_report.md").read_text()
     assert "unreachable" in report and "Finding:" in report
+    assert "Why joint 1 differs here" in report
