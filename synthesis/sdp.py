@@ -154,10 +154,12 @@ def solve(problem: cp.Problem, stats: SolverStats | None = None, fallback: bool 
     skips SCS: for the heuristic's steps, where a failed step just moves on
     (relaxes γ) and a 5000-iteration SCS run would cost 100x the Clarabel solve.
     """
-    status, solver_time, wall, _ = _run(problem, cp.CLARABEL, **clarabel_options())
+    status, solver_time, wall, raw_status = _run(problem, cp.CLARABEL, **clarabel_options())
     if stats is not None:
         stats.record(status, solver_time, wall)
-    if not fallback or status != FAILED or problem.status in _CERTIFIED_FAILURES:
+    # raw_status is None after a solver error: problem.status would still hold the previous
+    # solve's status, so only this solve's own status may skip the fall-back.
+    if not fallback or status != FAILED or raw_status in _CERTIFIED_FAILURES:
         return status
     retry, solver_time, wall, _ = _run(problem, cp.SCS, eps=SCS_TOLERANCE,
                                     max_iters=SCS_MAX_ITERATIONS)
