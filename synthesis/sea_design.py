@@ -12,13 +12,15 @@ import numpy as np
 
 from .gkyp import FrequencyRange
 from .sea_model import BAND_HZ, SeaParameters
-from .sea_plant import sea_generalized_plant
+from .sea_plant import PORT_EFFORT, sea_generalized_plant
 from .sof import full_frequency_synthesis, paper_synthesis
-from .sof_problem import DecayMargin, GainBound, SofProblem
+from .sof_problem import DecayMargin, GainBound, PassivityBound, SofProblem
 from .sof_refine import refined_synthesis
 from .sof_verify import SofResult
 
 METHODS = ("paper", "refined", "full-frequency")
+#: Where a passive design's port must be passive: the interaction band or all frequencies.
+PASSIVE_BANDS = ("band", "all")
 #: Default decay margin on the SEA loop poles, rad/s (the "Must show" value).
 DEFAULT_DECAY = 0.5
 
@@ -27,16 +29,26 @@ TABLE1_GAMMA = {0.1: 0.143, 0.2: 0.132, 0.3: 0.120, 0.4: 0.108, 0.5: 0.094, 0.6:
                 0.7: 0.066, 0.8: 0.050, 0.9: 0.030, 1.0: 0.001}
 
 
-def sea_problem(stiffness_ratio: float, *, band_hz: float = BAND_HZ, decay: float = DEFAULT_DECAY,
-                gamma: float | None = None, effort_bound: float | None = None,
-                waterbed_bound: float | None = None, waterbed_hz: float | None = None,
-                params: SeaParameters | None = None) -> SofProblem:
+def sea_problem(stiffness_ratio: float | None, *, band_hz: float = BAND_HZ,
+                decay: float = DEFAULT_DECAY, gamma: float | None = None,
+                effort_bound: float | None = None, waterbed_bound: float | None = None,
+                waterbed_hz: float | None = None, params: SeaParameters | None = None,
+                desired_stiffness: float | None = None,
+                passive: str | None = None) -> SofProblem:
     """The SEA stiffness-rendering problem for :math:`Z_d = R K_s`.
 
     Parameters
     ----------
-    stiffness_ratio : float
-        :math:`R = Z_d / K_s` (>= 0).
+    stiffness_ratio : float or None
+        :math:`R = Z_d / K_s` (>= 0), with :math:`K_s` of ``params``.
+    desired_stiffness : float, optional
+        :math:`K_d` in N·m/rad instead of ``stiffness_ratio`` (for a perturbed
+        plant, whose spring is not the nominal one, :math:`K_d` stays put).
+    passive : {None, "band", "all"}
+        Require the rendered port to be passive (:math:`\\hat Z = Z/s`
+        positive real) on the interaction band or at all frequencies
+        (:class:`~hinfblocks.synthesis.sof_problem.PassivityBound` on
+        ``w -> port_effort``; the plant then carries that output).
     band_hz : float
         Interaction band :math:`\\omega_l / 2\\pi` in Hz (5 Hz in the paper).
     decay : float
@@ -52,7 +64,10 @@ def sea_problem(stiffness_ratio: float, *, band_hz: float = BAND_HZ, decay: floa
     """
     if not (np.isfinite(band_hz) and band_hz > 0):
         raise ValueError(f"band_hz must be a positive finite frequency in Hz; got {band_hz}")
-    plant = sea_generalized_plant(stiffness_ratio=stiffness_ratio, params=params)
+    if passive not in (None, *PASSIVE_BANDS):
+        raise ValueError(f"passive must be None or one of {PASSIVE_BANDS}; got {passive!r}")
+    plant = sea_generalized_plant(desired_stiffness, stiffness_ratio=stiffness_ratio,
+                                  params=params, port=passive is not None)
     omega_l = 2 * np.pi * band_hz
     objective = GainBound("e_tilde", "w", FrequencyRange.low(omega_l), gamma, "gamma_e")
     constraints = []
@@ -65,7 +80,11 @@ def sea_problem(stiffness_ratio: float, *, band_hz: float = BAND_HZ, decay: floa
     if waterbed_bound is not None:
         constraints.append(GainBound("e_out", "w", FrequencyRange.high(2 * np.pi * waterbed_hz),
                                      waterbed_bound, "gamma_we_high"))
-    return SofProblem(plant, objective, tuple(constraints), DecayMargin(decay))
+    ports = ()
+    if passive is not None:
+        rng = FrequencyRange.low(omega_l) if passive == "band" else FrequencyRange.full()
+        ports = (PassivityBound(PORT_EFFORT, "w", rng, f"passive_{passive}"),)
+    return SofProblem(plant, objective, tuple(constraints), DecayMargin(decay), passivity=ports)
 
 
 def design(problem: SofProblem, method: str = "refined", gamma: float | None = None) -> SofResult:

@@ -22,10 +22,13 @@ error :math:`e = \\tau_d - \\tau_h = -K_d\\varphi_h - \\tau_h` (N·m), i.e. eq. 
     \\qquad W_e(s) = \\frac{s + 60}{s + 0.3}.
 
 Signal groups (by name): inputs ``"w"`` (1) and ``"u"`` (1); performance
-outputs ``"e_tilde"`` (1), ``"u_out"`` (1) and ``"e_out"`` (1, the unweighted
-error, used for the high-frequency water-bed bound on :math:`T_{we}`); the
-measurement ``"y"`` (2) = :math:`[\\tau_h, e]`. The paper's
-:math:`z = [\\tilde e, u]` is :data:`Z_SIGNALS`.
+outputs ``"e_tilde"`` (1), ``"u_out"`` (1), ``"e_out"`` (1, the unweighted
+error, used for the high-frequency water-bed bound on :math:`T_{we}`) and
+``"port_effort"`` (1, only with ``port=True``: :math:`-\\tau_h`, so that the
+closed loop's ``w -> port_effort`` is the rendered impedance
+:math:`Z = \\tau_h/(-\\varphi_h)` of eq. (1), the port of a passivity bound); the
+measurement ``"y"`` (2) = :math:`[\\tau_h, e]`. The paper's :math:`z = [\\tilde e, u]` is
+:data:`Z_SIGNALS`.
 
 The realization is balanced (equal, diagonal Gramians of the whole plant), so
 that LMI variables are well scaled; the state has no physical labels then.
@@ -53,6 +56,8 @@ Z_SIGNALS = ("e_tilde", "u_out")
 #: Signal group sizes of :func:`sea_generalized_plant`.
 INPUTS = (("w", 1), ("u", 1))
 OUTPUTS = (("e_tilde", 1), ("u_out", 1), ("e_out", 1), ("y", 2))
+#: The output (``port=True``) whose closed-loop map from ``w`` is the rendered impedance Z(s).
+PORT_EFFORT = "port_effort"
 
 
 def sea_generalized_plant(desired_stiffness: float | None = None, *,
@@ -60,7 +65,7 @@ def sea_generalized_plant(desired_stiffness: float | None = None, *,
                           params: SeaParameters | None = None,
                           weight_numerator=WEIGHT_NUMERATOR,
                           weight_denominator=WEIGHT_DENOMINATOR,
-                          balanced: bool = True) -> GeneralizedPlant:
+                          balanced: bool = True, port: bool = False) -> GeneralizedPlant:
     """The SEA generalized plant (8) for a desired stiffness K_d = Z_d (N·m/rad).
 
     Parameters
@@ -76,6 +81,10 @@ def sea_generalized_plant(desired_stiffness: float | None = None, *,
     balanced : bool
         Return the balanced realization (default) or the canonical one
         (state ``[x_G1 (controllable form), x_We]``).
+    port : bool
+        Add the output ``"port_effort"`` (:math:`-\\tau_h`) for passivity
+        bounds. The balancing ignores it (it repeats a row of ``y``), so the
+        realization is the same with or without it.
 
     Returns
     -------
@@ -94,24 +103,33 @@ def sea_generalized_plant(desired_stiffness: float | None = None, *,
     A = np.block([[g1.A, np.zeros((n1, nw))], [-we.B @ g1.C, we.A]])
     c_e = np.hstack([-g1.C, np.zeros((1, nw))])
     c_tau = np.hstack([g1.C, np.zeros((1, nw))])
+    port_rows = {"port_effort": -c_tau} if port else {}
+    port_feedthrough = {("port_effort", "w"): [[ks]]} if port else {}
+    outputs = OUTPUTS[:3] + ((PORT_EFFORT, 1),) + OUTPUTS[3:] if port else OUTPUTS
     plant = GeneralizedPlant.from_blocks(
         A,
         B={"w": np.vstack([np.zeros((n1, 1)), we.B * (ks - kd)]),
            "u": np.vstack([g1.B, np.zeros((nw, 1))])},
         C={"e_tilde": we.D @ c_e + np.hstack([np.zeros((1, n1)), we.C]),
            "e_out": c_e,
+           **port_rows,
            "y": np.vstack([c_tau, c_e])},
         D={("e_tilde", "w"): we.D * (ks - kd),
            ("u_out", "u"): [[1.0]],
            ("e_out", "w"): [[ks - kd]],
+           **port_feedthrough,
            ("y", "w"): [[-ks], [ks - kd]]},
         inputs=INPUTS,
-        outputs=OUTPUTS,
+        outputs=outputs,
         state_names=tuple(f"x_G1_{i}" for i in range(n1)) + tuple(f"x_We_{i}" for i in range(nw)),
     )
     if not balanced:
         return plant
-    return plant.similarity(balanced_coordinates(plant.system))
+    # Balanced on every output but the port's (a copy of -τ_h, which y carries already).
+    rows = np.ones(plant.system.n_outputs, bool)
+    if port:
+        rows[plant.output_slice(PORT_EFFORT)] = False
+    return plant.similarity(balanced_coordinates(plant.system.select(outputs=rows)))
 
 
 def sea_loop_plant(params: SeaParameters | None = None) -> GeneralizedPlant:

@@ -27,13 +27,12 @@ import time
 import numpy as np
 
 from .errors import SynthesisError, VerificationError
-from .gkyp import FrequencyRange
-from .norms import peak_gain
+from .gkyp import FrequencyRange, range_peak
 from .plant import lft_lower
 from .sdp import FAILED, SolverStats, solve
 from .sof_lmis import full_information_lmi, iteration_lmi, structure
 from .sof_problem import GainBound, SofProblem
-from .sof_verify import SofResult, verify_gain
+from .sof_verify import SofResult, verify_gain, verify_passivity
 
 #: The paper's iteration limit i_max (section 4).
 MAX_ITERATIONS = 15
@@ -66,7 +65,7 @@ def _initial_reference(problem: SofProblem) -> float:
 
     system = StateSpace(problem.plant.A, channel.Bw, channel.Cz, channel.Dzw)
     try:
-        value = peak_gain(system, problem.objective.range.band).value
+        value = range_peak(system, problem.objective.range).value
     except ValueError:
         value = np.inf
     return value if np.isfinite(value) and value > 0 else 1.0
@@ -117,14 +116,57 @@ def full_information_level(problem: SofProblem, stats: SolverStats | None = None
 def _result(problem, K, claimed, method, stats, iterations, history, start, loop,
             notes=(), floor: float = 0.0) -> SofResult:
     closed, checks, poles, moved = verify_gain(problem, K, claimed, stats, loop, floor=floor)
+    passivity = verify_passivity(problem, closed, stats)
     return SofResult(
         gain=np.atleast_2d(np.asarray(K, float)), method=method, closed_loop=closed,
         claimed_bound=checks[0].claimed, band_peak=checks[0].peak, checks=checks,
         certified=True, stable=True, poles=poles, movable_poles=moved,
         decay_margin=problem.decay.sigma, stats=stats.summary(), iterations=iterations,
         gamma_history=tuple(history), synthesis_time=time.perf_counter() - start,
-        notes=tuple(notes),
+        notes=tuple(notes), passivity=passivity, sample_time=problem.sample_time,
     )
+
+
+def check_plant_set(problems) -> tuple[SofProblem, ...]:
+    """Validate a set of problems that one gain must solve: non-empty, one structure, one spec.
+
+    Every problem must have the same signal partition and sizes, the same
+    bounds (ranges and levels), decay margin and passivity bounds; only the
+    plant data may differ. Raises ``ValueError`` saying what differs.
+    """
+    if isinstance(problems, SofProblem):
+        problems = (problems,)
+    problems = tuple(problems)
+    if not problems:
+        raise ValueError("the plant set is empty: give at least one plant (problem)")
+    for index, problem in enumerate(problems):
+        if not isinstance(problem, SofProblem):
+            raise TypeError(f"plant set entry {index} must be a SofProblem; got "
+                            f"{type(problem).__name__}")
+    first = problems[0]
+    signature = _signature(first)
+    for index, problem in enumerate(problems[1:], start=1):
+        other = _signature(problem)
+        if other != signature:
+            differing = [name for name, a, b in zip(_SIGNATURE_FIELDS, signature, other,
+                                                    strict=True) if a != b]
+            raise ValueError(
+                f"the plant set is inconsistent: plant {index} differs from plant 0 in "
+                f"{', '.join(differing)}; every plant needs the same signals, sizes and "
+                "specification"
+            )
+    return problems
+
+
+_SIGNATURE_FIELDS = ("inputs", "outputs", "states", "bounds", "decay margin", "passivity",
+                     "measured/control")
+
+
+def _signature(problem: SofProblem) -> tuple:
+    plant = problem.plant
+    return (tuple(plant.inputs), tuple(plant.outputs), plant.n_states,
+            tuple((b.output, b.input, b.range, b.bound) for b in problem.bounds),
+            problem.decay.sigma, problem.passivity, (problem.measured, problem.control))
 
 
 def paper_synthesis(problem: SofProblem, gamma: float | None = None, *,
@@ -133,6 +175,12 @@ def paper_synthesis(problem: SofProblem, gamma: float | None = None, *,
                     time_scale: float | None = None,
                     method: str = "paper") -> SofResult:
     """The paper's two-step heuristic with γ relaxation (eqs. 24-27, steps 1-3).
+
+    A discrete-time problem (sampled plant, discrete ranges) runs the same
+    steps with the discrete LMIs (:mod:`~hinfblocks.synthesis.sof_lmis`) and
+    no time scaling. Passivity bounds are not part of the heuristic's LMIs:
+    a problem with them raises ``ValueError`` (use
+    :func:`~hinfblocks.synthesis.sof_refine.refined_synthesis`).
 
     Parameters
     ----------
@@ -165,6 +213,38 @@ def paper_synthesis(problem: SofProblem, gamma: float | None = None, *,
         When no level up to the last relaxation works; the message names the
         objective bound to relax (and the constraints and margin involved).
     """
+    if problem.passivity:
+        raise ValueError(
+            "passivity bounds are not part of the heuristic's LMIs; use refined_synthesis, or "
+            "drop them with problem.without_passivity()"
+        )
+    start = time.perf_counter()
+    stats = SolverStats()
+    loop, _ = problem.decay_loop()
+
+    def accept(K, gamma, total_iterations, history):
+        return _result(problem, K, [gamma] + [b.bound for b in problem.constraints], method,
+                       stats, total_iterations, history, start, loop)
+
+    return heuristic([problem], accept, gamma, stats, max_iterations=max_iterations,
+                     relaxation=relaxation, max_relaxations=max_relaxations,
+                     time_scale=time_scale)
+
+
+def heuristic(problems, accept, gamma: float | None = None, stats: SolverStats | None = None,
+              *, max_iterations: int = MAX_ITERATIONS, relaxation: float = RELAXATION,
+              max_relaxations: int = MAX_RELAXATIONS, time_scale: float | None = None):
+    """Steps 1-3 for one gain shared by every problem of ``problems`` (one plant each).
+
+    Step 1 solves the full-information LMI (24) of each plant at the level
+    (one multiplier triple per plant); step 2 minimizes ε in (27) with one
+    set of Lyapunov variables per plant and one :math:`X, Y` for all
+    (:class:`~hinfblocks.synthesis.sof_lmis.IterationLmi`). All problems are
+    time-scaled by the first one's fastest mode and input-scaled alike. At
+    ε <= 0, ``accept(K, gamma, iterations, history)`` verifies the gain on the
+    original problems and returns the result (a
+    :class:`~hinfblocks.synthesis.errors.VerificationError` moves on).
+    """
     if not relaxation > 1:
         raise ValueError(f"relaxation must be > 1; got {relaxation}")
     if max_iterations < 1 or max_relaxations < 0:
@@ -172,46 +252,49 @@ def paper_synthesis(problem: SofProblem, gamma: float | None = None, *,
             f"max_iterations must be >= 1 and max_relaxations >= 0; got {max_iterations}, "
             f"{max_relaxations}"
         )
-    start = time.perf_counter()
-    stats = SolverStats()
-    original = problem
-    original_loop, _ = problem.decay_loop()
-    omega0 = problem.natural_frequency() if time_scale is None else float(time_scale)
-    problem = problem.time_scaled(omega0)
-    size = problem.exogenous_scale()
+    originals = check_plant_set(problems)
+    original = originals[0]
+    stats = stats if stats is not None else SolverStats()
+    omega0 = original.natural_frequency() if time_scale is None else float(time_scale)
+    size = original.exogenous_scale()
     c = 1.0 / size if size > INPUT_SCALE_THRESHOLD else 1.0
-    problem = problem.input_scaled(c) if c != 1.0 else problem
-    loop, _ = problem.decay_loop()
-    key = structure(problem, loop)
+    scaled = [p.time_scaled(omega0) for p in originals]
+    scaled = [p.input_scaled(c) for p in scaled] if c != 1.0 else scaled
+    problem = scaled[0]
+    loops = [p.decay_loop()[0] for p in scaled]
+    key = structure(problem, loops[0])
     if gamma is None:
         gamma = original.objective.bound
     if gamma is None:
-        gamma = full_information_level(problem, stats, loop) / c
+        gamma = full_information_level(problem, stats, loops[0]) / c
     gamma = float(gamma)
     if not (np.isfinite(gamma) and gamma > 0):
         raise ValueError(f"gamma must be a positive finite level; got {gamma}")
     fi = full_information_lmi(key)
-    it = iteration_lmi(key)
+    it = iteration_lmi(key, len(scaled))
     history, total_iterations, last_error = [], 0, ""
     for _ in range(max_relaxations + 1):
         history.append(gamma)
         gammas = [gamma * c] + [bound.bound for bound in problem.constraints]
-        fi.set(problem, gammas, loop, problem.decay.sigma)
-        if solve(fi.problem, stats, fallback=False) == FAILED or fi.F.value is None:
-            last_error = f"full-information LMI infeasible at {gamma:.6g}"
+        multipliers = []
+        for index, (plant_problem, loop) in enumerate(zip(scaled, loops, strict=True)):
+            fi.set(plant_problem, gammas, loop, plant_problem.decay.sigma)
+            if solve(fi.problem, stats, fallback=False) == FAILED or fi.F.value is None:
+                last_error = f"full-information LMI of plant {index} infeasible at {gamma:.6g}"
+                break
+            try:
+                multipliers.append(fi.gains())
+            except np.linalg.LinAlgError:
+                last_error = f"singular F in plant {index}'s full-information solution"
+                break
+        if len(multipliers) < len(scaled):
             gamma *= relaxation
             continue
-        try:
-            K1, K2, K1s = fi.gains()
-        except np.linalg.LinAlgError:
-            last_error = f"singular F in the full-information solution at {gamma:.6g}"
-            gamma *= relaxation
-            continue
-        it.set_plant(problem, gammas, loop, problem.decay.sigma)
+        it.set_plant(scaled, gammas, loops, problem.decay.sigma)
         previous = np.inf
         for _ in range(max_iterations):
             total_iterations += 1
-            it.set_multipliers(K1, K2, K1s)
+            it.set_multipliers(multipliers)
             status = solve(it.problem, stats, fallback=False)
             if status == FAILED or it.epsilon.value is None:
                 last_error = f"iteration SDP failed ({it.problem.status}) at {gamma:.6g}"
@@ -224,33 +307,35 @@ def paper_synthesis(problem: SofProblem, gamma: float | None = None, *,
                 break
             if epsilon <= 0:
                 try:
-                    return _result(original, K, [gamma] + [b.bound for b in original.constraints],
-                                   method, stats,
-                                   total_iterations, history, start, original_loop)
+                    return accept(K, gamma, total_iterations, history)
                 except VerificationError as error:
                     last_error = f"epsilon <= 0 at {gamma:.6g} but {error}"
             if previous - epsilon < STALL_TOLERANCE:
                 last_error = f"epsilon stalled at {epsilon:.3g} for level {gamma:.6g}"
                 break
             previous = epsilon
-            K1, K2, K1s = K @ problem.Cy, K @ problem.Dyw, K @ loop.C
+            multipliers = [(K @ p.Cy, K @ p.Dyw, K @ loop.C)
+                           for p, loop in zip(scaled, loops, strict=True)]
         gamma *= relaxation
+    plants = f" on all {len(originals)} plants" if len(originals) > 1 else ""
     raise SynthesisError(
-        f"the heuristic found no gain for {original.objective.name} up to the level "
+        f"the heuristic found no gain for {original.objective.name}{plants} up to the level "
         f"{history[-1]:.6g} after {len(history)} levels ({last_error}); relax "
         f"{original.objective.name} further"
         + (f", or the constraints {[c.describe() for c in original.constraints]}"
            if original.constraints else "")
         + (f", or the decay margin sigma={original.decay.sigma:g}" if original.decay.sigma else "")
+        + (", or shrink the plant set" if len(originals) > 1 else "")
     )
 
 
 def full_frequency_problem(problem: SofProblem) -> SofProblem:
     """The same problem with the objective over all frequencies (eq. 32)."""
     obj = problem.objective
-    full = GainBound(obj.output, obj.input, FrequencyRange.full(), obj.bound, obj.label)
+    whole = FrequencyRange("full", sample_time=obj.range.sample_time)
+    full = GainBound(obj.output, obj.input, whole, obj.bound, obj.label)
     return SofProblem(problem.plant, full, problem.constraints, problem.decay,
-                      problem.measured, problem.control)
+                      problem.measured, problem.control, problem.passivity)
 
 
 def full_frequency_synthesis(problem: SofProblem, gamma: float | None = None,
@@ -269,5 +354,4 @@ def closed_loop_peak(problem: SofProblem, K, bound: GainBound | None = None) -> 
     """The band peak of ``bound`` (default the objective) for the gain ``K`` (no verification)."""
     bound = bound or problem.objective
     closed = lft_lower(problem.plant, np.atleast_2d(K), problem.measured, problem.control)
-    return peak_gain(closed.subsystem(list(bound.output), list(bound.input)),
-                     bound.range.band).value
+    return range_peak(closed.subsystem(list(bound.output), list(bound.input)), bound.range).value

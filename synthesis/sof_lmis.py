@@ -43,8 +43,21 @@ inequalities to :math:`u = K y`). :math:`X` is a full square matrix with
 :math:`X + X^T > 0` (the paper's diagonal :math:`X` matters only for
 structured gains). The :math:`\\Pi` part enters by a Schur complement.
 
+**Discrete time** (plant sampled with period :math:`T`): the same LMIs with
+:math:`\\Phi = [1\\ 0; 0\\ -1]` and the discrete :math:`\\Psi`
+(:class:`~hinfblocks.synthesis.frequency_range.FrequencyRange`); the decay
+margin becomes the disk :math:`|\\lambda| \\le \\rho = e^{-\\sigma T}`,
+:math:`\\Phi_\\rho = [1\\ 0; 0\\ -\\rho^2]`, and the plant-stability
+multiplier of (24b) is :math:`\\Phi`.
+
+**Several plants at once** (:class:`IterationLmi` with ``n_plants > 1``): one
+set of LMIs per plant, each with its own :math:`P_k, Q_k, P_s` and
+multipliers, and one :math:`X, Y, \\varepsilon` for all of them, so that
+:math:`K = X^{-1}Y` meets every bound on every plant at :math:`\\varepsilon \\le 0`.
+
 Plant data, bounds, bands and multipliers are cvxpy Parameters: a problem is
-compiled once per *structure* (sizes and range kinds) and re-solved.
+compiled once per *structure* (sizes, range kinds, domain, number of plants)
+and re-solved.
 """
 
 from __future__ import annotations
@@ -88,8 +101,8 @@ def _block_diag(blocks):
 class BoundParameters:
     """Parameters of one bound's channel (outputs pre-scaled by 1/γ_k)."""
 
-    def __init__(self, kind: str, n: int, m: int, ny: int, p: int, w: int):
-        self.rp = RangeParameters(kind)
+    def __init__(self, kind: str, discrete: bool, n: int, m: int, ny: int, p: int, w: int):
+        self.rp = RangeParameters(kind, discrete)
         self.Bw = cp.Parameter((n, w))
         self.Cz = cp.Parameter((p, n))
         self.Dzw = cp.Parameter((p, w))
@@ -105,6 +118,25 @@ class BoundParameters:
         self.Dyw.value = channel.Dyw
 
 
+def _phi_block(X, discrete: bool, decay=None):
+    """:math:`\\Phi\\otimes X`, or its decay form (:math:`\\Phi_\\sigma`, :math:`\\Phi_\\rho`).
+
+    ``decay`` is the Parameter :math:`2\\sigma` (continuous) or :math:`\\rho^2`
+    (discrete); None for plain stability.
+    """
+    n = X.shape[0]
+    zero = np.zeros((n, n))
+    if discrete:
+        last = -X if decay is None else -decay * X
+        return cp.bmat([[X, zero], [zero, last]])
+    return cp.bmat([[zero, X], [X, zero if decay is None else decay * X]])
+
+
+def decay_parameter(sigma: float, sample_time: float | None) -> float:
+    """The value of the decay Parameter: :math:`2\\sigma`, or :math:`\\rho^2 = e^{-2\\sigma T}`."""
+    return 2.0 * sigma if sample_time is None else float(np.exp(-2.0 * sigma * sample_time))
+
+
 class FullInformationLmi:
     """Eqs. (24)-(26) for a structure: a feasibility problem at given levels.
 
@@ -113,12 +145,12 @@ class FullInformationLmi:
     :func:`~hinfblocks.synthesis.sof.full_information_level` bisects instead.
     """
 
-    def __init__(self, n, m, ny, ns, nw, bounds):
+    def __init__(self, n, m, ny, ns, nw, bounds, discrete=False):
         self.A = cp.Parameter((n, n))
         self.Bu = cp.Parameter((n, m))
         self.As = cp.Parameter((ns, ns))
         self.Bs = cp.Parameter((ns, m))
-        self.sigma = cp.Parameter(nonneg=True)
+        self.decay = cp.Parameter(nonneg=True)
         self.F = cp.Variable((n, n))
         self.R = cp.Variable((m, n))
         self.K2 = cp.Variable((m, nw))
@@ -126,7 +158,7 @@ class FullInformationLmi:
         constraints = []
         AFBR = self.A @ self.F + self.Bu @ self.R
         for index, (kind, p, w, columns) in enumerate(bounds):
-            bp = BoundParameters(kind, n, m, ny, p, w)
+            bp = BoundParameters(kind, discrete, n, m, ny, p, w)
             self.bounds.append(bp)
             cplx = kind == "middle"
             P = hermitian_variable(n, cplx, f"Pt{index}")
@@ -150,21 +182,19 @@ class FullInformationLmi:
                 constraints.append(q_positive(Q))
         # eq. (24b): the full-information loop is stable (same F, R).
         Ps = cp.Variable((n, n), symmetric=True)
-        zero = np.zeros((n, n))
         ups_s = cp.bmat([[-self.F, AFBR], [-self.F, AFBR]])
         constraints += [
-            negative_definite(cp.bmat([[zero, Ps], [Ps, zero]]) + ups_s + ups_s.T),
+            negative_definite(_phi_block(Ps, discrete) + ups_s + ups_s.T),
             positive_definite(Ps),
         ]
-        # The decay loop's own state feedback with margin σ (first multiplier K_1s).
+        # The decay loop's own state feedback with the margin (first multiplier K_1s).
         self.Fs = cp.Variable((ns, ns))
         self.Rs = cp.Variable((m, ns))
         Pd = cp.Variable((ns, ns), symmetric=True)
-        zs = np.zeros((ns, ns))
         AFs = self.As @ self.Fs + self.Bs @ self.Rs
         ups_d = cp.bmat([[-self.Fs, AFs], [-self.Fs, AFs]])
         constraints += [
-            negative_definite(cp.bmat([[zs, Pd], [Pd, 2 * self.sigma * Pd]]) + ups_d + ups_d.T),
+            negative_definite(_phi_block(Pd, discrete, self.decay) + ups_d + ups_d.T),
             positive_definite(Pd),
         ]
         decision = [self.F, self.R, self.K2, self.Fs, self.Rs, Ps, Pd]
@@ -176,7 +206,7 @@ class FullInformationLmi:
         self.Bu.value = problem.Bu
         self.As.value = loop.A
         self.Bs.value = loop.B
-        self.sigma.value = sigma
+        self.decay.value = decay_parameter(sigma, problem.sample_time)
         for bp, channel, gamma in zip(self.bounds, problem.channels(), gammas, strict=True):
             bp.set(channel, gamma)
 
@@ -187,49 +217,43 @@ class FullInformationLmi:
         return K1, self.K2.value, K1s
 
 
-class IterationLmi:
-    """Eq. (27): minimize ε with the multipliers fixed (Parameters ``K1``, ``K2``, ``K1s``)."""
+class _PlantIteration:
+    """The Parameters and LMIs of eq. (27) for one plant, given the shared X, Y, ε."""
 
-    def __init__(self, n, m, ny, ns, nw, bounds):
+    def __init__(self, n, m, ny, ns, nw, bounds, discrete, X, Y, epsilon, decay, constraints,
+                 tag):
         self.AB = []
         self.Cy = cp.Parameter((ny, n))
         self.Cs = cp.Parameter((ny, ns))
         self.ABs = cp.Parameter((ns, ns + m))
-        self.sigma = cp.Parameter(nonneg=True)
         self.K1 = cp.Parameter((m, n))
         self.K2 = cp.Parameter((m, nw))
         self.K1s = cp.Parameter((m, ns))
-        self.X = cp.Variable((m, m))
-        self.Y = cp.Variable((m, ny))
-        self.epsilon = cp.Variable()
         Nx = cp.Variable((m, n))
         Ns = cp.Variable((m, ns))
-        constraints = [Nx == self.Y @ self.Cy, Ns == self.Y @ self.Cs,
-                       self.epsilon >= EPSILON_FLOOR,
-                       positive_definite(self.X + self.X.T, 2 * STRICT_MARGIN)]
+        constraints += [Nx == Y @ self.Cy, Ns == Y @ self.Cs]
         self.bounds = []
         for index, (kind, p, w, columns) in enumerate(bounds):
-            bp = BoundParameters(kind, n, m, ny, p, w)
+            bp = BoundParameters(kind, discrete, n, m, ny, p, w)
             self.bounds.append(bp)
             cplx = kind == "middle"
             k = n + w + m
             AB = cp.Parameter((n, k))
-            wc_AB = cp.Parameter((n, k)) if cplx else None
-            self.AB.append((AB, wc_AB))
-            P = hermitian_variable(n, cplx, f"P{index}")
-            Q = hermitian_variable(n, cplx, f"Q{index}") if kind != "full" else None
+            self.AB.append(AB)
+            P = hermitian_variable(n, cplx, f"P{tag}_{index}")
+            Q = hermitian_variable(n, cplx, f"Q{tag}_{index}") if kind != "full" else None
             E = np.hstack([np.eye(n), np.zeros((n, w + m))])
-            re, im = kyp_form(AB, E, P, Q, bp.rp, wc_AB, constraints)
+            re, im = kyp_form(AB, E, P, Q, bp.rp, constraints)
             Nw = cp.Variable((m, w))
-            constraints.append(Nw == self.Y @ bp.Dyw)
+            constraints.append(Nw == Y @ bp.Dyw)
             M_hat = cp.hstack([self.K1, self.K2 @ _selector(columns, nw), -np.eye(m)])
-            N = cp.hstack([Nx, Nw, -self.X])
+            N = cp.hstack([Nx, Nw, -X])
             w_block = np.zeros((k, k))
             w_block[n:n + w, n:n + w] = np.eye(w)
             eye_hat = np.zeros((k, k))
             eye_hat[:n + w, :n + w] = np.eye(n + w)
             CDg = cp.hstack([bp.Cz, bp.Dzw, bp.Dzu])
-            core = re - w_block - M_hat.T @ N - N.T @ M_hat - self.epsilon * eye_hat
+            core = re - w_block - M_hat.T @ N - N.T @ M_hat - epsilon * eye_hat
             lhs = cp.bmat([[core, CDg.T], [CDg, -np.eye(p)]])
             if im is not None:
                 zeros = np.zeros((k, p))
@@ -240,43 +264,75 @@ class IterationLmi:
         Ps = cp.Variable((ns, ns), symmetric=True)
         Es = np.hstack([np.eye(ns), np.zeros((ns, m))])
         Ms = cp.hstack([self.K1s, -np.eye(m)])
-        Nsx = cp.hstack([Ns, -self.X])
+        Nsx = cp.hstack([Ns, -X])
         eye_s = np.zeros((ns + m, ns + m))
         eye_s[:ns, :ns] = np.eye(ns)
-        decay = (self.ABs.T @ Ps @ Es + Es.T @ Ps @ self.ABs + 2 * self.sigma * (Es.T @ Ps @ Es)
-                 - Ms.T @ Nsx - Nsx.T @ Ms - self.epsilon * eye_s)
-        constraints += [negative_definite(decay), positive_definite(Ps)]
-        self.problem = cp.Problem(cp.Minimize(self.epsilon), constraints)
+        if discrete:
+            Vs = cp.Variable((ns, ns + m))
+            constraints.append(Vs == Ps @ self.ABs)
+            margin = self.ABs.T @ Vs - decay * (Es.T @ Ps @ Es)
+        else:
+            margin = (self.ABs.T @ Ps @ Es + Es.T @ Ps @ self.ABs
+                      + decay * (Es.T @ Ps @ Es))
+        decay_lmi = margin - Ms.T @ Nsx - Nsx.T @ Ms - epsilon * eye_s
+        constraints += [negative_definite(decay_lmi), positive_definite(Ps)]
 
-    def set_plant(self, problem, gammas, loop, sigma):
+    def set_plant(self, problem, gammas, loop):
         A, Bu = problem.plant.A, problem.Bu
-        for (AB, wc_AB), bp, channel, gamma in zip(self.AB, self.bounds, problem.channels(),
-                                                   gammas, strict=True):
-            bp.set(channel, gamma)
+        for AB, bp, channel, gamma in zip(self.AB, self.bounds, problem.channels(), gammas,
+                                          strict=True):
             AB.value = np.hstack([A, channel.Bw, Bu])
-            if wc_AB is not None:
-                wc_AB.value = bp.rp.omega_c.value * AB.value
+            bp.set(channel, gamma)
         self.Cy.value = problem.Cy
         self.Cs.value = loop.C
         self.ABs.value = np.hstack([loop.A, loop.B])
-        self.sigma.value = sigma
 
     def set_multipliers(self, K1, K2, K1s):
         self.K1.value, self.K2.value, self.K1s.value = K1, K2, K1s
+
+
+class IterationLmi:
+    """Eq. (27) for ``n_plants`` plants: minimize ε with the multipliers fixed, X and Y shared."""
+
+    def __init__(self, n, m, ny, ns, nw, bounds, discrete=False, n_plants=1):
+        self.X = cp.Variable((m, m))
+        self.Y = cp.Variable((m, ny))
+        self.epsilon = cp.Variable()
+        self.decay = cp.Parameter(nonneg=True)
+        constraints = [self.epsilon >= EPSILON_FLOOR,
+                       positive_definite(self.X + self.X.T, 2 * STRICT_MARGIN)]
+        self.plants = [_PlantIteration(n, m, ny, ns, nw, bounds, discrete, self.X, self.Y,
+                                       self.epsilon, self.decay, constraints, tag)
+                       for tag in range(n_plants)]
+        self.problem = cp.Problem(cp.Minimize(self.epsilon), constraints)
+
+    def set_plant(self, problems, gammas, loops, sigma):
+        """One problem and decay loop per plant (a single problem for one plant)."""
+        problems = problems if isinstance(problems, (list, tuple)) else [problems]
+        loops = loops if isinstance(loops, (list, tuple)) else [loops]
+        for plant, problem, loop in zip(self.plants, problems, loops, strict=True):
+            plant.set_plant(problem, gammas, loop)
+        self.decay.value = decay_parameter(sigma, problems[0].sample_time)
+
+    def set_multipliers(self, K1, K2=None, K1s=None):
+        """``(K1, K2, K1s)`` for one plant, or a list of such triples (one per plant)."""
+        triples = K1 if K2 is None else [(K1, K2, K1s)]
+        for plant, triple in zip(self.plants, triples, strict=True):
+            plant.set_multipliers(*triple)
 
     def gain(self) -> np.ndarray:
         return np.linalg.solve(self.X.value, self.Y.value)
 
 
 def structure(problem, loop) -> tuple:
-    """The key under which a problem's LMIs are compiled (sizes and range kinds)."""
+    """The key under which a problem's LMIs are compiled (sizes, range kinds, domain)."""
     n, m = problem.Bu.shape
     ny = problem.Cy.shape[0]
     channels = problem.channels()
     nw = sum(problem.plant.size(name) for name in problem.exogenous)
     bounds = tuple((c.bound.range.kind, c.Cz.shape[0], c.Bw.shape[1],
                     tuple(int(i) for i in c.w_columns)) for c in channels)
-    return n, m, ny, loop.n_states, nw, bounds
+    return n, m, ny, loop.n_states, nw, bounds, problem.sample_time is not None
 
 
 @functools.lru_cache(maxsize=32)
@@ -285,5 +341,5 @@ def full_information_lmi(key: tuple) -> FullInformationLmi:
 
 
 @functools.lru_cache(maxsize=32)
-def iteration_lmi(key: tuple) -> IterationLmi:
-    return IterationLmi(*key)
+def iteration_lmi(key: tuple, n_plants: int = 1) -> IterationLmi:
+    return IterationLmi(*key, n_plants=n_plants)

@@ -106,6 +106,58 @@ class DecayMargin:
 
 
 @dataclass(frozen=True)
+class PassivityBound:
+    """The port ``input -> output`` is passive on ``range``: its velocity impedance is PR.
+
+    For a port whose closed-loop map :math:`T(s)` takes a displacement (e.g.
+    the handle angle :math:`\\varphi_h`, rad) to the effort against it (e.g.
+    :math:`-\\tau_h`, N·m), the velocity impedance is :math:`\\hat Z = T/s` and
+
+    .. math::
+
+        \\hat Z(s) = \\frac{T(0)}{s} + \\hat Z_0(s), \\qquad
+        \\hat Z_0(s) = \\frac{T(s) - T(0)}{s},
+
+    so :math:`\\hat Z` is positive real on the range when :math:`T(0) \\ge 0` and
+    :math:`\\operatorname{Re}\\hat Z_0(j\\omega) > 0` there (see
+    :mod:`~hinfblocks.synthesis.passivity`). SISO ports, continuous time.
+
+    Attributes
+    ----------
+    output, input : str
+        Signal names of the effort (performance output) and the displacement
+        (exogenous input).
+    range : FrequencyRange
+        The band (low range) or all frequencies (full range).
+    label : str
+    """
+
+    output: tuple[str, ...]
+    input: tuple[str, ...]
+    range: FrequencyRange
+    label: str = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "output", _names(self.output))
+        object.__setattr__(self, "input", _names(self.input))
+        if not isinstance(self.range, FrequencyRange):
+            raise TypeError(f"range must be a FrequencyRange; got {type(self.range).__name__}")
+        if self.range.discrete or self.range.kind not in ("low", "full"):
+            raise ValueError(
+                "a passivity bound needs a continuous low range (the band) or the full axis; "
+                f"got a {self.range.describe()}"
+            )
+
+    @property
+    def name(self) -> str:
+        return self.label or f"passive[{','.join(self.output)}<-{','.join(self.input)}]"
+
+    def describe(self) -> str:
+        where = "all frequencies" if self.range.kind == "full" else f"the {self.range.describe()}"
+        return f"{self.name}: the velocity impedance is positive real on {where}"
+
+
+@dataclass(frozen=True)
 class Channel:
     """The matrices of one bound's channel, taken from the plant by name."""
 
@@ -133,8 +185,18 @@ class SofProblem:
         Further bounds with fixed levels (e.g. the control effort (4), a
         high-frequency cap on :math:`|T_{we}|`).
     decay : DecayMargin
+        For a discrete-time problem the margin :math:`\\sigma` (rad/s) means
+        the disk :math:`|\\lambda| \\le e^{-\\sigma T}`.
     measured, control : str
         Signal names of ``y`` and ``u``.
+    passivity : tuple of PassivityBound
+        Ports that must be passive; enforced by the refinement
+        (:func:`~hinfblocks.synthesis.sof_refine.refined_synthesis`) and
+        certified by :func:`~hinfblocks.synthesis.passivity.certify_passivity`.
+
+    A problem whose bounds have discrete ranges (all with one sample time
+    :math:`T`) is a discrete-time problem: ``plant`` is then the sampled plant
+    :math:`x_{k+1} = Ax_k + B_ww_k + B_uu_k`.
     """
 
     plant: GeneralizedPlant
@@ -143,12 +205,23 @@ class SofProblem:
     decay: DecayMargin = field(default_factory=DecayMargin)
     measured: str = "y"
     control: str = "u"
+    passivity: tuple[PassivityBound, ...] = ()
 
     def __post_init__(self):
         object.__setattr__(self, "constraints", tuple(self.constraints))
+        object.__setattr__(self, "passivity", tuple(self.passivity))
         for bound in self.constraints:
             if bound.bound is None:
                 raise ValueError(f"constraint {bound.name} needs a bound; got None")
+        times = {bound.range.sample_time for bound in self.bounds}
+        if len(times) > 1:
+            raise ValueError(
+                "every bound of a problem must be in one domain (all continuous, or all discrete "
+                f"with one sample time); got sample times {sorted(times, key=str)}"
+            )
+        if self.passivity and self.sample_time is not None:
+            raise ValueError("passivity bounds are stated for continuous-time problems; "
+                             f"this one is sampled every {self.sample_time} s")
         plant = self.plant
         plant.size(self.measured)
         plant.size(self.control)
@@ -167,6 +240,31 @@ class SofProblem:
                 if name == self.control:
                     raise ValueError(f"bound {bound.name} uses the control {name!r} as input")
                 plant.input_slice(name)
+        for port in self.passivity:
+            sizes = (sum(plant.size(n) for n in port.output),
+                     sum(plant.size(n) for n in port.input))
+            if sizes != (1, 1):
+                raise ValueError(f"passivity bound {port.name} needs a SISO port; got {sizes}")
+            if self.measured in port.output or self.control in port.input:
+                raise ValueError(f"passivity bound {port.name} uses the measurement or control")
+
+    @property
+    def sample_time(self) -> float | None:
+        """The sample time of a discrete-time problem in s (``None``: continuous time)."""
+        return self.objective.range.sample_time
+
+    @property
+    def discrete(self) -> bool:
+        return self.sample_time is not None
+
+    def without_passivity(self) -> SofProblem:
+        """The same problem without its passivity bounds (the heuristic's LMIs have none)."""
+        return SofProblem(self.plant, self.objective, self.constraints, self.decay,
+                          self.measured, self.control)
+
+    def with_passivity(self, ports) -> SofProblem:
+        return SofProblem(self.plant, self.objective, self.constraints, self.decay,
+                          self.measured, self.control, tuple(ports))
 
     @property
     def bounds(self) -> tuple[GainBound, ...]:
@@ -175,7 +273,7 @@ class SofProblem:
 
     def with_objective_bound(self, gamma: float) -> SofProblem:
         return SofProblem(self.plant, self.objective.with_bound(gamma), self.constraints,
-                          self.decay, self.measured, self.control)
+                          self.decay, self.measured, self.control, self.passivity)
 
     def time_scaled(self, omega0: float) -> SofProblem:
         """The same problem in the time unit ``1/omega0`` s; static gains are unchanged.
@@ -183,11 +281,14 @@ class SofProblem:
         :math:`(A, B) \\to (A, B)/\\omega_0`, frequencies and the decay margin
         divided by :math:`\\omega_0`: :math:`G(s)` becomes :math:`G(\\omega_0 \\tilde s)`,
         so every bound holds for one problem iff it holds for the other, and
-        :math:`A + B_u K C_y` scales by :math:`1/\\omega_0`.
+        :math:`A + B_u K C_y` scales by :math:`1/\\omega_0`. A discrete-time
+        problem is returned unchanged (its time unit is the sample).
         """
         omega0 = float(omega0)
         if not (np.isfinite(omega0) and omega0 > 0):
             raise ValueError(f"omega0 must be a positive finite rad/s; got {omega0}")
+        if self.discrete:
+            return self
 
         def scale(plant):
             s = plant.system
@@ -195,10 +296,12 @@ class SofProblem:
                                     plant.inputs, plant.outputs, plant.state_names)
 
         decay_plant = None if self.decay.plant is None else scale(self.decay.plant)
+        passivity = tuple(PassivityBound(p.output, p.input, p.range.time_scaled(omega0), p.label)
+                          for p in self.passivity)
         return SofProblem(scale(self.plant), self.objective.time_scaled(omega0),
                           tuple(c.time_scaled(omega0) for c in self.constraints),
                           DecayMargin(self.decay.sigma / omega0, decay_plant),
-                          self.measured, self.control)
+                          self.measured, self.control, passivity)
 
     def input_scaled(self, c: float) -> SofProblem:
         """The same problem with the exogenous inputs ``w = c w̃``: every level scales by ``c``.
@@ -224,7 +327,7 @@ class SofProblem:
             return bound if bound.bound is None else bound.with_bound(bound.bound * c)
 
         return SofProblem(plant, level(self.objective), tuple(level(b) for b in self.constraints),
-                          self.decay, self.measured, self.control)
+                          self.decay, self.measured, self.control, self.passivity)
 
     def exogenous_scale(self) -> float:
         """``||[B_w; D_zw; D_yw]||_2`` of the exogenous inputs the bounds use."""
@@ -234,8 +337,16 @@ class SofProblem:
         return float(np.linalg.norm(np.vstack([s.B[:, cols], s.D[:, cols]]), 2))
 
     def natural_frequency(self) -> float:
-        """The modulus of the plant's fastest mode (rad/s; 1 for a plant whose modes are all 0)."""
-        eig = np.abs(np.linalg.eigvals(self.plant.A)) if self.plant.n_states else np.zeros(0)
+        """The modulus of the plant's fastest mode (rad/s; 1 for a plant whose modes are all 0).
+
+        Discrete time: of the continuous-equivalent mode :math:`\\log(\\lambda)/T`.
+        """
+        eig = np.linalg.eigvals(self.plant.A) if self.plant.n_states else np.zeros(0)
+        if self.discrete and eig.size:
+            with np.errstate(divide="ignore"):
+                eig = np.log(eig.astype(complex)) / self.sample_time
+            eig = eig[np.isfinite(eig)]
+        eig = np.abs(eig)
         top = float(eig.max()) if eig.size else 0.0
         return top if top > 0 else 1.0
 
@@ -299,9 +410,10 @@ class SofProblem:
             _, _, fixed = movable_part(self.plant.A, self.Bu, self.Cy)
         else:
             loop, _, fixed = movable_part(self.plant.A, self.Bu, self.Cy)
-        if fixed.size and fixed.real.max() >= -STABILITY_MARGIN:
+        growth = np.abs(fixed) - 1.0 if self.discrete else fixed.real
+        if fixed.size and growth.max() >= -STABILITY_MARGIN:
             raise SynthesisError(
-                f"the plant has fixed modes {np.round(fixed[fixed.real >= -STABILITY_MARGIN], 6)} "
+                f"the plant has fixed modes {np.round(fixed[growth >= -STABILITY_MARGIN], 6)} "
                 f"that no static gain {self.measured!r} -> {self.control!r} moves, and they are "
                 "not stable: measure or actuate more signals"
             )

@@ -4,8 +4,12 @@ Every gain a synthesis returns passes through :func:`verify_gain`: the closed
 loop :math:`F_l(P, K)` is formed in NumPy, its poles checked (all stable,
 the movable ones with real part :math:`\\le -\\sigma`), every bound's band
 peak computed by the level-set method (:func:`~hinfblocks.synthesis.norms.peak_gain`)
-and compared with the claimed level, and a GKYP certificate of each claimed
-level found and re-checked (:func:`~hinfblocks.synthesis.gkyp.certify`).
+and compared with the claimed level, a GKYP certificate of each claimed
+level found and re-checked (:func:`~hinfblocks.synthesis.gkyp.certify`), and
+each passivity bound certified (:func:`~hinfblocks.synthesis.passivity.certify_passivity`).
+A discrete-time problem is checked on the unit circle: poles inside the disk
+:math:`|\\lambda| < 1` (the movable ones within :math:`e^{-\\sigma T}`), peaks
+over :math:`\\theta = \\omega T`, certificates by the discrete GKYP lemma.
 A failure raises :class:`~hinfblocks.synthesis.errors.VerificationError`.
 """
 
@@ -16,9 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import VerificationError
-from .gkyp import GkypCertificate, certify
+from .gkyp import GkypCertificate, certify, range_peak
 from .lti import STABILITY_MARGIN, StateSpace
-from .norms import peak_gain
+from .passivity import PassivityAnalysis, certify_passivity
 from .plant import GeneralizedPlant, lft_lower
 from .sdp import SolverStats
 from .sof_problem import SofProblem
@@ -83,6 +87,11 @@ class SofResult:
     synthesis_time : float
         Wall-clock seconds of the whole synthesis including verification.
     notes : tuple of str
+    passivity : tuple of PassivityAnalysis
+        One certified verdict per passivity bound of the problem.
+    sample_time : float or None
+        The sample time of a discrete-time design (its poles are then
+        eigenvalues :math:`z`, not :math:`s`).
     """
 
     gain: np.ndarray
@@ -101,6 +110,8 @@ class SofResult:
     gamma_history: tuple[float, ...]
     synthesis_time: float
     notes: tuple[str, ...] = ()
+    passivity: tuple[PassivityAnalysis, ...] = ()
+    sample_time: float | None = None
 
     @property
     def certificate(self) -> GkypCertificate:
@@ -116,6 +127,50 @@ def movable_poles(loop: StateSpace, K: np.ndarray) -> np.ndarray:
 
 def channel_system(closed: GeneralizedPlant, bound) -> StateSpace:
     return closed.subsystem(list(bound.output), list(bound.input))
+
+
+def continuous_equivalent(poles: np.ndarray, sample_time: float | None) -> np.ndarray:
+    """:math:`\\log(z)/T` of discrete poles (rad/s); continuous poles unchanged."""
+    if sample_time is None:
+        return poles
+    with np.errstate(divide="ignore"):
+        return np.log(np.asarray(poles, complex)) / sample_time
+
+
+def check_stability(problem: SofProblem, K, loop: StateSpace):
+    """``(closed_loop, poles, movable_poles)``; raises if unstable or the decay margin is missed."""
+    closed = lft_lower(problem.plant, K, problem.measured, problem.control)
+    poles = closed.system.poles()
+    T = problem.sample_time
+    growth = continuous_equivalent(poles, T).real
+    if poles.size and growth.max() >= -STABILITY_MARGIN:
+        rightmost = poles[int(np.argmax(growth))]
+        raise VerificationError(
+            f"the gain {K.tolist()} gives an unstable closed loop (rightmost pole "
+            f"{rightmost:.6g}{'' if T is None else ' in z'}); relax the bounds or raise the "
+            "iteration limit"
+        )
+    moved = movable_poles(loop, K)
+    sigma = problem.decay.sigma
+    moved_growth = continuous_equivalent(moved, T).real
+    if moved.size and moved_growth.max() > -sigma + DECAY_SLACK + 1e-9 * sigma:
+        raise VerificationError(
+            f"the gain {K.tolist()} misses the decay margin sigma={sigma:g}: rightmost movable "
+            f"pole {moved[int(np.argmax(moved_growth))]:.6g}; relax the decay margin"
+        )
+    return closed, poles, moved
+
+
+def verify_passivity(problem: SofProblem, closed: GeneralizedPlant,
+                     stats: SolverStats | None = None) -> tuple[PassivityAnalysis, ...]:
+    """Certify every passivity bound of ``problem`` on the closed loop; raise if one fails."""
+    verdicts = []
+    for port in problem.passivity:
+        analysis = certify_passivity(channel_system(closed, port), port.range, stats)
+        if not analysis.certified:
+            raise VerificationError(f"{port.name}: not certified passive: {analysis.reason}")
+        verdicts.append(analysis)
+    return tuple(verdicts)
 
 
 def verify_gain(problem: SofProblem, K, claimed, stats: SolverStats | None = None,
@@ -136,24 +191,11 @@ def verify_gain(problem: SofProblem, K, claimed, stats: SolverStats | None = Non
     """
     K = np.atleast_2d(np.asarray(K, float))
     loop = loop if loop is not None else problem.decay_loop()[0]
-    closed = lft_lower(problem.plant, K, problem.measured, problem.control)
-    poles = closed.system.poles()
-    if poles.size and poles.real.max() >= -STABILITY_MARGIN:
-        raise VerificationError(
-            f"the gain {K.tolist()} gives an unstable closed loop (rightmost pole "
-            f"{poles[0]:.6g}); relax the bounds or raise the iteration limit"
-        )
-    moved = movable_poles(loop, K)
-    sigma = problem.decay.sigma
-    if moved.size and moved.real.max() > -sigma + DECAY_SLACK + 1e-9 * sigma:
-        raise VerificationError(
-            f"the gain {K.tolist()} misses the decay margin sigma={sigma:g}: rightmost movable "
-            f"pole {moved[0]:.6g}; relax the decay margin"
-        )
+    closed, poles, moved = check_stability(problem, K, loop)
     checks = []
     for bound, level in zip(problem.bounds, claimed, strict=True):
         system = channel_system(closed, bound)
-        peak = peak_gain(system, bound.range.band)
+        peak = range_peak(system, bound.range)
         levels = [level] if level is not None else [
             max(peak.upper * (1 + s), floor) for s in CLAIM_SLACKS]
         if peak.value > levels[-1]:
