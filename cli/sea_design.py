@@ -11,6 +11,13 @@ paper's Table 1 rows), ``constraints`` (per extra bound: claimed, peak),
 simulation: ``max_abs_error`` N·m, ``sum_sq_error`` (N·m)², ``sample_time``
 s, ``max_abs_speed`` rad/s, ``stable``), or ``null`` with ``--no-simulate``.
 
+With ``--spring-tolerance``/``--pole-tolerance``/``--plants`` the gain is one
+robust gain for the plant set (key ``robust``), with ``--passive`` the port is
+required passive (``--passive-band band|all``), with ``--rate`` the 2 kHz
+(or other rate) sampled-data design is added (key ``sampled``); the key
+``passivity`` always gives the gain's passivity verdicts. See
+:mod:`hinfblocks.cli.sea_lab` for these keys.
+
 ``sea check`` JSON keys: ``stable``, ``poles``, ``band_peak``, ``movable_poles``,
 ``decay_ok``, ``certified``, ``reason``, ``at_band_edge``, ``gain``, ``stiffness_ratio``.
 """
@@ -22,9 +29,17 @@ import numpy as np
 from ..synthesis.errors import VerificationError
 from ..synthesis.norms import peak_gain
 from ..synthesis.plant import lft_lower
-from ..synthesis.sea_design import DEFAULT_DECAY, METHODS, TABLE1_GAMMA, design, sea_problem
+from ..synthesis.sea_design import (
+    DEFAULT_DECAY,
+    METHODS,
+    PASSIVE_BANDS,
+    TABLE1_GAMMA,
+    design,
+    sea_problem,
+)
 from ..synthesis.sea_model import BAND_HZ, SAMPLE_RATE_HZ, check_gain
 from ..synthesis.sof_verify import movable_poles, verify_gain
+from . import sea_lab
 from .sea_simulate import parse_gain
 
 
@@ -72,14 +87,37 @@ def result_summary(result, ratio: float, band_hz: float, simulate: bool) -> dict
 
 
 def run_design(args) -> dict:
-    problem = sea_problem(args.stiffness_ratio, band_hz=args.band_hz, decay=args.decay,
-                          effort_bound=args.effort_bound, waterbed_bound=args.waterbed_bound,
-                          waterbed_hz=args.waterbed_hz)
+    passive = args.passive_band if args.passive else None
+    if passive is not None and args.method != "refined":
+        raise ValueError(f"--passive needs --method refined (the passivity bound is imposed by "
+                         f"the refinement); got --method {args.method}")
+    options = dict(band_hz=args.band_hz, decay=args.decay, effort_bound=args.effort_bound,
+                   waterbed_bound=args.waterbed_bound, waterbed_hz=args.waterbed_hz,
+                   passive=passive)
+    if args.rate is not None:
+        sea_lab.check_rate(args.rate, args.band_hz)
     gamma = args.gamma
     if gamma is None:
         gamma = TABLE1_GAMMA.get(round(args.stiffness_ratio, 6))
-    result = design(problem, args.method, gamma)
-    return result_summary(result, args.stiffness_ratio, args.band_hz, not args.no_simulate)
+    plant_set = sea_lab.plant_set_from_args(args)
+    robust = None
+    if plant_set is not None:
+        robust, robust_result = sea_lab.robust_section(
+            args.stiffness_ratio, plant_set, args.samples, args.seed,
+            "paper" if args.method == "paper" else "refined", gamma, **options)
+        result = robust_result.robust.design_results[0]
+    else:
+        result = design(sea_problem(args.stiffness_ratio, **options), args.method, gamma)
+    summary = result_summary(result, args.stiffness_ratio, args.band_hz, not args.no_simulate)
+    summary["robust"] = robust
+    summary["passivity"] = sea_lab.passivity_section(result.gain[0], args.stiffness_ratio,
+                                                     args.band_hz)
+    summary["sampled"] = None
+    if args.rate is not None:
+        summary["sampled"], _ = sea_lab.sampled_section(
+            args.stiffness_ratio, args.rate, result, plant_set, args.samples, args.seed,
+            **options)
+    return summary
 
 
 def run_check(args) -> dict:
@@ -143,6 +181,7 @@ def format_design(summary: dict) -> str:
         lines.append(f"  chirp (2 kHz)       max |e| {chirp['max_abs_error']:.4g} N·m, sum e^2 "
                      f"{chirp['sum_sq_error']:.4g} (N·m)^2 every {chirp['sample_time']:g} s, "
                      f"max |omega_d| {chirp['max_abs_speed']:.4g} rad/s")
+    lines += sea_lab.format_sections(summary)
     return "\n".join(lines)
 
 
@@ -195,6 +234,32 @@ def register(groups) -> None:
                         help="impose |T_we| <= this above --waterbed-hz (caps the water-bed peak)")
     parser.add_argument("--waterbed-hz", type=float, default=None)
     parser.add_argument("--no-simulate", action="store_true", help="skip the chirp simulation")
+    robust = parser.add_argument_group(
+        "robust design", "one gain for a set of plants: certified on the vertices of the "
+        "tolerance box (or on each listed plant), checked on a random sample of it")
+    robust.add_argument("--spring-tolerance", type=float, default=None,
+                        help="springs k*K_s with k in 1 +/- this (in [0, 1)); scales -K_s phi_h "
+                             "and G1, K_d stays")
+    robust.add_argument("--pole-tolerance", type=float, default=None,
+                        help="each G1 pole group (the real pole, the complex pair) scaled by "
+                             "1 +/- this (in [0, 1))")
+    robust.add_argument("--plants", default=None,
+                        help="JSON file: a list of plants ({'spring_factor': k} or "
+                             "{'spring_stiffness', 'g1_numerator', 'g1_denominator'})")
+    robust.add_argument("--samples", type=int, default=sea_lab.DEFAULT_SAMPLES,
+                        help="random plants of the box the gain is checked on "
+                             f"(default {sea_lab.DEFAULT_SAMPLES})")
+    robust.add_argument("--seed", type=int, default=0, help="seed of that sample (default 0)")
+    lab = parser.add_argument_group("passivity and sampled-data design")
+    lab.add_argument("--passive", action="store_true",
+                     help="require the rendered port (Z/s) to be positive real (needs "
+                          "--method refined)")
+    lab.add_argument("--passive-band", choices=PASSIVE_BANDS, default="band",
+                     help="where --passive applies: the interaction band (default) or all "
+                          "frequencies")
+    lab.add_argument("--rate", type=float, default=None,
+                     help="also design on the zero-order-hold plant at this controller rate "
+                          "in Hz (discrete GKYP; e.g. 2000) and run the design sampled")
     parser.set_defaults(func=run_design, format=format_design)
     check = groups["sea"].add_parser(
         "check", help="verify a given static gain (stability, band peak, certificate)",

@@ -154,6 +154,14 @@ def _holds(sample: SampleCheck | None, claimed: float) -> bool:
             and sample.worst_peak <= claimed * (1 + SAMPLE_RTOL))
 
 
+def _worst_violation(check: SampleCheck, claimed: float, sigma: float) -> int:
+    """The sampled plant that violates the claim or the decay margin the most (relative)."""
+    peaks = np.where(np.isfinite(check.peaks), check.peaks, np.inf)
+    excess = (peaks - claimed) / claimed
+    missed = (check.growth + sigma) / max(sigma, 1.0)
+    return int(np.argmax(np.maximum(excess, missed)))
+
+
 def robust_synthesis(design, sample=None, *, method: str = "refined",
                      gamma: float | None = None, start=None,
                      max_exchanges: int = MAX_EXCHANGES) -> RobustSofResult:
@@ -243,10 +251,12 @@ def robust_synthesis(design, sample=None, *, method: str = "refined",
         if _holds(check, levels) or exchanges >= max_exchanges:
             break
         exchanges += 1
-        design.append(sample[check.worst_index])
-        loops.append(sample[check.worst_index].decay_loop()[0])
-        notes.append(f"exchange {exchanges}: sampled plant {check.worst_index} (peak "
-                     f"{check.worst_peak:.6g} > claim {levels:.6g}) joins the design set")
+        index = _worst_violation(check, levels, design[0].decay.sigma)
+        design.append(sample[index])
+        loops.append(sample[index].decay_loop()[0])
+        notes.append(f"exchange {exchanges}: sampled plant {index} (peak "
+                     f"{check.peaks[index]:.6g}, growth {check.growth[index]:.4g} rad/s; claim "
+                     f"{levels:.6g}) joins the design set")
     return RobustSofResult(K, method, levels, tuple(results), check, _holds(check, levels),
                            exchanges, time.perf_counter() - begin, stats.summary(), tuple(notes))
 

@@ -121,12 +121,13 @@ class RobustSeaDesign:
         }
 
 
-def plant_problems(stiffness_ratio: float, params_list, **problem_options) -> list:
-    """One :func:`sea_problem` per plant, all with the nominal :math:`K_d = R K_s`."""
+def plant_problems(stiffness_ratio: float, params_list, nominal: SeaParameters | None = None,
+                   **problem_options) -> list:
+    """One :func:`sea_problem` per plant, all with :math:`K_d = R K_s` of the ``nominal`` spring."""
     params_list = list(params_list)
     if not params_list:
         raise ValueError("the plant set is empty: give at least one plant")
-    kd = resolve_desired_stiffness(stiffness_ratio, None, params_list[0])
+    kd = resolve_desired_stiffness(stiffness_ratio, None, nominal or SeaParameters())
     return [sea_problem(None, desired_stiffness=kd, params=p, **problem_options)
             for p in params_list]
 
@@ -146,15 +147,15 @@ def robust_sea_design(stiffness_ratio: float, plant_set: SeaPlantSet, *,
     design_params = plant_set.parameters("vertices")
     sample_params = plant_set.parameters("sample", samples, seed) if plant_set.is_box \
         else design_params
-    design_problems = plant_problems(stiffness_ratio, design_params, **problem_options)
-    sample_problems = [sea_problem(None, desired_stiffness=kd, params=p, **problem_options)
-                       for p in sample_params]
+    design_problems = plant_problems(stiffness_ratio, design_params, nominal_params,
+                                     **problem_options)
+    sample_problems = plant_problems(stiffness_ratio, sample_params, nominal_params,
+                                     **problem_options)
     nominal_problem = sea_problem(None, desired_stiffness=kd, params=nominal_params,
                                   **problem_options)
     nominal = (refined_synthesis(nominal_problem, gamma=gamma) if method == "refined"
                else design(nominal_problem, method, gamma))
-    robust = robust_synthesis(design_problems, sample_problems, method=method, gamma=gamma,
-                              start=None if method == "paper" else nominal.gain)
+    robust = robust_synthesis(design_problems, sample_problems, method=method, gamma=gamma)
     return RobustSeaDesign(robust, nominal, check_sample(sample_problems, nominal.gain),
                            plant_set, kd)
 
@@ -167,9 +168,13 @@ class SampledSeaDesign:
     ----------
     rate_hz : float
     discrete : SofResult
-        Designed and certified on the zero-order-hold plant (discrete GKYP).
+        Designed and certified on the zero-order-hold plant (discrete GKYP);
+        for a plant set, the nominal plant's result of ``discrete_robust``.
     continuous : SofResult
         The continuous-time design.
+    discrete_robust : RobustSofResult or None
+        With a plant set: the discrete gain certified on the sampled vertex
+        plants and checked on a sampled random sample of the set.
     continuous_sampled_peak : float
         The continuous gain's band peak on the sampled loop (``inf`` if unstable).
     continuous_sampled_poles : ndarray
@@ -181,6 +186,7 @@ class SampledSeaDesign:
     continuous: SofResult
     continuous_sampled_peak: float
     continuous_sampled_poles: np.ndarray
+    discrete_robust: RobustSofResult | None = None
 
     def summary(self) -> dict:
         def pairs(values):
@@ -200,18 +206,28 @@ class SampledSeaDesign:
             "continuous_sampled_peak": self.continuous_sampled_peak,
             "continuous_sampled_poles_continuous_equivalent": pairs(
                 self.continuous_sampled_poles),
+            "discrete_robust": None if self.discrete_robust is None else {
+                "claimed_bound": self.discrete_robust.claimed_bound,
+                "design_plants": len(self.discrete_robust.design_results),
+                "sample": (self.discrete_robust.sample.summary()
+                           if self.discrete_robust.sample is not None else None),
+                "holds_on_sample": self.discrete_robust.holds_on_sample,
+            },
         }
 
 
 def sampled_sea_design(stiffness_ratio: float, rate_hz: float, *, method: str = "refined",
                        gamma: float | None = None, continuous: SofResult | None = None,
-                       **problem_options) -> SampledSeaDesign:
+                       plant_set: SeaPlantSet | None = None, samples: int = DEFAULT_SAMPLES,
+                       seed: int = 0, **problem_options) -> SampledSeaDesign:
     """Design at ``rate_hz`` on the ZOH plant (discrete GKYP); compare the continuous design.
 
-    The discrete design refines, on the sampled problem, from the continuous
-    design's gain (the sampled heuristic's LMIs are badly scaled at 2 kHz,
-    where every mode sits within 0.04 of z = 1), and is verified and certified
-    on the unit circle. ``problem_options`` go to :func:`sea_problem`
+    The discrete design is the same method on the sampled problem: the
+    heuristic with the discrete LMIs (:mod:`~hinfblocks.synthesis.sof_lmis`),
+    then the refinement on the unit circle, verified and certified by the
+    discrete GKYP lemma; with ``plant_set``, on every sampled vertex plant
+    (:func:`~hinfblocks.synthesis.robust_sof.robust_synthesis`, checked on a
+    sampled random sample). ``problem_options`` go to :func:`sea_problem`
     (passivity bounds are continuous-time and not carried over).
     """
     band_hz = problem_options.get("band_hz", BAND_HZ)
@@ -221,13 +237,28 @@ def sampled_sea_design(stiffness_ratio: float, rate_hz: float, *, method: str = 
     if continuous is None:
         continuous = design(problem, method, gamma)
     discrete_problem = sampled_problem(problem, rate)
-    discrete = refined_synthesis(discrete_problem, continuous.gain, method=f"{method}-sampled")
+    robust = None
+    if plant_set is None:
+        discrete = design(discrete_problem, method, gamma)
+    else:
+        kd = resolve_desired_stiffness(stiffness_ratio, None, plant_set.nominal)
+
+        def sampled_set(params_list):
+            return [sampled_problem(sea_problem(None, desired_stiffness=kd, params=p, **options),
+                                    rate) for p in params_list]
+
+        check = plant_set.parameters("sample", samples, seed) if plant_set.is_box else None
+        robust = robust_synthesis(sampled_set(plant_set.parameters("vertices")),
+                                  None if check is None else sampled_set(check),
+                                  method="paper" if method == "paper" else "refined",
+                                  gamma=gamma)
+        discrete = robust.design_results[0]
     from .plant import lft_lower
 
     closed = lft_lower(discrete_problem.plant, continuous.gain)
     poles = continuous_equivalent(closed.system.poles(), 1.0 / rate)
-    return SampledSeaDesign(rate, discrete, continuous, sampled_peak(discrete_problem,
-                                                                    continuous.gain), poles)
+    return SampledSeaDesign(rate, discrete, continuous,
+                            sampled_peak(discrete_problem, continuous.gain), poles, robust)
 
 
 def sampled_loop_response(gain, desired_stiffness: float, handle_angle: np.ndarray,

@@ -18,7 +18,8 @@ Every performance output is pre-scaled by :math:`1/\\gamma_k`, so
                      0 & C_k F + D_{ku} R & -I & \\bar D_k \\end{bmatrix},
     \\quad \\Xi_k = \\mathrm{diag}(\\Phi\\otimes\\tilde P_k + \\Psi_k\\otimes\\tilde Q_k,\\ \\Pi_k),
 
-a sufficient condition: on the kernel of the right factor (the closed-loop
+(for discrete time the second row of the left factor is zero, see
+:func:`_multiplied`), a sufficient condition: on the kernel of the right factor (the closed-loop
 dynamics in the coordinates :math:`\\xi = \\mathrm{diag}(F, F, I, I)\\eta`) it
 is the GKYP inequality (13) with :math:`P = F^{-T}\\tilde P F^{-1}`. The
 paper's text garbles eq. (25); this reading is the one that makes Lemma 5
@@ -132,6 +133,23 @@ def _phi_block(X, discrete: bool, decay=None):
     return cp.bmat([[zero, X], [X, zero if decay is None else decay * X]])
 
 
+def _multiplied(left, right, discrete: bool):
+    """:math:`U[\\,-F\\ \\ AF + B_uR\\,]` with the fixed multiplier :math:`U`.
+
+    Continuous time :math:`U = [I; I]` (eq. 25). Discrete time
+    :math:`U = [I; 0]` (the multiplier of de Oliveira et al.'s extended
+    stability LMI): with :math:`[I; I]` the scalar test
+    :math:`[p - 2g,\\ (a-1)g;\\ (a-1)g,\\ 2ag - p] < 0` has a determinant at
+    most 0 for every :math:`p, g` whatever the pole :math:`a`, so the
+    discrete LMIs would be infeasible for every plant.
+    """
+    n = left.shape[0]
+    zero = np.zeros((n, left.shape[1] + right.shape[1]))
+    if discrete:
+        return cp.bmat([[left, right], [zero[:, :left.shape[1]], zero[:, left.shape[1]:]]])
+    return cp.bmat([[left, right], [left, right]])
+
+
 def decay_parameter(sigma: float, sample_time: float | None) -> float:
     """The value of the decay Parameter: :math:`2\\sigma`, or :math:`\\rho^2 = e^{-2\\sigma T}`."""
     return 2.0 * sigma if sample_time is None else float(np.exp(-2.0 * sigma * sample_time))
@@ -168,9 +186,11 @@ class FullInformationLmi:
             Cbar = bp.Cz @ self.F + bp.Dzu @ self.R
             Dbar = bp.Dzw + bp.Dzu @ K2k
             zn, zp, zw = np.zeros((n, p)), np.zeros((p, n)), np.zeros((w, n))
+            second = ([np.zeros((n, n)), np.zeros((n, n)), zn, np.zeros((n, w))] if discrete
+                      else [-self.F, AFBR, zn, Bbar])
             ups = cp.bmat([
                 [-self.F, AFBR, zn, Bbar],
-                [-self.F, AFBR, zn, Bbar],
+                second,
                 [zp, Cbar, -np.eye(p), Dbar],
                 [zw, zw, np.zeros((w, p)), np.zeros((w, w))],
             ])
@@ -182,7 +202,7 @@ class FullInformationLmi:
                 constraints.append(q_positive(Q))
         # eq. (24b): the full-information loop is stable (same F, R).
         Ps = cp.Variable((n, n), symmetric=True)
-        ups_s = cp.bmat([[-self.F, AFBR], [-self.F, AFBR]])
+        ups_s = _multiplied(-self.F, AFBR, discrete)
         constraints += [
             negative_definite(_phi_block(Ps, discrete) + ups_s + ups_s.T),
             positive_definite(Ps),
@@ -192,7 +212,7 @@ class FullInformationLmi:
         self.Rs = cp.Variable((m, ns))
         Pd = cp.Variable((ns, ns), symmetric=True)
         AFs = self.As @ self.Fs + self.Bs @ self.Rs
-        ups_d = cp.bmat([[-self.Fs, AFs], [-self.Fs, AFs]])
+        ups_d = _multiplied(-self.Fs, AFs, discrete)
         constraints += [
             negative_definite(_phi_block(Pd, discrete, self.decay) + ups_d + ups_d.T),
             positive_definite(Pd),

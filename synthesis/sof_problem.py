@@ -389,6 +389,25 @@ class SofProblem:
     def Dyw(self) -> np.ndarray:
         return self.plant.D(self.measured, list(self.exogenous))
 
+    def _movable_part(self):
+        """:func:`movable_part` of ``u -> y``; for a sampled plant, of :math:`(A - I)/T`.
+
+        A sampled plant's :math:`A = e^{A_cT}` is :math:`I + O(T)`: its Krylov
+        vectors barely differ, and the rank decisions of the staircase lose the
+        structure (at 2 kHz the SEA weight's unobservable mode came out
+        observable). :math:`(A - I)/T \\approx A_c` has the same controllable
+        and observable subspaces and the continuous plant's scaling; the
+        minimal part is then taken of :math:`A` itself.
+        """
+        if not self.discrete:
+            return movable_part(self.plant.A, self.Bu, self.Cy)
+        T = self.sample_time
+        A = self.plant.A
+        _, basis, fixed = movable_part((A - np.eye(A.shape[0])) / T, self.Bu, self.Cy)
+        minimal = StateSpace(basis.T @ A @ basis, basis.T @ self.Bu, self.Cy @ basis,
+                             np.zeros((self.Cy.shape[0], self.Bu.shape[1])))
+        return minimal, basis, 1.0 + T * fixed
+
     def decay_loop(self) -> tuple[StateSpace, np.ndarray]:
         """``(loop, fixed_modes)``: the ``u -> y`` system the decay margin applies to.
 
@@ -407,9 +426,9 @@ class SofProblem:
                     f"{loop.n_outputs}x{loop.n_inputs}; the synthesis plant's is "
                     f"{self.plant.size(self.measured)}x{self.plant.size(self.control)}"
                 )
-            _, _, fixed = movable_part(self.plant.A, self.Bu, self.Cy)
+            _, _, fixed = self._movable_part()
         else:
-            loop, _, fixed = movable_part(self.plant.A, self.Bu, self.Cy)
+            loop, _, fixed = self._movable_part()
         growth = np.abs(fixed) - 1.0 if self.discrete else fixed.real
         if fixed.size and growth.max() >= -STABILITY_MARGIN:
             raise SynthesisError(
