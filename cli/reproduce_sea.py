@@ -5,7 +5,8 @@ Writes ``sea_report.md``, ``sea_report.json`` and ``sea_fig3_chirp.png``,
 ``--out``. JSON keys (public): ``rows`` (per Table 1 row: ``paper`` values,
 ``paper_gain_candidates`` with their stability, ``paper_verdict``, ``ours_paper``
 and ``ours_refined`` designs), ``rfds_vs_ffds``, ``paper_gain_check``,
-``figures``, ``settings``.
+``lab`` (issue 6: robust, passive and 2 kHz designs, see
+:mod:`hinfblocks.cli.reproduce_sea_lab`), ``figures``, ``settings``.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from ..synthesis.sea_model import (
     characteristic_polynomial,
     closed_loop_responses,
 )
+from .reproduce_sea_lab import lab_figures, lab_markdown, lab_report
 from .sea_design import band_edge_gains, pairs
 
 PARAMS = SeaParameters()
@@ -221,14 +223,17 @@ def run(args) -> dict:
                    "stable": bool(roots.real.max() < 0),
                    "a": PAPER_GAIN[0] - PAPER_GAIN[1],
                    "water_bed": water_bed(PAPER_GAIN, 0.6)}
+    lab = lab_report(rows, progress)
     progress("figures")
     figs = figures(out, rfds.gain[0], ffds.gain[0], sim_r, sim_f, 0.6)
+    figs.update(lab_figures(out, lab))
     report = {
         "settings": {"band_hz": BAND_HZ, "decay": DEFAULT_DECAY, "rate_hz": SAMPLE_RATE_HZ,
                      "chirp": "1 rad, 0 -> 5 Hz over 10 s", "wall_time_s": 0.0},
         "rows": rows,
         "rfds_vs_ffds": comparison,
         "paper_gain_check": paper_check,
+        "lab": lab,
         "figures": figs,
     }
     report["settings"]["wall_time_s"] = time.perf_counter() - start
@@ -300,9 +305,8 @@ def markdown(report: dict) -> str:
         f"| paper RFDS | {c['paper']['rfds'][0]:.4f} | {c['paper']['rfds'][1]:.4f} | - |",
         f"| paper FFDS | {c['paper']['ffds'][0]:.4f} | {c['paper']['ffds'][1]:.4f} | - |",
         "",
-        "## Figures",
-        "",
     ]
+    lines += lab_markdown(report["lab"]) + ["", "## Figures", ""]
     lines += [f"![{name}]({Path(path).name})" for name, path in report["figures"].items()]
     return "\n".join(lines) + "\n"
 
@@ -319,6 +323,13 @@ def format_report(report: dict) -> str:
     lines.append(f"  RFDS vs FFDS at 0.6 K_s: max|e| {c['rfds']['max_abs_error']:.4g} vs "
                  f"{c['ffds']['max_abs_error']:.4g} N·m; sum e^2 {c['rfds']['sum_sq_error']:.4g} "
                  f"vs {c['ffds']['sum_sq_error']:.4g} (N·m)^2")
+    robust, sampled = report["lab"]["robust"], report["lab"]["sampled"]
+    sample = robust["sample"]
+    lines.append(f"  robust (spring ±20%, poles ±10%): claim {robust['claimed_bound']:.4g}, worst "
+                 f"of {sample['size']} sampled plants {sample['worst_peak']:.4g}; nominal gain "
+                 f"unstable on {robust['nominal_sample']['unstable']} of them")
+    lines.append(f"  2 kHz: discrete design peak {sampled['discrete_band_peak']:.5g}, continuous "
+                 f"design run sampled {sampled['continuous_sampled_peak']:.5g}")
     return "\n".join(lines)
 
 

@@ -313,6 +313,9 @@ class GkypCertificate:
         ``c`` when (P, Q) certify :math:`G(c/s)` on ``range.reciprocal(c)``.
     supply : ndarray or None
         :math:`\\Pi` when it is not the gain bound's.
+    time_scale : float or None
+        :math:`\\omega_0` (rad/s) when (P, Q) certify :math:`G(\\omega_0 s)`, i.e.
+        :math:`(A/\\omega_0, B/\\omega_0, C, D)` on ``range.time_scaled(ω0)``.
     """
 
     range: FrequencyRange
@@ -324,18 +327,24 @@ class GkypCertificate:
     realization: np.ndarray | None = None
     frequency_map: float | None = None
     supply: np.ndarray | None = None
+    time_scale: float | None = None
 
     def certified_system(self, system: StateSpace) -> tuple[StateSpace, FrequencyRange]:
         """The system and range (P, Q) are a certificate for, built from the analysed ``system``.
 
         ``frequency_map`` ``c`` (rad²/s²) means the LMI was solved for
-        :math:`G(c/s)` (:func:`reciprocal_system`) on ``range.reciprocal(c)``;
-        ``realization`` ``T`` then maps the coordinates of that system.
+        :math:`G(c/s)` (:func:`reciprocal_system`) on ``range.reciprocal(c)``,
+        ``time_scale`` ω0 that it was then solved in the time unit 1/ω0;
+        ``realization`` ``T`` maps the coordinates of the result.
         """
         rng = self.range
         if self.frequency_map is not None:
             system = reciprocal_system(system, self.frequency_map)
             rng = rng.reciprocal(self.frequency_map)
+        if self.time_scale is not None:
+            w0 = self.time_scale
+            system = StateSpace(system.A / w0, system.B / w0, system.C, system.D)
+            rng = rng.time_scaled(w0)
         if self.realization is not None:
             T = self.realization
             T_left = np.linalg.pinv(T)
@@ -632,14 +641,46 @@ def _solve(system: StateSpace, rng: FrequencyRange, supply: np.ndarray | None, b
     return status, check_certificate(balanced, rng, bound, P, Q, realization=T, supply=supply)
 
 
+def band_time_scale(rng: FrequencyRange) -> float | None:
+    """ω0 (rad/s) that puts a continuous band's edge (or its geometric centre) at 1; else None."""
+    if rng.discrete or rng.kind == "full":
+        return None
+    if rng.kind == "middle":
+        return float(np.sqrt(rng.omega1 * rng.omega2)) if rng.omega1 > 0 else rng.omega2
+    return rng.omega1
+
+
+def _solve_scaled(system, rng, supply, bound, stats, time_scale):
+    """:func:`_solve` in the time unit ``1/time_scale`` (None: as given)."""
+    if time_scale is None:
+        return _solve(system, rng, supply, bound, stats)
+    scaled = StateSpace(system.A / time_scale, system.B / time_scale, system.C, system.D)
+    status, certificate = _solve(scaled, rng.time_scaled(time_scale), supply, bound, stats)
+    if certificate is not None:
+        certificate = dataclasses.replace(certificate, range=rng, time_scale=time_scale)
+    return status, certificate
+
+
 def _solve_with_retry(system, rng, supply, bound, stats):
-    """:func:`_solve`, then on :math:`G(c/s)` if that finds nothing (continuous, stable)."""
+    """:func:`_solve`; if it finds nothing, once more in the band's time unit, then on G(c/s).
+
+    Two ways an LMI that should be feasible becomes ill-scaled (continuous time):
+    a wide band (:math:`\\omega_l^2 Q` dwarfs the rest while the strict
+    :math:`Q > 0` margin is absolute; seen when the peak sits at DC, where
+    the optimal Q tends to 0), fixed by :func:`band_time_scale`; and modes far
+    faster than the band, fixed by :func:`reciprocal_system`.
+    """
     status, certificate = _solve(system, rng, supply, bound, stats)
-    if certificate is None and not rng.discrete and system.is_stable():
-        # An ill-scaled LMI (modes far from the band): retry on G(c/s), see reciprocal_system.
+    if certificate is not None or rng.discrete:
+        return status, certificate
+    w0 = band_time_scale(rng)
+    if w0 is not None and w0 != 1.0:
+        status, certificate = _solve_scaled(system, rng, supply, bound, stats, w0)
+    if certificate is None and system.is_stable():
         c = reciprocal_scale(system, rng)
-        status, certificate = _solve(reciprocal_system(system, c), rng.reciprocal(c), supply,
-                                     bound, stats)
+        mapped, mapped_range = reciprocal_system(system, c), rng.reciprocal(c)
+        status, certificate = _solve_scaled(mapped, mapped_range, supply, bound, stats,
+                                            band_time_scale(mapped_range))
         if certificate is not None:
             certificate = dataclasses.replace(certificate, range=rng, frequency_map=c)
     return status, certificate

@@ -119,3 +119,20 @@ def test_supply_rate_must_fit_and_be_hermitian():
     with pytest.raises(ValueError, match="must be Hermitian"):
         certify_inequality(spr_system(), FrequencyRange.full(), np.array([[0.0, 1.0],
                                                                           [0.0, 0.0]]))
+
+
+def test_a_dc_peak_on_a_wide_band_is_certified_in_the_bands_time_unit():
+    """W_e(s)(K_s - K_d) at 0.1 K_s: peak 8.712 at ω = 0, band 0-10π rad/s. The optimal Q -> 0
+    and the absolute Q > 0 margin times ω_l² ≈ 1e3 costs 1.5 % in rad/s units."""
+    system = StateSpace([[-0.3]], [[1.61261651]], [[1.61261651]], [[0.04356]])
+    rng_ = FrequencyRange.low(10 * np.pi)
+    peak = range_peak(system, rng_).value
+    assert peak == pytest.approx(0.04356 + 1.61261651**2 / 0.3, rel=1e-9)
+    analysis = certify(system, rng_, 1.001 * peak)
+    assert analysis.certified
+    cert = analysis.certificate
+    assert cert.time_scale == pytest.approx(10 * np.pi)
+    mapped, mapped_range = cert.certified_system(system)
+    assert mapped_range.omega1 == pytest.approx(1.0)
+    L = gkyp_matrix(mapped, mapped_range, cert.bound, cert.P, cert.Q)
+    assert np.linalg.eigvalsh(L).max() < 0
