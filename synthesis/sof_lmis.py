@@ -140,8 +140,8 @@ def _multiplied(left, right, discrete: bool):
     :math:`U = [I; 0]` (the multiplier of de Oliveira et al.'s extended
     stability LMI): with :math:`[I; I]` the scalar test
     :math:`[p - 2g,\\ (a-1)g;\\ (a-1)g,\\ 2ag - p] < 0` has a determinant at
-    most 0 for every :math:`p, g` whatever the pole :math:`a`, so the
-    discrete LMIs would be infeasible for every plant.
+    most 0 for every :math:`p, g` whatever the pole :math:`a` (and the SEA's
+    discrete full-information LMI was infeasible at every level with it).
     """
     n = left.shape[0]
     zero = np.zeros((n, left.shape[1] + right.shape[1]))
