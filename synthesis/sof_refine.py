@@ -96,6 +96,13 @@ STABILITY_FLOOR = 1e-6
 PASSIVITY_MARGIN_RTOL = 1e-3
 #: Phase-1 rounds (restoring feasibility of a start that misses a constraint).
 PHASE1_ROUNDS = 20
+#: A port passive at all frequencies may have to be lossless (the SEA: Re Ẑ0 changes sign at
+#: 77.5 rad/s for every gain unless Ẑ0 ≡ 0); the descent then ends *near* Ẑ0 = 0, with
+#: |Ẑ0| below this fraction of its size at the start, and Gauss-Newton steps on
+#: T(jω) - T(0) = 0 (at LOSSLESS_POINTS frequencies) land on it to rounding.
+NEAR_LOSSLESS_RTOL = 1e-6
+LOSSLESS_POINTS = 40
+LOSSLESS_STEPS = 8
 
 
 class _Channel:
@@ -260,6 +267,18 @@ class _Port:
     def feasible(self, K) -> bool:
         closed = StateSpace(*_closed_matrices(self.channel, K))
         return self.dc(K, False)[0] >= 0 and check_passivity(closed, self.port.range.band).passive
+
+    def dynamic_residual(self, K, gradient: bool):
+        """``T(jω) - T(0)`` on a log grid (real and imaginary parts) and its Jacobian in vec(K)."""
+        omega = np.geomspace(self.bottom, self.top, LOSSLESS_POINTS)
+        T, L, R = self.channel.transfer(K, np.concatenate([[0.0], 1j * omega]), gradient)
+        r = T[1:, 0, 0] - T[0, 0, 0]
+        residual = np.concatenate([r.real, r.imag]) / self.dc_size
+        if not gradient:
+            return residual, None
+        dT = L[:, 0, :][:, :, None] * R[:, :, 0][:, None, :]
+        J = (dT[1:] - dT[0]).reshape(omega.size, -1)
+        return residual, np.vstack([J.real, J.imag]) / self.dc_size
 
 
 def _closed_matrices(c, K):
@@ -526,7 +545,40 @@ def refine_gain(problem, K0, *, max_rounds: int = MAX_ROUNDS) -> tuple[np.ndarra
             break
         best_K, best = K_new, value
         history.append(best)
+    lossless = _lossless_projection(plants, best_K, E, K0)
+    if lossless is not None and not violations(lossless):
+        value = exact_peak(lossless)
+        if value <= best * (1 + BOUND_BACKOFF):
+            best_K, best = lossless, value
+            history.append(best)
     return best_K, history
+
+
+def _lossless_projection(plants, K, E, K0):
+    """Gauss-Newton from ``K`` onto :math:`T_\\pi(j\\omega) \\equiv T_\\pi(0)` (full-axis ports).
+
+    Only tried when those ports are already nearly lossless at ``K``
+    (:data:`NEAR_LOSSLESS_RTOL`); returns the projected gain, or None.
+    """
+    ports = [port for pl in plants for port in pl.ports if port.port.range.kind == "full"]
+    if not ports:
+        return None
+    m, ny = K.shape
+    for port in ports:
+        omega = np.geomspace(port.bottom, port.top, LOSSLESS_POINTS)
+        T, _, _ = port.channel.transfer(K, np.concatenate([[0.0], 1j * omega]), False)
+        size = np.abs(T[1:, 0, 0] - T[0, 0, 0]).max()
+        if size > NEAR_LOSSLESS_RTOL * port.size * port.scale:
+            return None
+    for _ in range(LOSSLESS_STEPS):
+        parts = [port.dynamic_residual(K, True) for port in ports]
+        residual = np.concatenate([r for r, _ in parts])
+        if np.abs(residual).max() <= 1e-15:
+            break
+        J = np.vstack([j for _, j in parts]) @ E
+        step = np.linalg.lstsq(J, -residual, rcond=None)[0]
+        K = K + (E @ step).reshape(m, ny)
+    return K
 
 
 def objective_floor(problem: SofProblem) -> float:
