@@ -2,9 +2,10 @@
 
 import numpy as np
 import pytest
-from hinfblocks.blocks.arm import TwoLinkDirectDriveArm, TwoLinkDirectDriveArm_
 from pydrake.autodiffutils import AutoDiffXd, InitializeAutoDiff
 from pydrake.symbolic import Evaluate, Expression, Variable
+
+from hinfblocks.blocks.arm import TwoLinkDirectDriveArm, TwoLinkDirectDriveArm_
 
 A_, B_, C_ = 5.6794, 1.4730, 1.7985
 

@@ -4,6 +4,8 @@ import casadi as ca
 import numpy as np
 import pydrake.math as drake_math
 import pytest
+from pydrake.autodiffutils import AutoDiffXd
+
 from hinfblocks.synthesis.arm_model import (
     ArmParameters,
     approximation_relative_error,
@@ -12,7 +14,6 @@ from hinfblocks.synthesis.arm_model import (
     input_matrix,
     mass_matrix_coefficients,
 )
-from pydrake.autodiffutils import AutoDiffXd
 
 PAPER = ArmParameters()
 

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from hinfblocks.blocks.arm import TwoLinkDirectDriveArm
 from hinfblocks.blocks.arm_multibody import (
     ArmGeometry,

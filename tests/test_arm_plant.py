@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from hinfblocks.synthesis.arm_model import ArmParameters, input_matrix
 from hinfblocks.synthesis.arm_plant import arm_generalized_plant, arm_parameter_block_size
 from hinfblocks.synthesis.plant import lft_upper

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+
 from hinfblocks.cli import main as cli_main
 
 B2_OVER_AC = 1.4730**2 / (5.6794 * 1.7985)

@@ -3,6 +3,7 @@
 import casadi as ca
 import numpy as np
 import pytest
+
 from hinfblocks.synthesis.arm_model import ArmParameters, input_matrix
 from hinfblocks.synthesis.arm_plant import approximation_error, arm_lft, arm_lpv
 from hinfblocks.synthesis.lft import (

@@ -3,6 +3,8 @@
 import casadi as ca
 import numpy as np
 import pytest
+from pydrake.systems.primitives import Linearize
+
 from hinfblocks.blocks.arm import TwoLinkDirectDriveArm
 from hinfblocks.synthesis.arm_model import ArmParameters
 from hinfblocks.synthesis.arm_plant import arm_lpv, arm_symbolic_model
@@ -12,7 +14,6 @@ from hinfblocks.synthesis.linearize import (
     SymbolicModel,
     linearize_family,
 )
-from pydrake.systems.primitives import Linearize
 
 #: CasADi's symbolic Jacobian and Drake's AutoDiffXd are both exact derivatives;
 #: they differ only by rounding in a few operations on O(1) entries.
