@@ -30,6 +30,14 @@ def _names(value) -> tuple[str, ...]:
     return names
 
 
+def _normalize_channel(spec) -> None:
+    """Names as tuples and a FrequencyRange check, shared by the bound specifications."""
+    object.__setattr__(spec, "output", _names(spec.output))
+    object.__setattr__(spec, "input", _names(spec.input))
+    if not isinstance(spec.range, FrequencyRange):
+        raise TypeError(f"range must be a FrequencyRange; got {type(spec.range).__name__}")
+
+
 @dataclass(frozen=True)
 class GainBound:
     """:math:`\\sigma_{\\max}(T_{z w}(j\\omega)) \\le \\gamma` for ω in ``range``.
@@ -53,10 +61,7 @@ class GainBound:
     label: str = ""
 
     def __post_init__(self):
-        object.__setattr__(self, "output", _names(self.output))
-        object.__setattr__(self, "input", _names(self.input))
-        if not isinstance(self.range, FrequencyRange):
-            raise TypeError(f"range must be a FrequencyRange; got {type(self.range).__name__}")
+        _normalize_channel(self)
         if self.bound is not None:
             bound = float(self.bound)
             if not (np.isfinite(bound) and bound > 0):
@@ -138,10 +143,7 @@ class PassivityBound:
     label: str = ""
 
     def __post_init__(self):
-        object.__setattr__(self, "output", _names(self.output))
-        object.__setattr__(self, "input", _names(self.input))
-        if not isinstance(self.range, FrequencyRange):
-            raise TypeError(f"range must be a FrequencyRange; got {type(self.range).__name__}")
+        _normalize_channel(self)
         if self.range.discrete or self.range.kind not in ("low", "full"):
             raise ValueError(
                 "a passivity bound needs a continuous low range (the band) or the full axis; "
