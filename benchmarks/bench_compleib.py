@@ -1,10 +1,13 @@
 """COMPleib: static output-feedback H∞ by the SEA paper's machinery, per problem.
 
 Prints, per problem, the verified H∞ norm of the paper heuristic's gain (full
-frequency, eq. 32) and of the refined gain, the full-order lower bound from our
-projected-LMI synthesis (:func:`hinfblocks.synthesis.hinf_lmi.hinf_lmi_synthesis`;
-no static gain can do better), the published HIFOO / hinfstruct γ where the file
-gives one, wall time and SDP count.
+frequency, eq. 32) and of the refined gain, the full-order optimum from our
+projected LMIs (:class:`hinfblocks.synthesis.hinf_lmi.ProjectedLmis`, γ minimized
+in one SDP; no static gain can do better than the true full-order optimum), the
+published HIFOO / hinfstruct γ where the file gives one, wall time and SDP count.
+The LMIs carry a strictness margin, so on badly scaled data their γ can come out
+above the true optimum: a full-order value above our verified static γ is marked
+``*`` (the static γ, checked by level sets, is the trustworthy number there).
 
     python benchmarks/bench_compleib.py [PATH]
 
@@ -19,18 +22,21 @@ from pathlib import Path
 
 from hinfblocks.synthesis.compleib import compleib_plant, compleib_problem, load_compleib
 from hinfblocks.synthesis.errors import SynthesisError
-from hinfblocks.synthesis.hinf_lmi import hinf_lmi_synthesis
+from hinfblocks.synthesis.hinf_lmi import ProjectedLmis
 from hinfblocks.synthesis.sof import paper_synthesis
 from hinfblocks.synthesis.sof_refine import refined_synthesis
+from hinfblocks.synthesis.standard_form import StandardForm
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT.parent / "shared" / "benchmarks" / "compleib" / "compleib_small.json"
 
 
 def full_order_bound(entry) -> float:
+    """γ_opt of the full-order projected LMIs (no controller reconstruction needed)."""
+    form = StandardForm.from_plant(compleib_plant(entry), None, ("z", "w"), "y", "u")
     try:
-        return hinf_lmi_synthesis(compleib_plant(entry)).gamma_optimal
-    except (SynthesisError, ValueError, RuntimeError):
+        return ProjectedLmis(form).minimize_gamma("COMPleib full-order bound").gamma
+    except SynthesisError:
         return float("nan")
 
 
@@ -57,8 +63,10 @@ def main(argv=None):
             print(f"{name}: {error}")
         wall = time.perf_counter() - start
         ref = published.get(name, {})
+        bound = full_order_bound(entry)
+        mark = "*" if bound > gamma else " "
         print(f"{name:<8}{problem.plant.n_states:>3}{paper_gamma:>12.5g}{gamma:>12.5g}"
-              f"{full_order_bound(entry):>12.5g}{ref.get('HIFOO', float('nan')):>10.5g}"
+              f"{bound:>11.5g}{mark}{ref.get('HIFOO', float('nan')):>10.5g}"
               f"{ref.get('hinfstruct', float('nan')):>11.5g}{wall:>8.2f}{sdps:>6}", flush=True)
     print(f"\nstabilizing verified gains: {successes}/{len(data['problems'])}")
 
