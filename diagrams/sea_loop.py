@@ -29,7 +29,7 @@ from ..blocks.controllers import StaticOutputFeedback, check_rate
 from ..blocks.sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
 from ..blocks.sources import HandMotion
 from ..synthesis.lti import STABILITY_MARGIN, StateSpace
-from ..synthesis.sea_model import SeaParameters, resolve_desired_stiffness
+from ..synthesis.sea_model import SeaParameters, resolve_desired_stiffness, sampled_loop_poles
 from .linearization import linearize_at_rest
 
 #: The SEA models a loop can be built with.
@@ -47,6 +47,11 @@ DEFAULT_LOG_RATE_HZ = 2000.0
 #: 3 digits; 1e-6 keeps the integration error (measured: ~3e-4 relative on the
 #: unstable paper gain, ~2e-7 on a stable gain, against 1e-9) far below that.
 INTEGRATION_ACCURACY = 1e-6
+
+#: A sampled loop counts as stable when every pole has |z| below 1 minus this
+#: (the discrete analogue of STABILITY_MARGIN: eigenvalues of the 3x3 sampled
+#: loop matrix are accurate to ~1e-12).
+SAMPLED_STABILITY_MARGIN = 1e-9
 
 #: Integrators a chirp simulation can use: "runge_kutta3" is error-controlled
 #: (accurate for unstable loops too); "runge_kutta2" takes one fixed step per
@@ -202,9 +207,14 @@ class ChirpResult:
 
     Time series are sampled every ``sample_time`` s. ``sum_sq_error`` is
     :math:`\\sum_k e(kT)^2` over those samples, in (N·m)², the paper's measure.
-    ``poles`` are the continuous closed loop's poles from Drake's
-    ``Linearize`` of the diagram; ``stable`` is their verdict (a simulation of
-    an unstable loop says so, however small its error looks).
+    ``poles`` are the continuous closed loop's poles, from the AutoDiffXd
+    linearization of the diagram built with a continuous controller
+    (:func:`linearize_loop`). With a sample rate, ``sampled_poles`` are the
+    poles :math:`z` of the sampled-data loop
+    (:func:`~hinfblocks.synthesis.sea_model.sampled_loop_poles`).
+    ``stable`` is the verdict on the loop that was simulated: the sampled one
+    when there is a rate (a simulation of an unstable loop says so, however
+    small its error looks); ``continuous_stable`` the verdict on ``poles``.
     """
 
     time: np.ndarray
@@ -219,6 +229,8 @@ class ChirpResult:
     max_abs_speed: float
     poles: np.ndarray
     stable: bool
+    continuous_stable: bool
+    sampled_poles: np.ndarray | None
     gain: tuple[float, float]
     desired_stiffness: float
     model: str
@@ -238,6 +250,9 @@ class ChirpResult:
             "max_abs_speed": self.max_abs_speed,
             "stable": self.stable,
             "poles": [[float(p.real), float(p.imag)] for p in self.poles],
+            "continuous_stable": self.continuous_stable,
+            "sampled_poles": None if self.sampled_poles is None else
+            [[float(z.real), float(z.imag)] for z in self.sampled_poles],
         }
 
 
@@ -313,6 +328,10 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
 
     linear = linearize_loop(make_sea_loop(gain, desired_stiffness=kd, model=model, rate_hz=None,
                                           params=params))
+    continuous_stable = loop_stability(linear)
+    sampled = None if rate is None else sampled_loop_poles(gain, rate, params)
+    stable = continuous_stable if sampled is None else bool(
+        np.max(np.abs(sampled)) < 1.0 - SAMPLED_STABILITY_MARGIN)
     error = data["torque_error"]
     return ChirpResult(
         time=time, phi_h=data["handle_angle"], tau_d=data["desired_torque"],
@@ -321,7 +340,8 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
         max_abs_error=float(np.max(np.abs(error))),
         sum_sq_error=float(np.sum(error**2)),
         max_abs_speed=float(np.max(np.abs(data["commanded_speed"]))),
-        poles=linear.poles(), stable=loop_stability(linear),
+        poles=linear.poles(), stable=stable, continuous_stable=continuous_stable,
+        sampled_poles=sampled,
         gain=tuple(float(k) for k in np.asarray(gain, float).reshape(-1)),
         desired_stiffness=kd, model=model, rate_hz=rate,
     )

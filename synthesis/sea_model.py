@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .lti import StateSpace, transfer_function_to_state_space
+from .lti import StateSpace, transfer_function_to_state_space, zoh_discretization
 
 #: Lumped stiffness of the two springs in series, N·m/rad (section 4).
 SPRING_STIFFNESS = 0.0484
@@ -216,3 +216,22 @@ def interaction_impedance(gain, desired_stiffness: float,
     ks = params.spring_stiffness
     a = k1 - k2
     return StateSpace(g1.A + a * g1.B @ g1.C, -(a * ks + k2 * kd) * g1.B, -g1.C, [[ks]])
+
+
+def sampled_loop_poles(gain, rate_hz: float, params: SeaParameters | None = None) -> np.ndarray:
+    """Poles :math:`z` of the SEA loop sampled at ``rate_hz`` behind a zero-order hold.
+
+    With :math:`(A_d, B_d)` the exact ZOH discretization of :math:`G_1 = C(sI - A)^{-1}B`
+    and :math:`\\omega_d[k] = a\\,\\tau_h[k] + \\dots` (:math:`a = K_1 - K_2`; the hand's
+    motion only drives the loop), the sampled loop is
+    :math:`x[k+1] = (A_d + aB_dC)\\,x[k]`: stable when every :math:`|z| < 1`. The
+    physical cable chain adds its input-unreachable motor-angle mode at :math:`z = 1`.
+    """
+    params = params or SeaParameters()
+    k1, k2 = check_gain(gain)
+    rate = float(rate_hz)
+    if not (np.isfinite(rate) and rate > 0):
+        raise ValueError(f"rate_hz must be a positive sample rate in Hz; got {rate_hz}")
+    g1 = params.g1()
+    Ad, Bd = zoh_discretization(g1, 1.0 / rate)
+    return np.linalg.eigvals(Ad + (k1 - k2) * Bd @ g1.C)

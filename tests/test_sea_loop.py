@@ -3,6 +3,7 @@ the paper's gain (unstable, yet its chirp figures match the paper), and bad inpu
 
 import numpy as np
 import pytest
+from scipy.linalg import expm
 
 from hinfblocks.diagrams.sea_loop import (
     linearize_loop,
@@ -10,7 +11,7 @@ from hinfblocks.diagrams.sea_loop import (
     simulate_chirp,
     uncontrollable_poles,
 )
-from hinfblocks.synthesis.sea_model import SPRING_STIFFNESS, closed_loop_responses
+from hinfblocks.synthesis.sea_model import SPRING_STIFFNESS, SeaParameters, closed_loop_responses
 
 PAPER_GAIN = [7.4, -1779.3]  # eq. (31): K = 1e3 · [0.0074, -1.7793]
 STABLE_GAIN = [7.293, -370.63]
@@ -142,3 +143,23 @@ def test_bad_simulation_input(kwargs, match):
 def test_stiffness_given_twice_is_rejected():
     with pytest.raises(ValueError, match="exactly one of stiffness_ratio"):
         make_sea_loop(STABLE_GAIN, 0.6, desired_stiffness=0.03)
+
+
+def test_sampled_verdict_describes_the_simulated_loop():
+    # An exact discrete recursion of the 2 kHz loop, independent of the diagram, gives its poles.
+    g1 = SeaParameters().g1()
+    a = STABLE_GAIN[0] - STABLE_GAIN[1]
+    h = 1.0 / 2000.0
+    # Ad = e^{Ah}; Bd = ∫ e^{Aτ} dτ B by quadrature, not by the augmented exponential the code uses.
+    Ad = expm(g1.A * h)
+    taus = np.linspace(0.0, h, 2001)
+    Bd = np.trapezoid([expm(g1.A * t) @ g1.B for t in taus], taus, axis=0)
+    expected = np.sort_complex(np.linalg.eigvals(Ad + a * Bd @ g1.C))
+    result = simulate_chirp(STABLE_GAIN, 0.6, rate_hz=2000.0, duration=0.5)
+    np.testing.assert_allclose(np.sort_complex(result.sampled_poles), expected, atol=1e-9)
+    assert result.stable and result.continuous_stable
+    # The paper gain's pair at +0.385 ± 77.9j stays unstable when sampled (|z| > 1).
+    paper = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=2000.0, duration=0.5)
+    assert not paper.stable and np.max(np.abs(paper.sampled_poles)) > 1.0
+    continuous = simulate_chirp(STABLE_GAIN, 0.6, rate_hz=None, duration=0.5)
+    assert continuous.sampled_poles is None and continuous.stable
