@@ -2,8 +2,11 @@
 
 JSON keys (public): ``max_abs_error`` (N·m), ``sum_sq_error`` ((N·m)², over the
 samples), ``sample_time`` (s), ``max_abs_speed`` (rad/s), ``stable`` (bool),
-``poles`` ([re, im] pairs, 1/s), plus ``gain``, ``desired_stiffness``,
-``model``, ``rate_hz``, ``duration`` and, with ``--plot``, ``plot``.
+``poles`` ([re, im] pairs, 1/s, continuous loop), plus ``continuous_stable``,
+``sampled_poles`` ([re, im] of z with ``--rate``, else null), ``gain``,
+``desired_stiffness``, ``model``, ``rate_hz``, ``duration`` and, with
+``--plot``, ``plot``. ``stable`` is the verdict on the loop simulated (the
+sampled-data loop with ``--rate``).
 """
 
 from __future__ import annotations
@@ -46,8 +49,12 @@ def format_summary(summary: dict) -> str:
         f"{summary['sample_time']:g} s",
         f"  max |omega_d|  {summary['max_abs_speed']:.6g} rad/s",
         f"  closed loop    {'STABLE' if summary['stable'] else 'UNSTABLE'}",
-        "  poles          " + ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in summary["poles"]),
+        "  poles          " + ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in summary["poles"])
+        + ("" if summary["sampled_poles"] is None else "  (continuous loop)"),
     ]
+    if summary["sampled_poles"] is not None:
+        radius = max(abs(complex(re, im)) for re, im in summary["sampled_poles"])
+        lines.append(f"  sampled loop   max |z| = {radius:.9f} at {summary['rate_hz']:g} Hz")
     if not summary["stable"]:
         lines.append("  warning: the loop is unstable; these figures grow without bound "
                      "with a longer run")
