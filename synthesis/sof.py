@@ -32,7 +32,7 @@ from .plant import lft_lower
 from .sdp import FAILED, SolverStats, solve
 from .sof_lmis import full_information_lmi, iteration_lmi, structure
 from .sof_problem import GainBound, SofProblem
-from .sof_verify import SofResult, verify_gain, verify_passivity
+from .sof_verify import SofResult, is_certified, is_stable, verify_gain, verify_passivity
 
 #: The paper's iteration limit i_max (section 4).
 MAX_ITERATIONS = 15
@@ -120,7 +120,8 @@ def _result(problem, K, claimed, method, stats, iterations, history, start, loop
     return SofResult(
         gain=np.atleast_2d(np.asarray(K, float)), method=method, closed_loop=closed,
         claimed_bound=checks[0].claimed, band_peak=checks[0].peak, checks=checks,
-        certified=True, stable=True, poles=poles, movable_poles=moved,
+        certified=is_certified(checks, passivity),
+        stable=is_stable(poles, problem.sample_time), poles=poles, movable_poles=moved,
         decay_margin=problem.decay.sigma, stats=stats.summary(), iterations=iterations,
         gamma_history=tuple(history), synthesis_time=time.perf_counter() - start,
         notes=tuple(notes), passivity=passivity, sample_time=problem.sample_time,

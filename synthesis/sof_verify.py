@@ -69,9 +69,10 @@ class SofResult:
     checks : tuple of BoundCheck
         Objective first, then the constraints.
     certified : bool
-        Every level has a GKYP certificate re-checked in NumPy (always True
-        for a returned result; kept for reports).
+        Every level's GKYP certificate has strict NumPy residuals and every
+        passivity bound is certified (:func:`is_certified`).
     stable : bool
+        Every closed-loop pole decays (:func:`is_stable`).
     poles : ndarray
         All closed-loop poles (complex), sorted by real part.
     movable_poles : ndarray
@@ -127,6 +128,27 @@ def movable_poles(loop: StateSpace, K: np.ndarray) -> np.ndarray:
 
 def channel_system(closed: GeneralizedPlant, bound) -> StateSpace:
     return closed.subsystem(list(bound.output), list(bound.input))
+
+
+def is_certified(checks, passivity=()) -> bool:
+    """Whether every bound check holds a certificate whose NumPy residuals are strict.
+
+    A certificate's ``lmi_max_eigenvalue`` (largest eigenvalue of the GKYP
+    matrix at its P, Q, recomputed in NumPy) must be negative and its
+    ``q_min_eigenvalue`` positive; every passivity verdict must be certified.
+    """
+    for check in checks:
+        certificate = check.certificate
+        if certificate is None or not (certificate.lmi_max_eigenvalue < 0
+                                       and certificate.q_min_eigenvalue > 0):
+            return False
+    return all(verdict.certified for verdict in passivity)
+
+
+def is_stable(poles: np.ndarray, sample_time: float | None = None) -> bool:
+    """Whether every pole decays by more than ``STABILITY_MARGIN`` (discrete: ``log(z)/T``)."""
+    growth = continuous_equivalent(np.asarray(poles), sample_time).real
+    return bool(growth.size == 0 or growth.max() < -STABILITY_MARGIN)
 
 
 def continuous_equivalent(poles: np.ndarray, sample_time: float | None) -> np.ndarray:

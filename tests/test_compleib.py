@@ -7,6 +7,7 @@ root; the tests skip (saying so) when that folder is absent.
 from pathlib import Path
 
 import pytest
+from certificate_check import assert_certificates_hold
 
 from hinfblocks.synthesis.compleib import compleib_problem, load_compleib
 from hinfblocks.synthesis.errors import SynthesisError
@@ -26,11 +27,11 @@ pytestmark = pytest.mark.skipif(not DATA.is_file(),
 
 def design(entry):
     problem = compleib_problem(entry)
-    return refined_synthesis(problem, paper_synthesis(problem))
+    return problem, refined_synthesis(problem, paper_synthesis(problem))
 
 
-def check(result):
-    assert result.stable and result.certified
+def check(problem, result):
+    assert_certificates_hold(result, problem)
     assert result.poles.real.max() < 0
     assert result.band_peak <= result.claimed_bound
     assert result.checks[0].range_kind == "full"
@@ -43,8 +44,8 @@ def data():
 
 @pytest.mark.parametrize("name", ["AC15", "HE4", "HF2D11"])
 def test_within_five_percent_of_published(data, name):
-    result = design(data["problems"][name])
-    check(result)
+    problem, result = design(data["problems"][name])
+    check(problem, result)
     published = min(data["published_sof_hinf"][name].values())
     assert result.band_peak <= (1 + PUBLISHED_RTOL) * published
 
@@ -54,7 +55,7 @@ def test_stabilizing_verified_gain_on_90_percent(data):
     successes, failures = 0, {}
     for name, entry in data["problems"].items():
         try:
-            check(design(entry))
+            check(*design(entry))
             successes += 1
         except SynthesisError as error:
             failures[name] = str(error)

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from certificate_check import assert_certificates_hold
 
 from hinfblocks.synthesis.gkyp import FrequencyRange
 from hinfblocks.synthesis.robust_sof import check_sample
@@ -49,7 +50,9 @@ def test_spring_scales_both_paths_and_poles_scale_by_group():
 def test_robust_gain_holds_on_the_sample_and_the_nominal_gain_does_not(robust):
     r = robust.robust
     assert len(r.design_results) == 9  # nominal + 2^3 vertices
-    assert all(x.certified and x.stable for x in r.design_results)
+    vertices = plant_problems(RATIO, SeaPlantSet(0.2, 0.1).parameters("vertices"))
+    for result, problem in zip(r.design_results, vertices, strict=True):
+        assert_certificates_hold(result, problem)
     sample = r.sample
     assert sample.peaks.size == SAMPLES >= 200
     assert sample.unstable == 0 and sample.decay_missed == 0
@@ -78,7 +81,9 @@ def test_plant_list_design_is_certified_on_each_listed_plant():
     listed = SeaPlantSet.from_list([SeaParameters().scaled(k) for k in (1.0, 0.85, 1.15)])
     result = robust_sea_design(RATIO, listed)
     assert len(result.robust.design_results) == 3 and result.robust.holds_on_sample
-    for x in result.robust.design_results:
+    problems = plant_problems(RATIO, listed.parameters("vertices"))
+    for x, problem in zip(result.robust.design_results, problems, strict=True):
+        assert_certificates_hold(x, problem)
         assert x.band_peak <= result.robust.claimed_bound
 
 

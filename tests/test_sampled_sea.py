@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from certificate_check import assert_certificates_hold
 
 from hinfblocks.cli.main import main
 from hinfblocks.diagrams.sea_loop import simulate_chirp
@@ -32,7 +33,8 @@ def unit_circle_peak(result, points=20000):
 
 def test_discrete_design_is_certified_on_the_unit_circle(sampled):
     d = sampled.discrete
-    assert d.certified and d.sample_time == pytest.approx(1 / RATE)
+    assert_certificates_hold(d, sampled_problem(sea_problem(0.6), RATE))
+    assert d.sample_time == pytest.approx(1 / RATE)
     assert d.certificate.range.discrete and d.certificate.range.kind == "low"
     assert d.band_peak <= d.claimed_bound <= d.band_peak * 1.01
     assert unit_circle_peak(d) == pytest.approx(d.band_peak, rel=1e-6)
@@ -51,8 +53,10 @@ def test_continuous_design_run_sampled_keeps_its_peak_but_loses_its_margin(sampl
 
 
 def test_discrete_heuristic_alone_gives_a_certified_gain():
-    result = paper_synthesis(sampled_problem(sea_problem(0.6), RATE), TABLE1_GAMMA[0.6])
-    assert result.certified and result.band_peak <= result.claimed_bound
+    problem = sampled_problem(sea_problem(0.6), RATE)
+    result = paper_synthesis(problem, TABLE1_GAMMA[0.6])
+    assert_certificates_hold(result, problem)
+    assert result.band_peak <= result.claimed_bound
     assert np.abs(result.poles).max() < 1
 
 

@@ -2,13 +2,18 @@
 
 import numpy as np
 import pytest
+from certificate_check import assert_certificates_hold
 from scipy.optimize import brentq, minimize_scalar
 
 from hinfblocks.synthesis.errors import SynthesisError, VerificationError
 from hinfblocks.synthesis.plant import lft_lower
 from hinfblocks.synthesis.sea_design import TABLE1_GAMMA, design, sea_problem
 from hinfblocks.synthesis.sea_model import SeaParameters, closed_loop_responses
-from hinfblocks.synthesis.sof import full_frequency_synthesis, paper_synthesis
+from hinfblocks.synthesis.sof import (
+    full_frequency_problem,
+    full_frequency_synthesis,
+    paper_synthesis,
+)
 from hinfblocks.synthesis.sof_refine import refined_synthesis
 from hinfblocks.synthesis.sof_verify import verify_gain
 
@@ -67,7 +72,7 @@ def test_refined_design_is_near_the_global_optimum(ratio, sigma):
     problem = sea_problem(ratio, decay=sigma)
     result = refined_synthesis(problem, gamma=TABLE1_GAMMA.get(ratio))
     best = exhaustive_best(ratio, sigma)
-    assert result.stable and result.certified
+    assert_certificates_hold(result, problem)
     assert result.band_peak <= result.claimed_bound
     assert result.band_peak <= OPTIMALITY_FACTOR * best
     # The peak of the state-space loop agrees with the transfer-function formula.
@@ -83,7 +88,7 @@ def test_every_table1_row_gives_a_stable_certified_gain(ratio):
     paper = paper_synthesis(problem, TABLE1_GAMMA[ratio])
     refined = refined_synthesis(problem, paper)
     for result in (paper, refined):
-        assert result.stable and result.certified
+        assert_certificates_hold(result, problem)
         assert np.all(result.poles.real < 0)
         assert result.movable_poles.real.max() <= -0.5 + 1e-6
         assert result.band_peak <= result.claimed_bound
@@ -116,7 +121,8 @@ def test_full_frequency_baseline_is_worse_in_the_band():
     problem = sea_problem(0.6)
     full = full_frequency_synthesis(problem)
     refined = refined_synthesis(problem, gamma=0.08)
-    assert full.stable and full.certified and full.checks[0].range_kind == "full"
+    assert_certificates_hold(full, full_frequency_problem(problem))
+    assert full.checks[0].range_kind == "full"
     closed = lft_lower(problem.plant, full.gain)
     from hinfblocks.synthesis.norms import peak_gain
 

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from certificate_check import assert_certificates_hold
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -49,7 +50,8 @@ def test_returned_gains_meet_their_claimed_bounds(seed, n, ny, omega_l):
         assert closed.system.is_stable()
         peak = peak_gain(closed.subsystem(["z"], ["w"]), (0.0, omega_l)).value
         assert peak <= result.claimed_bound
-        assert result.certified and result.certificate.bound == result.claimed_bound
+        assert_certificates_hold(result, problem)
+        assert result.certificate.bound == result.claimed_bound
     assert refined.band_peak <= paper.band_peak * (1 + 1e-9)
 
 
