@@ -41,7 +41,7 @@ from .errors import SynthesisError, VerificationError
 from .lmi_structure import commutant_variable, max_eigenvalue, null_basis, spd_power, sym
 from .lti import StateSpace
 from .norms import hinf_norm
-from .plant import GeneralizedPlant
+from .plant import GeneralizedPlant, lft_lower
 from .sdp import (
     SOLVED,
     STRICT_MARGIN,
@@ -586,7 +586,8 @@ def hinf_lmi_synthesis(plant: GeneralizedPlant, performance: tuple[str, str] = (
     if scaling is not None:
         lmis.set_scaling(L)
     optimum = lmis.minimize_gamma("H∞ synthesis: minimizing γ")
-    return finish_lti_design(lmis, form, L, optimum, backoff, gamma, start)
+    return finish_lti_design(lmis, form, L, optimum, backoff, gamma, start, plant, scaled,
+                             performance, measurement, control)
 
 
 #: Relative slack below the optimum at which an explicit design γ is still
@@ -615,8 +616,15 @@ def design_gamma(gamma_opt: float, backoff: float, gamma: float | None, what: st
 
 def finish_lti_design(lmis: ProjectedLmis, form: StandardForm, L: np.ndarray,
                       optimum: ProjectedSolution, backoff: float, gamma: float | None,
-                      start: float) -> HinfDesign:
-    """Steps 2-4 and verification after ``minimize_gamma`` (shared with the robust LTI design)."""
+                      start: float, plant: GeneralizedPlant, scaled: tuple[str, str] | None,
+                      performance: tuple[str, str], measurement: str,
+                      control: str) -> HinfDesign:
+    """Steps 2-4 and verification after ``minimize_gamma`` (shared with the robust LTI design).
+
+    The verification closes the loop with :func:`~hinfblocks.synthesis.plant.lft_lower` on
+    ``plant`` itself (by signal names), not through the partition of ``form`` that produced
+    Ω, so a partition or sign error in :class:`StandardForm` cannot certify itself.
+    """
     gamma_opt = optimum.gamma
     gamma_design = design_gamma(gamma_opt, backoff, gamma, "the projected LMIs")
     solution = lmis.central(max(gamma_design, gamma_opt), "H∞ synthesis: central solution")
@@ -624,7 +632,9 @@ def finish_lti_design(lmis: ProjectedLmis, form: StandardForm, L: np.ndarray,
     J = np.linalg.inv(L) if L.size else L
     step4 = solve_controller_lmi(form, P, L, J, gamma_design)
     K = split_omega(form, step4.Omega)
-    closed = form.closed_loop(step4.Omega)
+    z_names = ([scaled[0]] if scaled else []) + [performance[0]]
+    w_names = ([scaled[1]] if scaled else []) + [performance[1]]
+    closed = lft_lower(plant, K, measurement, control).subsystem(z_names, w_names)
     if not closed.is_stable():
         raise VerificationError(
             f"H∞ synthesis: the rebuilt closed loop is unstable (spectral abscissa "

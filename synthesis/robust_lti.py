@@ -279,7 +279,8 @@ def robust_lti_synthesis(plant: GeneralizedPlant, blocks,
     search = search_scaling(lmis, blocks, progress)
     lmis.set_scaling(search.scaling)
     optimum = lmis.minimize_gamma("robust LTI: γ at the best scaling found")
-    design = finish_lti_design(lmis, form, search.scaling, optimum, backoff, None, start)
+    design = finish_lti_design(lmis, form, search.scaling, optimum, backoff, None, start, plant,
+                               parameter, performance, measurement, control)
     frozen = frozen_grid_check(plant, design.controller, design.gamma_design, blocks, points, 1.0,
                                parameter, performance, measurement, control)
     if not frozen.passed:
