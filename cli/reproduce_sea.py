@@ -11,6 +11,7 @@ and ``ours_refined`` designs), ``rfds_vs_ffds``, ``paper_gain_check``,
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -27,6 +28,7 @@ from ..synthesis.sea_model import (
     characteristic_polynomial,
     closed_loop_responses,
 )
+from ..synthesis.sof_refine import refined_synthesis
 from .reproduce_sea_lab import lab_figures, lab_markdown, lab_report
 from .sea_design import band_edge_gains, pairs
 
@@ -96,7 +98,8 @@ def chirp(gain, ratio):
     return simulate_chirp(list(gain), ratio, rate_hz=SAMPLE_RATE_HZ)
 
 
-def design_summary(result, ratio, simulate=True) -> dict:
+def design_summary(result, ratio, sim=None) -> dict:
+    """The JSON row of one design; ``sim`` is its :func:`chirp` (run here when not given)."""
     out = {
         "gain": [float(k) for k in result.gain[0]],
         "claimed_bound": result.claimed_bound,
@@ -108,11 +111,10 @@ def design_summary(result, ratio, simulate=True) -> dict:
         "synthesis_time_s": result.synthesis_time,
         "n_sdp": result.stats["n_sdp"],
     }
-    if simulate:
-        sim = chirp(result.gain[0], ratio)
-        out["chirp"] = {"max_abs_error": sim.max_abs_error, "sum_sq_error": sim.sum_sq_error,
-                        "max_abs_speed": sim.max_abs_speed, "sample_time": sim.sample_time,
-                        "stable": sim.stable}
+    sim = sim if sim is not None else chirp(result.gain[0], ratio)
+    out["chirp"] = {"max_abs_error": sim.max_abs_error, "sum_sq_error": sim.sum_sq_error,
+                    "max_abs_speed": sim.max_abs_speed, "sample_time": sim.sample_time,
+                    "stable": sim.stable}
     return out
 
 
@@ -179,7 +181,7 @@ def run(args) -> dict:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    rows = []
+    rows, refined = [], {}
     for i, (ratio, values) in enumerate(sorted(TABLE1.items())):
         progress(f"Table 1 row {i + 1}/{len(TABLE1)}: Z_d = {ratio:g} K_s")
         paper = dict(zip(TABLE1_KEYS, values, strict=True))
@@ -194,20 +196,26 @@ def run(args) -> dict:
             verdict = "ambiguous"
         problem = sea_problem(ratio, decay=DEFAULT_DECAY)
         ours_paper = design(problem, "paper", TABLE1_GAMMA[ratio])
-        ours_refined = design(problem, "refined", TABLE1_GAMMA[ratio])
+        # The refinement from the paper design just computed (what design(problem,
+        # "refined", gamma) would recompute); its time includes that heuristic's, as its
+        # n_sdp does.
+        ours_refined = refined_synthesis(problem, ours_paper)
+        ours_refined = dataclasses.replace(
+            ours_refined, synthesis_time=ours_refined.synthesis_time + ours_paper.synthesis_time)
+        sim_refined = chirp(ours_refined.gain[0], ratio)
+        refined[ratio] = (ours_refined, sim_refined)
         rows.append({
             "stiffness_ratio": ratio,
             "paper": paper,
             "paper_gain_candidates": candidates,
             "paper_verdict": verdict,
             "ours_paper": design_summary(ours_paper, ratio),
-            "ours_refined": design_summary(ours_refined, ratio),
+            "ours_refined": design_summary(ours_refined, ratio, sim_refined),
         })
     progress("RFDS vs FFDS at 0.6 K_s")
-    problem = sea_problem(0.6, decay=DEFAULT_DECAY)
-    rfds = design(problem, "refined", TABLE1_GAMMA[0.6])
-    ffds = design(problem, "full-frequency")
-    sim_r, sim_f = chirp(rfds.gain[0], 0.6), chirp(ffds.gain[0], 0.6)
+    rfds, sim_r = refined[0.6]  # the 0.6 K_s row's refined design and chirp
+    ffds = design(sea_problem(0.6, decay=DEFAULT_DECAY), "full-frequency")
+    sim_f = chirp(ffds.gain[0], 0.6)
     comparison = {
         "rfds": {"gain": rfds.gain[0].tolist(), "max_abs_error": sim_r.max_abs_error,
                  "sum_sq_error": sim_r.sum_sq_error, "water_bed": water_bed(rfds.gain[0], 0.6)},
@@ -223,7 +231,7 @@ def run(args) -> dict:
                    "stable": bool(roots.real.max() < 0),
                    "a": PAPER_GAIN[0] - PAPER_GAIN[1],
                    "water_bed": water_bed(PAPER_GAIN, 0.6)}
-    lab = lab_report(rows, progress)
+    lab = lab_report(rows, progress, rfds)
     progress("figures")
     figs = figures(out, rfds.gain[0], ffds.gain[0], sim_r, sim_f, 0.6)
     figs.update(lab_figures(out, lab))

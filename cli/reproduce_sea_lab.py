@@ -128,11 +128,12 @@ def passivity_section(rows, progress) -> dict:
     return out
 
 
-def sampled_section(progress) -> dict:
+def sampled_section(progress, continuous) -> dict:
+    """The 2 kHz design beside ``continuous`` (the refined 0.6 K_s design) run sampled."""
     from ..diagrams.sea_loop import simulate_chirp
 
     progress("2 kHz sampled-data design and saturated chirps")
-    result = sampled_sea_design(0.6, RATE_HZ, gamma=TABLE1_GAMMA[0.6])
+    result = sampled_sea_design(0.6, RATE_HZ, gamma=TABLE1_GAMMA[0.6], continuous=continuous)
     out = result.summary()
     kd = 0.6 * KS
     out["chirps"] = []
@@ -159,10 +160,14 @@ def sampled_section(progress) -> dict:
     return out
 
 
-def lab_report(rows, progress) -> dict:
-    """The three sections, computed (rows: the Table 1 rows of the main report)."""
+def lab_report(rows, progress, continuous) -> dict:
+    """The three sections, computed (rows: the Table 1 rows of the main report).
+
+    ``continuous`` is the main report's refined 0.6 K_s design (the sampled
+    section compares the 2 kHz design with it).
+    """
     return {"robust": robust_section(progress), "passivity": passivity_section(rows, progress),
-            "sampled": sampled_section(progress)}
+            "sampled": sampled_section(progress, continuous)}
 
 
 def lab_figures(out: Path, lab: dict) -> dict:
