@@ -37,7 +37,7 @@ from .sdp import SolverStats
 from .sof import _result, check_plant_set, heuristic
 from .sof_problem import SofProblem
 from .sof_refine import objective_floor, refine_gain, refined_synthesis
-from .sof_verify import SofResult, continuous_equivalent, movable_poles
+from .sof_verify import SofResult, channel_system, continuous_equivalent, movable_poles
 
 #: Scenario exchanges (a sampled plant worse than the claim joins the design set).
 MAX_EXCHANGES = 6
@@ -100,8 +100,7 @@ def check_sample(problems, K) -> SampleCheck:
             continue
         missed += int(growth[-1] > -problem.decay.sigma + 1e-7)
         bound = problem.objective
-        system = closed.subsystem(list(bound.output), list(bound.input))
-        peaks.append(range_peak(system, bound.range).value)
+        peaks.append(range_peak(channel_system(closed, bound), bound.range).value)
     peaks = np.array(peaks)
     worst = int(np.argmax(peaks))
     return SampleCheck(peaks, np.array(growth), float(peaks[worst]), worst, unstable, missed)
@@ -262,6 +261,5 @@ def robust_synthesis(design, sample=None, *, method: str = "refined",
 
 
 def _objective(problem: SofProblem, K):
-    bound = problem.objective
     closed = lft_lower(problem.plant, K, problem.measured, problem.control)
-    return closed.subsystem(list(bound.output), list(bound.input))
+    return channel_system(closed, problem.objective)

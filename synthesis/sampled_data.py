@@ -30,6 +30,7 @@ from .gkyp import range_peak
 from .lti import StateSpace, zoh_discretization
 from .plant import GeneralizedPlant, lft_lower
 from .sof_problem import DecayMargin, GainBound, SofProblem
+from .sof_verify import channel_system
 
 
 def check_rate(rate_hz: float, band_hz: float | None = None) -> float:
@@ -99,4 +100,4 @@ def sampled_peak(problem: SofProblem, K, bound: GainBound | None = None) -> floa
                        problem.control)
     if np.abs(closed.system.poles()).max(initial=0.0) >= 1.0:
         return float("inf")
-    return range_peak(closed.subsystem(list(bound.output), list(bound.input)), bound.range).value
+    return range_peak(channel_system(closed, bound), bound.range).value

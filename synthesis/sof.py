@@ -32,7 +32,14 @@ from .plant import lft_lower
 from .sdp import FAILED, SolverStats, solve
 from .sof_lmis import full_information_lmi, iteration_lmi, structure
 from .sof_problem import GainBound, SofProblem
-from .sof_verify import SofResult, is_certified, is_stable, verify_gain, verify_passivity
+from .sof_verify import (
+    SofResult,
+    channel_system,
+    is_certified,
+    is_stable,
+    verify_gain,
+    verify_passivity,
+)
 
 #: The paper's iteration limit i_max (section 4).
 MAX_ITERATIONS = 15
@@ -355,4 +362,4 @@ def closed_loop_peak(problem: SofProblem, K, bound: GainBound | None = None) -> 
     """The band peak of ``bound`` (default the objective) for the gain ``K`` (no verification)."""
     bound = bound or problem.objective
     closed = lft_lower(problem.plant, np.atleast_2d(K), problem.measured, problem.control)
-    return range_peak(closed.subsystem(list(bound.output), list(bound.input)), bound.range).value
+    return range_peak(channel_system(closed, bound), bound.range).value

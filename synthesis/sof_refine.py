@@ -57,7 +57,7 @@ from .plant import lft_lower
 from .sdp import SolverStats
 from .sof import _result, check_plant_set, paper_synthesis
 from .sof_problem import SofProblem
-from .sof_verify import DECAY_SLACK, SofResult, movable_poles
+from .sof_verify import DECAY_SLACK, SofResult, channel_system, movable_poles
 
 #: Singular values of the gain-to-closed-loop map below this fraction of the
 #: largest are treated as zero (directions of K the loop does not see).
@@ -605,8 +605,7 @@ def objective_floor(problem: SofProblem) -> float:
 
 def _system(problem: SofProblem, K, bound=None):
     bound = bound or problem.objective
-    closed = lft_lower(problem.plant, K, problem.measured, problem.control)
-    return closed.subsystem(list(bound.output), list(bound.input))
+    return channel_system(lft_lower(problem.plant, K, problem.measured, problem.control), bound)
 
 
 def refined_synthesis(problem: SofProblem, start: SofResult | np.ndarray | None = None, *,

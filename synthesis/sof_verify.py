@@ -127,6 +127,7 @@ def movable_poles(loop: StateSpace, K: np.ndarray) -> np.ndarray:
 
 
 def channel_system(closed: GeneralizedPlant, bound) -> StateSpace:
+    """The closed-loop channel of ``bound`` (a gain or passivity bound): outputs x inputs."""
     return closed.subsystem(list(bound.output), list(bound.input))
 
 
