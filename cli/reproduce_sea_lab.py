@@ -25,8 +25,6 @@ from pathlib import Path
 import numpy as np
 
 from ..blocks.human import HumanArmParameters
-from ..synthesis.gkyp import FrequencyRange
-from ..synthesis.passivity import certify_passivity
 from ..synthesis.sea_design import TABLE1_GAMMA, design, sea_problem
 from ..synthesis.sea_lab import (
     effective_gains,
@@ -35,9 +33,10 @@ from ..synthesis.sea_lab import (
     sampled_loop_response,
     sampled_sea_design,
 )
-from ..synthesis.sea_model import BAND_HZ, SPEED_LIMIT, SPRING_STIFFNESS, interaction_impedance
+from ..synthesis.sea_model import BAND_HZ, SPEED_LIMIT, SPRING_STIFFNESS
 from ..synthesis.sea_plant_set import SeaPlantSet
 from ..synthesis.sof_refine import refined_synthesis
+from .sea_lab import port_verdicts
 
 KS = SPRING_STIFFNESS
 RATE_HZ = 2000.0
@@ -51,10 +50,7 @@ AMPLITUDES = (1.0, 4.0)
 
 
 def _verdicts(gain, ratio):
-    impedance = interaction_impedance(gain, ratio * KS)
-    band = certify_passivity(impedance, FrequencyRange.low(2 * np.pi * BAND_HZ))
-    every = certify_passivity(impedance, FrequencyRange.full())
-    return {"band": band.summary(), "all": every.summary()}
+    return port_verdicts(gain, ratio, BAND_HZ)
 
 
 def robust_section(progress) -> dict:

@@ -110,8 +110,10 @@ def run_design(args) -> dict:
         result = design(sea_problem(args.stiffness_ratio, **options), args.method, gamma)
     summary = result_summary(result, args.stiffness_ratio, args.band_hz, not args.no_simulate)
     summary["robust"] = robust
-    summary["passivity"] = sea_lab.passivity_section(result.gain[0], args.stiffness_ratio,
-                                                     args.band_hz)
+    # A nominal passive design already certified its range (a robust one: on its own plants).
+    summary["passivity"] = sea_lab.passivity_section(
+        result.gain[0], args.stiffness_ratio, args.band_hz,
+        result.passivity if plant_set is None else ())
     summary["sampled"] = None
     if args.rate is not None:
         summary["sampled"], _ = sea_lab.sampled_section(

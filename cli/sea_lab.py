@@ -42,7 +42,8 @@ from ..synthesis.sea_model import BAND_HZ, SeaParameters, interaction_impedance
 from ..synthesis.sea_plant_set import SeaPlantSet
 
 __all__ = ["DEFAULT_SAMPLES", "check_rate", "format_sections", "load_plant_list",
-           "passivity_section", "plant_set_from_args", "robust_section", "sampled_section"]
+           "passivity_section", "plant_set_from_args", "port_verdicts", "robust_section",
+           "sampled_section"]
 
 
 def load_plant_list(path: str) -> list[SeaParameters]:
@@ -89,15 +90,34 @@ def robust_section(ratio: float, plant_set: SeaPlantSet, samples: int, seed: int
     return result.summary(), result
 
 
-def passivity_section(gain, ratio: float, band_hz: float) -> dict:
-    """The port of ``gain``: certified (or not) on the band and at all frequencies, with grids."""
+def port_verdicts(gain, ratio: float, band_hz: float, known=()) -> dict:
+    """Passivity of the nominal port of ``gain`` on the band (``"band"``) and at all frequencies.
+
+    ``known`` are verdicts already certified for this port (a passive design's
+    ``result.passivity``): one whose range matches is reused, the other ranges
+    are certified here. Values are :meth:`PassivityAnalysis.summary` dicts.
+    """
     params = SeaParameters()
-    impedance = interaction_impedance(gain, ratio * params.spring_stiffness, params)
+    impedance = None
     out = {}
     for name, rng in (("band", FrequencyRange.low(2 * np.pi * band_hz)),
                       ("all", FrequencyRange.full())):
-        out[name] = certify_passivity(impedance, rng).summary()
-    out["crossover_rad_s"] = passivity_crossover(params)
+        verdict = next((v for v in known if v.range == rng), None)
+        if verdict is None:
+            if impedance is None:
+                impedance = interaction_impedance(gain, ratio * params.spring_stiffness, params)
+            verdict = certify_passivity(impedance, rng)
+        out[name] = verdict.summary()
+    return out
+
+
+def passivity_section(gain, ratio: float, band_hz: float, known=()) -> dict:
+    """The port of ``gain``: certified (or not) on the band and at all frequencies, with grids.
+
+    ``known``: verdicts to reuse (:func:`port_verdicts`).
+    """
+    out = port_verdicts(gain, ratio, band_hz, known)
+    out["crossover_rad_s"] = passivity_crossover(SeaParameters())
     return out
 
 
