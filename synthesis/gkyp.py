@@ -52,6 +52,7 @@ import cvxpy as cp
 import numpy as np
 
 from .errors import VerificationError
+from .fixed_modes import movable_part
 from .frequency_range import RANGE_KINDS, FrequencyRange, RangeParameters
 from .lti import STABILITY_MARGIN, StateSpace, balanced_coordinates
 from .norms import PeakGain, bilinear_equivalent, discrete_peak_gain, grid_peak, peak_gain
@@ -435,8 +436,6 @@ def well_conditioned(system: StateSpace, discrete: bool = False
         T = _balancing(system, discrete)
     except (np.linalg.LinAlgError, ValueError):
         # Not minimal: balance the minimal part (the same input-output map).
-        from .fixed_modes import movable_part
-
         minimal, basis, _ = movable_part(system.A, system.B, system.C)
         if minimal.n_states == 0:
             return system, None

@@ -24,7 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import VerificationError
+from .gkyp import FrequencyRange, certify_inequality, positive_real_supply
 from .lti import StateSpace
+from .sdp import FAILED
 
 
 @dataclass(frozen=True)
@@ -152,10 +155,6 @@ def certify_passivity(impedance: StateSpace, rng=None, stats=None) -> PassivityA
     grid contradicts raises :class:`~hinfblocks.synthesis.errors.VerificationError`.
     An unstable ``Z`` is reported not passive (not certified).
     """
-    from .errors import VerificationError
-    from .gkyp import FrequencyRange, certify_inequality, positive_real_supply
-    from .sdp import FAILED
-
     rng = FrequencyRange.full() if rng is None else rng
     if rng.discrete or rng.kind not in ("low", "full"):
         raise ValueError(f"passivity is certified on a continuous band or the full axis; got a "

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .lti import zoh_discretization
+from .plant import lft_lower
 from .robust_sof import RobustSofResult, SampleCheck, check_sample, robust_synthesis
 from .sampled_data import check_rate, sampled_peak, sampled_problem
 from .sea_design import DEFAULT_DECAY, design, sea_problem
@@ -253,8 +254,6 @@ def sampled_sea_design(stiffness_ratio: float, rate_hz: float, *, method: str = 
                                   method="paper" if method == "paper" else "refined",
                                   gamma=gamma)
         discrete = robust.design_results[0]
-    from .plant import lft_lower
-
     closed = lft_lower(discrete_problem.plant, continuous.gain)
     poles = continuous_equivalent(closed.system.poles(), 1.0 / rate)
     return SampledSeaDesign(rate, discrete, continuous,

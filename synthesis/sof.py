@@ -28,6 +28,7 @@ import numpy as np
 
 from .errors import SynthesisError, VerificationError
 from .gkyp import FrequencyRange, range_peak
+from .lti import StateSpace
 from .plant import lft_lower
 from .sdp import FAILED, SolverStats, solve
 from .sof_lmis import full_information_lmi, iteration_lmi, structure
@@ -68,8 +69,6 @@ FI_LEVEL_FLOOR = 1e-6
 def _initial_reference(problem: SofProblem) -> float:
     """A scale for the objective's γ: the open-loop band peak when finite and positive."""
     channel = problem.channels()[0]
-    from .lti import StateSpace
-
     system = StateSpace(problem.plant.A, channel.Bw, channel.Cz, channel.Dzw)
     try:
         value = range_peak(system, problem.objective.range).value
