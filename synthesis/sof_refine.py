@@ -117,10 +117,7 @@ class _Channel:
 
     def transfer(self, K, points, gradient: bool):
         """``T(λ)`` at the complex ``points`` and, optionally, ``(L, R)`` with dT/dK = L ⊗ R."""
-        A_cl = self.A + self.Bu @ K @ self.Cy
-        B_cl = self.Bw + self.Bu @ K @ self.Dyw
-        C_cl = self.Cz + self.Dzu @ K @ self.Cy
-        D_cl = self.Dzw + self.Dzu @ K @ self.Dyw
+        A_cl, B_cl, C_cl, D_cl = _closed_matrices(self, K)
         n = A_cl.shape[0]
         M = points[:, None, None] * np.eye(n) - A_cl
         rhs = np.concatenate([B_cl, self.Bu], axis=1)
@@ -215,10 +212,7 @@ class _Port:
         self.dc_size = max(abs(t0), 1e-300)
 
     def _decay_order(self, K) -> int:
-        c = self.channel
-        A_cl = c.A + c.Bu @ K @ c.Cy
-        B_cl = c.Bw + c.Bu @ K @ c.Dyw
-        C_cl = c.Cz + c.Dzu @ K @ c.Cy
+        A_cl, B_cl, C_cl, _ = _closed_matrices(self.channel, K)
         n = A_cl.shape[0]
         norm = max(float(np.linalg.norm(A_cl, 2)), 1e-300)
         size = float(np.linalg.norm(C_cl) * np.linalg.norm(B_cl))
