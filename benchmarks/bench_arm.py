@@ -14,10 +14,10 @@ import time
 import numpy as np
 
 from hinfblocks.diagrams.arm_loop import INTEGRATOR_ACCURACY, ArmManoeuvre, simulate_arm
-from hinfblocks.synthesis.arm_plant import arm_generalized_plant
-from hinfblocks.synthesis.arm_simulation import simulate_loop
-from hinfblocks.synthesis.lft_synthesis import lft_synthesis
-from hinfblocks.synthesis.robust_lti import robust_lti_synthesis
+from hinfblocks.synthesis.lpv.robust_lti import robust_lti_synthesis
+from hinfblocks.synthesis.lpv.synthesis import lft_synthesis
+from hinfblocks.synthesis.models.arm.plant import arm_generalized_plant
+from hinfblocks.synthesis.models.arm.simulation import simulate_loop
 
 REPEATS = 5
 

@@ -2,7 +2,7 @@
 
 Prints, per problem, the verified H∞ norm of the paper heuristic's gain (full
 frequency, eq. 32) and of the refined gain, the full-order optimum from our
-projected LMIs (:class:`hinfblocks.synthesis.hinf_lmi.ProjectedLmis`, γ minimized
+projected LMIs (:class:`hinfblocks.synthesis.hinf.projected.ProjectedLmis`, γ minimized
 in one SDP; no static gain can do better than the true full-order optimum), the
 published HIFOO / hinfstruct γ where the file gives one, wall time and SDP count.
 The LMIs carry a strictness margin, so on badly scaled data their γ can come out
@@ -20,12 +20,12 @@ import argparse
 import time
 from pathlib import Path
 
-from hinfblocks.synthesis.compleib import compleib_plant, compleib_problem, load_compleib
 from hinfblocks.synthesis.errors import SynthesisError
-from hinfblocks.synthesis.hinf_lmi import ProjectedLmis
-from hinfblocks.synthesis.sof import paper_synthesis
-from hinfblocks.synthesis.sof_refine import refined_synthesis
-from hinfblocks.synthesis.standard_form import StandardForm
+from hinfblocks.synthesis.hinf.projected import ProjectedLmis
+from hinfblocks.synthesis.hinf.standard_form import StandardForm
+from hinfblocks.synthesis.models.compleib import compleib_plant, compleib_problem, load_compleib
+from hinfblocks.synthesis.sof.refine import refined_synthesis
+from hinfblocks.synthesis.sof.two_step import two_step_synthesis
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT.parent / "shared" / "benchmarks" / "compleib" / "compleib_small.json"
@@ -53,7 +53,7 @@ def main(argv=None):
         start = time.perf_counter()
         problem = compleib_problem(entry)
         try:
-            paper = paper_synthesis(problem)
+            paper = two_step_synthesis(problem)
             refined = refined_synthesis(problem, paper)
             paper_gamma, gamma, sdps = paper.band_peak, refined.band_peak, refined.stats["n_sdp"]
             successes += 1

@@ -3,7 +3,7 @@
 Run: ``python benchmarks/bench_sea_chirp.py [--gain K1,K2] [--stiffness-ratio R] [--repeat N]``.
 
 The SciPy references are built from the transfer-function algebra of
-:mod:`hinfblocks.synthesis.sea_model` (not from the diagram):
+:mod:`hinfblocks.synthesis.models.sea.model` (not from the diagram):
 
 * continuous controller: ``solve_ivp`` (RK45, rtol 1e-9) on the closed loop;
 * 2 kHz sampled controller: exact sampled-data recursion (matrix exponential,
@@ -24,7 +24,7 @@ from scipy.linalg import expm
 
 from hinfblocks.blocks.sources import chirp_phase
 from hinfblocks.diagrams.sea_loop import simulate_chirp
-from hinfblocks.synthesis.sea_model import SeaParameters
+from hinfblocks.synthesis.models.sea.model import SeaParameters
 
 DURATION = 10.0
 RATE_HZ = 2000.0

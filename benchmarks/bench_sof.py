@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from hinfblocks.synthesis.sea_design import TABLE1_GAMMA, design, sea_problem
+from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, design, sea_problem
 
 
 def run_one(method: str, ratio: float):

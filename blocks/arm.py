@@ -1,8 +1,8 @@
 """The planar two-joint direct-drive arm of Yu & Chen (2002), eq. (1), as a Drake system.
 
-The dynamics are :func:`hinfblocks.synthesis.arm_model.arm_dynamics` evaluated
+The dynamics are :func:`hinfblocks.synthesis.models.arm.model.arm_dynamics` evaluated
 with :mod:`pydrake.math` (float, AutoDiffXd and symbolic Expression); the
-CasADi linearization in :mod:`hinfblocks.synthesis.arm_plant` traces the same
+CasADi linearization in :mod:`hinfblocks.synthesis.models.arm.plant` traces the same
 function.
 """
 
@@ -13,7 +13,7 @@ import pydrake.math as drake_math
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ..synthesis.arm_model import (
+from ..synthesis.models.arm.model import (
     PAPER_A,
     PAPER_B,
     PAPER_C,
@@ -49,7 +49,7 @@ def TwoLinkDirectDriveArm_(T):
         ----------
         a, b, c : float
             Inertia constants in kg·m² (defaults: the paper's 5.6794, 1.4730,
-            1.7985); validated by :class:`~hinfblocks.synthesis.arm_model.ArmParameters`
+            1.7985); validated by :class:`~hinfblocks.synthesis.models.arm.model.ArmParameters`
             (:math:`a, c > 0`, :math:`ac > b^2`).
 
         Ports: ``joint_torques`` :math:`[\\tau_1, \\tau_2]` (N·m) in;

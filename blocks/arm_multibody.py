@@ -71,7 +71,7 @@ from pydrake.multibody.tree import (
     SpatialInertia,
 )
 
-from ..synthesis.arm_model import ArmParameters
+from ..synthesis.models.arm.model import ArmParameters
 
 #: :math:`q = S\\theta` (relative joint angles from absolute ones).
 ABSOLUTE_TO_JOINT = np.array([[1.0, 0.0], [-1.0, 1.0]])

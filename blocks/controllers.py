@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import MatrixGain, Multiplexer, ZeroOrderHold
 
-from ..synthesis.sea_model import check_gain
+from ..synthesis.models.sea.model import check_gain
 
 
 def check_rate(rate_hz: float | None) -> float | None:

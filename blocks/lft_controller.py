@@ -7,7 +7,7 @@ import pydrake.math as drake_math
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ..synthesis.scheduled import ScheduledController
+from ..synthesis.lpv.scheduled import ScheduledController
 
 
 @TemplateSystem.define("LftScheduledController_")

@@ -7,7 +7,7 @@ simulation loop in C++ and all of them convert to ``AutoDiffXd`` and
 ``Expression``, so ``Linearize`` works on any diagram built from these blocks
 (the converted copy is a plain ``Diagram`` with the same port names).
 
-The equations come from :mod:`hinfblocks.synthesis.sea_model`; nothing here
+The equations come from :mod:`hinfblocks.synthesis.models.sea.model`; nothing here
 restates them.
 """
 
@@ -25,8 +25,8 @@ from pydrake.systems.primitives import (
     Saturation,
 )
 
-from ..synthesis.lti import StateSpace, zoh_discretization
-from ..synthesis.sea_model import SeaParameters, check_desired_stiffness
+from ..synthesis.models.sea.model import SeaParameters, check_desired_stiffness
+from ..synthesis.systems.lti import StateSpace, zoh_discretization
 
 
 def _linear_system(system: StateSpace) -> LinearSystem:
@@ -148,7 +148,7 @@ class IdentifiedSEA(Diagram):
     two give the same map from :math:`(\\omega_d, \\varphi_h)` to
     :math:`\\tau_h`, except that the physical chain also carries the motor-angle
     mode at :math:`s = 0`, which no input reaches (see
-    :mod:`hinfblocks.synthesis.sea_model`).
+    :mod:`hinfblocks.synthesis.models.sea.model`).
 
     .. pydrake_system::
 

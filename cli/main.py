@@ -19,12 +19,12 @@ import sys
 
 #: Modules that add subcommands, in the order their help is listed.
 SUBCOMMAND_MODULES = [
-    "hinfblocks.cli.sea_simulate",
-    "hinfblocks.cli.sea_design",
-    "hinfblocks.cli.reproduce_sea",
-    "hinfblocks.cli.arm_linearize",
-    "hinfblocks.cli.arm_design",
-    "hinfblocks.cli.reproduce_arm",
+    "hinfblocks.cli.commands.sea_simulate",
+    "hinfblocks.cli.commands.sea_design",
+    "hinfblocks.cli.reports.reproduce_sea",
+    "hinfblocks.cli.commands.arm_linearize",
+    "hinfblocks.cli.commands.arm_design",
+    "hinfblocks.cli.reports.reproduce_arm",
 ]
 
 GROUPS = {

@@ -36,9 +36,9 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from ..blocks.arm import TwoLinkDirectDriveArm
 from ..blocks.lft_controller import LftScheduledController
-from ..synthesis.arm_model import ArmParameters
-from ..synthesis.lti import StateSpace
-from ..synthesis.scheduled import ScheduledController
+from ..synthesis.lpv.scheduled import ScheduledController
+from ..synthesis.models.arm.model import ArmParameters
+from ..synthesis.systems.lti import StateSpace
 from .arm_metrics import JointMetrics, joint_metrics
 
 #: Integrator accuracy (relative, RK3 error control). Between 1e-4 and 1e-6 the

@@ -28,7 +28,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Multiplexer, SymbolicVectorSystem, VectorLogSink
 
 from ..blocks.human import HumanArm, HumanArmParameters
-from ..synthesis.sea_model import SeaParameters, resolve_desired_stiffness
+from ..synthesis.models.sea.model import SeaParameters, resolve_desired_stiffness
 from .sea_loop import INTEGRATION_ACCURACY, add_sea_loop
 
 #: Energies are compared relative to the arm's initial energy; the integrator's

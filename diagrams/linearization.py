@@ -13,7 +13,7 @@ import numpy as np
 from pydrake.autodiffutils import InitializeAutoDiff
 from pydrake.systems.framework import System
 
-from ..synthesis.lti import StateSpace
+from ..synthesis.systems.lti import StateSpace
 
 #: A rest point must have |ẋ| below this (same default as Drake's Linearize).
 EQUILIBRIUM_TOLERANCE = 1e-6

@@ -28,8 +28,12 @@ from pydrake.systems.primitives import Multiplexer, VectorLogSink
 from ..blocks.controllers import StaticOutputFeedback, check_rate
 from ..blocks.sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
 from ..blocks.sources import HandMotion
-from ..synthesis.lti import STABILITY_MARGIN, StateSpace
-from ..synthesis.sea_model import SeaParameters, resolve_desired_stiffness, sampled_loop_poles
+from ..synthesis.models.sea.model import (
+    SeaParameters,
+    resolve_desired_stiffness,
+    sampled_loop_poles,
+)
+from ..synthesis.systems.lti import STABILITY_MARGIN, StateSpace
 from .linearization import linearize_at_rest
 
 #: The SEA models a loop can be built with.
@@ -211,7 +215,7 @@ class ChirpResult:
     linearization of the diagram built with a continuous controller
     (:func:`linearize_loop`). With a sample rate, ``sampled_poles`` are the
     poles :math:`z` of the sampled-data loop
-    (:func:`~hinfblocks.synthesis.sea_model.sampled_loop_poles`).
+    (:func:`~hinfblocks.synthesis.models.sea.model.sampled_loop_poles`).
     ``stable`` is the verdict on the loop that was simulated: the sampled one
     when there is a rate (a simulation of an unstable loop says so, however
     small its error looks); ``continuous_stable`` the verdict on ``poles``.

@@ -1,0 +1,275 @@
+"""``hinfblocks sea design`` and ``hinfblocks sea check``: finite-frequency SOF designs for the SEA.
+
+``sea design`` JSON keys (public): ``gain`` ([K1, K2] on y = [τ_h, e]),
+``band_peak`` (verified max of :math:`|T_{w\\tilde e}|` on the band),
+``claimed_bound`` (GKYP-certified level), ``certified``, ``stable``,
+``poles`` ([re, im] pairs, 1/s), ``movable_poles``, ``synthesis_time_s``,
+``method``, ``stiffness_ratio``, ``band_hz``, ``decay``, ``at_band_edge``
+(:math:`|T_{w\\tilde e}|, |T_{we}|, |T_{wu}|` at :math:`\\omega_l`, the
+paper's Table 1 rows), ``constraints`` (per extra bound: claimed, peak),
+``solver`` (SDP count, time in Clarabel vs cvxpy) and ``chirp`` (the chirp
+simulation: ``max_abs_error`` N·m, ``sum_sq_error`` (N·m)², ``sample_time``
+s, ``max_abs_speed`` rad/s, ``stable``), or ``null`` with ``--no-simulate``.
+
+With ``--spring-tolerance``/``--pole-tolerance``/``--plants`` the gain is one
+robust gain for the plant set (key ``robust``), with ``--passive`` the port is
+required passive (``--passive-band band|all``), with ``--rate`` the 2 kHz
+(or other rate) sampled-data design is added (key ``sampled``); the key
+``passivity`` always gives the gain's passivity verdicts. See
+:mod:`hinfblocks.cli.sea_lab` for these keys.
+
+``sea check`` JSON keys: ``stable``, ``poles``, ``band_peak``, ``movable_poles``,
+``decay_ok``, ``certified``, ``reason``, ``at_band_edge``, ``gain``, ``stiffness_ratio``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...synthesis.errors import VerificationError
+from ...synthesis.models.sea.design import (
+    DEFAULT_DECAY,
+    METHODS,
+    PASSIVE_BANDS,
+    TABLE1_GAMMA,
+    design,
+    sea_problem,
+)
+from ...synthesis.models.sea.model import BAND_HZ, SAMPLE_RATE_HZ, check_gain
+from ...synthesis.sof.verify import movable_poles, verify_gain
+from ...synthesis.systems.norms import peak_gain
+from ...synthesis.systems.plant import lft_lower
+from . import sea_lab
+from .sea_simulate import parse_gain
+
+
+def pairs(values) -> list[list[float]]:
+    return [[float(np.real(v)), float(np.imag(v))] for v in values]
+
+
+def band_edge_gains(closed, band_hz: float) -> dict:
+    """:math:`|T_{w\\tilde e}|, |T_{we}|, |T_{wu}|` at :math:`\\omega_l` (Table 1's rows)."""
+    response = closed.system.evaluate(2j * np.pi * band_hz)
+    w = closed.input_slice("w")
+    return {name: float(abs(response[closed.output_slice(signal), w][0, 0]))
+            for name, signal in (("e_tilde", "e_tilde"), ("e", "e_out"), ("u", "u_out"))}
+
+
+def chirp_summary(gain, ratio: float) -> dict:
+    """The chirp simulation of the lead's SEA diagram (2 kHz controller, 10 s, 0 → 5 Hz)."""
+    from ...diagrams.sea_loop import simulate_chirp
+
+    result = simulate_chirp(list(gain), ratio, rate_hz=SAMPLE_RATE_HZ)
+    return {key: result.summary()[key] for key in
+            ("max_abs_error", "sum_sq_error", "sample_time", "max_abs_speed", "stable")}
+
+
+def result_summary(result, ratio: float, band_hz: float, simulate: bool) -> dict:
+    return {
+        "method": result.method,
+        "stiffness_ratio": ratio,
+        "band_hz": band_hz,
+        "decay": result.decay_margin,
+        "gain": [float(k) for k in result.gain[0]],
+        "claimed_bound": result.claimed_bound,
+        "band_peak": result.band_peak,
+        "certified": bool(result.certified),
+        "stable": bool(result.stable),
+        "poles": pairs(result.poles),
+        "movable_poles": pairs(result.movable_poles),
+        "synthesis_time_s": result.synthesis_time,
+        "at_band_edge": band_edge_gains(result.closed_loop, band_hz),
+        "constraints": [{"name": c.name, "claimed": c.claimed, "peak": c.peak}
+                        for c in result.checks[1:]],
+        "solver": result.stats,
+        "chirp": chirp_summary(result.gain[0], ratio) if simulate else None,
+    }
+
+
+def run_design(args) -> dict:
+    passive = args.passive_band if args.passive else None
+    if passive is not None and args.method != "refined":
+        raise ValueError(f"--passive needs --method refined (the passivity bound is imposed by "
+                         f"the refinement); got --method {args.method}")
+    options = dict(band_hz=args.band_hz, decay=args.decay, effort_bound=args.effort_bound,
+                   waterbed_bound=args.waterbed_bound, waterbed_hz=args.waterbed_hz,
+                   passive=passive)
+    if args.rate is not None:
+        sea_lab.check_rate(args.rate, args.band_hz)
+    gamma = args.gamma
+    if gamma is None:
+        gamma = TABLE1_GAMMA.get(round(args.stiffness_ratio, 6))
+    plant_set = sea_lab.plant_set_from_args(args)
+    robust = None
+    if plant_set is not None:
+        robust, robust_result = sea_lab.robust_section(
+            args.stiffness_ratio, plant_set, args.samples, args.seed,
+            "paper" if args.method == "paper" else "refined", gamma, **options)
+        result = robust_result.robust.design_results[0]
+    else:
+        result = design(sea_problem(args.stiffness_ratio, **options), args.method, gamma)
+    summary = result_summary(result, args.stiffness_ratio, args.band_hz, not args.no_simulate)
+    summary["robust"] = robust
+    # A nominal passive design already certified its range (a robust one: on its own plants).
+    summary["passivity"] = sea_lab.passivity_section(
+        result.gain[0], args.stiffness_ratio, args.band_hz,
+        result.passivity if plant_set is None else ())
+    summary["sampled"] = None
+    if args.rate is not None:
+        summary["sampled"], _ = sea_lab.sampled_section(
+            args.stiffness_ratio, args.rate, result, plant_set, args.samples, args.seed,
+            **options)
+    return summary
+
+
+def run_check(args) -> dict:
+    gain = check_gain(parse_gain(args.gain))
+    problem = sea_problem(args.stiffness_ratio, band_hz=args.band_hz, decay=args.decay)
+    closed = lft_lower(problem.plant, gain.reshape(1, 2))
+    poles = closed.system.poles()
+    loop, _ = problem.decay_loop()
+    moved = movable_poles(loop, gain.reshape(1, 2))
+    try:
+        peak = peak_gain(closed.subsystem(["e_tilde"], ["w"]), problem.objective.range.band).value
+    except ValueError:
+        peak = float("inf")
+    try:
+        verify_gain(problem, gain.reshape(1, 2), [None])
+        certified, reason = True, ""
+    except VerificationError as error:
+        certified, reason = False, str(error)
+    return {
+        "gain": gain.tolist(),
+        "stiffness_ratio": args.stiffness_ratio,
+        "band_hz": args.band_hz,
+        "decay": args.decay,
+        "stable": bool(closed.system.is_stable()),
+        "poles": pairs(poles),
+        "movable_poles": pairs(moved),
+        "decay_ok": bool(moved.real.max() <= -args.decay) if moved.size else True,
+        "band_peak": peak,
+        "certified": certified,
+        "reason": reason,
+        "at_band_edge": band_edge_gains(closed, args.band_hz),
+    }
+
+
+def _poles_text(poles) -> str:
+    return ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in poles)
+
+
+def format_design(summary: dict) -> str:
+    edge = summary["at_band_edge"]
+    lines = [
+        f"SEA {summary['method']} design, Z_d = {summary['stiffness_ratio']:g} K_s, band "
+        f"0-{summary['band_hz']:g} Hz, decay margin {summary['decay']:g} rad/s",
+        f"  gain K = [K1, K2]   [{summary['gain'][0]:.6g}, {summary['gain'][1]:.6g}]",
+        f"  claimed bound       {summary['claimed_bound']:.6g}  (GKYP certified: "
+        f"{'yes' if summary['certified'] else 'NO'})",
+        f"  verified band peak  {summary['band_peak']:.6g}  (max |T_we~| on the band)",
+        f"  at omega_l          |T_we~| {edge['e_tilde']:.4g}   |T_we| {edge['e']:.4g}   "
+        f"|T_wu| {edge['u']:.4g}",
+        f"  closed loop         {'STABLE' if summary['stable'] else 'UNSTABLE'}; poles "
+        + _poles_text(summary["poles"]),
+    ]
+    for c in summary["constraints"]:
+        lines.append(f"  constraint {c['name']:<9} peak {c['peak']:.6g} <= {c['claimed']:.6g}")
+    solver = summary["solver"]
+    lines.append(f"  synthesis           {summary['synthesis_time_s']:.3f} s, "
+                 f"{solver['n_sdp']} SDPs ({solver['solver_time_s']:.3f} s in Clarabel, "
+                 f"{solver['cvxpy_time_s']:.3f} s in cvxpy)")
+    chirp = summary["chirp"]
+    if chirp is not None:
+        lines.append(f"  chirp (2 kHz)       max |e| {chirp['max_abs_error']:.4g} N·m, sum e^2 "
+                     f"{chirp['sum_sq_error']:.4g} (N·m)^2 every {chirp['sample_time']:g} s, "
+                     f"max |omega_d| {chirp['max_abs_speed']:.4g} rad/s")
+    lines += sea_lab.format_sections(summary)
+    return "\n".join(lines)
+
+
+def format_check(summary: dict) -> str:
+    edge = summary["at_band_edge"]
+    lines = [
+        f"SEA gain check, K = [{summary['gain'][0]:.6g}, {summary['gain'][1]:.6g}], Z_d = "
+        f"{summary['stiffness_ratio']:g} K_s",
+        f"  closed loop        {'STABLE' if summary['stable'] else 'UNSTABLE'}; poles "
+        + _poles_text(summary["poles"]),
+        f"  band peak          {summary['band_peak']:.6g} "
+        f"(max |T_we~| on 0-{summary['band_hz']:g} Hz)",
+        f"  at omega_l         |T_we~| {edge['e_tilde']:.4g}   |T_we| {edge['e']:.4g}   "
+        f"|T_wu| {edge['u']:.4g}",
+        f"  decay margin {summary['decay']:g}   {'met' if summary['decay_ok'] else 'MISSED'}",
+        f"  certified          {'yes' if summary['certified'] else 'no: ' + summary['reason']}",
+    ]
+    if not summary["stable"]:
+        lines.append("  warning: an unstable loop's band peak says nothing about its behaviour")
+    return "\n".join(lines)
+
+
+def _common(parser):
+    parser.add_argument("--stiffness-ratio", type=float, required=True,
+                        help="desired stiffness as Z_d / K_s (e.g. 0.6)")
+    parser.add_argument("--band-hz", type=float, default=BAND_HZ,
+                        help=f"interaction band 0..f in Hz (default {BAND_HZ:g})")
+    parser.add_argument("--decay", type=float, default=DEFAULT_DECAY,
+                        help="decay margin in rad/s on the SEA loop poles "
+                             f"(default {DEFAULT_DECAY:g})")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def register(groups) -> None:
+    parser = groups["sea"].add_parser(
+        "design", help="finite-frequency static output-feedback design (generalized KYP)",
+        description="Design u = K y for |T_we~(jw)| <= gamma_e on the band (eq. 3), verify it "
+                    "(stability, level-set peak, GKYP certificate) and simulate the chirp.",
+    )
+    _common(parser)
+    parser.add_argument("--gamma", type=float, default=None,
+                        help="starting gamma_e (default: the paper's Table 1 value for that "
+                             "ratio, else the full-information level)")
+    parser.add_argument("--method", choices=METHODS, default="refined",
+                        help="paper heuristic, paper + local refinement (default), or the "
+                             "full-frequency H-infinity baseline (32)")
+    parser.add_argument("--effort-bound", type=float, default=None,
+                        help="impose |T_wu| <= this on the band (eq. 4; the paper's 44)")
+    parser.add_argument("--waterbed-bound", type=float, default=None,
+                        help="impose |T_we| <= this above --waterbed-hz (caps the water-bed peak)")
+    parser.add_argument("--waterbed-hz", type=float, default=None)
+    parser.add_argument("--no-simulate", action="store_true", help="skip the chirp simulation")
+    robust = parser.add_argument_group(
+        "robust design", "one gain for a set of plants: certified on the vertices of the "
+        "tolerance box (or on each listed plant), checked on a random sample of it")
+    robust.add_argument("--spring-tolerance", type=float, default=None,
+                        help="springs k*K_s with k in 1 +/- this (in [0, 1)); scales -K_s phi_h "
+                             "and G1, K_d stays")
+    robust.add_argument("--pole-tolerance", type=float, default=None,
+                        help="each G1 pole group (the real pole, the complex pair) scaled by "
+                             "1 +/- this (in [0, 1))")
+    robust.add_argument("--plants", default=None,
+                        help="JSON file: a list of plants ({'spring_factor': k} or "
+                             "{'spring_stiffness', 'g1_numerator', 'g1_denominator'})")
+    robust.add_argument("--samples", type=int, default=sea_lab.DEFAULT_SAMPLES,
+                        help="random plants of the box the gain is checked on "
+                             f"(default {sea_lab.DEFAULT_SAMPLES})")
+    robust.add_argument("--seed", type=int, default=0, help="seed of that sample (default 0)")
+    lab = parser.add_argument_group("passivity and sampled-data design")
+    lab.add_argument("--passive", action="store_true",
+                     help="require the rendered port (Z/s) to be positive real (needs "
+                          "--method refined)")
+    lab.add_argument("--passive-band", choices=PASSIVE_BANDS, default="band",
+                     help="where --passive applies: the interaction band (default) or all "
+                          "frequencies")
+    lab.add_argument("--rate", type=float, default=None,
+                     help="also design on the zero-order-hold plant at this controller rate "
+                          "in Hz (discrete GKYP; e.g. 2000) and run the design sampled")
+    parser.set_defaults(func=run_design, format=format_design)
+    check = groups["sea"].add_parser(
+        "check", help="verify a given static gain (stability, band peak, certificate)",
+        description="Verify u = K y on the SEA: closed-loop poles, band peak of |T_we~|, decay "
+                    "margin and a GKYP certificate.",
+    )
+    check.add_argument("--gain", required=True,
+                       help="static gain K1,K2 on y = [tau_h, e] (write --gain=-1.6,-1705 "
+                            "when K1 is negative)")
+    _common(check)
+    check.set_defaults(func=run_check, format=format_check)

@@ -1,0 +1,171 @@
+"""The lab-ready parts of ``hinfblocks sea design``: plant sets, passivity, the 2 kHz design.
+
+JSON sections (public keys), each carrying the certificates' verdicts and the
+worst cases the independent checks found:
+
+``robust``
+    ``plant_set``, ``design_plants``, ``gain``, ``claimed_bound`` (largest
+    GKYP-certified level over the design plants), ``certified_plants``,
+    ``sample`` (``size``, ``worst_peak``, ``unstable``, ``decay_missed``, ...:
+    the level-set check on random members of the set), ``holds_on_sample``,
+    ``nominal_gain``, ``nominal_band_peak``, ``nominal_sample`` (the nominal
+    design on the same sample).
+``passivity``
+    per range (``band``, ``all``): ``certified``, ``lossless``,
+    ``dc_stiffness``, ``grid_passive``, ``grid_min_real`` (N·m·s/rad) and
+    ``grid_min_frequency`` (rad/s), ``reason``; and ``crossover_rad_s``
+    (where Re Ẑ flips sign for every static gain with b ≠ 0).
+``sampled``
+    ``rate_hz``; the design's gain run sampled (``continuous_sampled_peak``,
+    its continuous-equivalent poles) and the discrete design on the ZOH plant
+    (``discrete_gain``, ``discrete_band_peak`` verified, ``discrete_claimed_bound``
+    certified by the discrete GKYP lemma, ``discrete_grid_peak``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ...synthesis.lmi.gkyp import FrequencyRange, range_grid_peak
+from ...synthesis.lmi.passivity import certify_passivity
+from ...synthesis.models.sea.lab import (
+    DEFAULT_SAMPLES,
+    passivity_crossover,
+    robust_sea_design,
+    sampled_sea_design,
+)
+from ...synthesis.models.sea.model import BAND_HZ, SeaParameters, interaction_impedance
+from ...synthesis.models.sea.plant_set import SeaPlantSet
+from ...synthesis.sof.sampled import check_rate
+
+__all__ = ["DEFAULT_SAMPLES", "check_rate", "format_sections", "load_plant_list",
+           "passivity_section", "plant_set_from_args", "port_verdicts", "robust_section",
+           "sampled_section"]
+
+
+def load_plant_list(path: str) -> list[SeaParameters]:
+    """Plants from a JSON list: ``{"spring_factor": k}`` (the nominal actuator with spring k·K_s)
+    or ``{"spring_stiffness": .., "g1_numerator": [..], "g1_denominator": [..]}``."""
+    entries = json.loads(Path(path).read_text())
+    if not isinstance(entries, list):
+        raise ValueError(f"{path}: expected a JSON list of plants; got {type(entries).__name__}")
+    nominal = SeaParameters()
+    plants = []
+    for index, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise ValueError(f"{path}: plant {index} must be an object; got {entry!r}")
+        if set(entry) == {"spring_factor"}:
+            plants.append(nominal.scaled(float(entry["spring_factor"])))
+        elif set(entry) == {"spring_stiffness", "g1_numerator", "g1_denominator"}:
+            plants.append(SeaParameters(float(entry["spring_stiffness"]),
+                                        tuple(entry["g1_numerator"]),
+                                        tuple(entry["g1_denominator"])))
+        else:
+            raise ValueError(
+                f"{path}: plant {index} needs either spring_factor, or spring_stiffness, "
+                f"g1_numerator and g1_denominator; got keys {sorted(entry)}"
+            )
+    return plants
+
+
+def plant_set_from_args(args) -> SeaPlantSet | None:
+    """The set of ``--spring-tolerance``/``--pole-tolerance`` or ``--plants`` (None: nominal)."""
+    if args.plants:
+        if args.spring_tolerance or args.pole_tolerance:
+            raise ValueError("give --plants or the tolerances, not both")
+        return SeaPlantSet.from_list(load_plant_list(args.plants))
+    if args.spring_tolerance is None and args.pole_tolerance is None:
+        return None
+    return SeaPlantSet(args.spring_tolerance or 0.0, args.pole_tolerance or 0.0)
+
+
+def robust_section(ratio: float, plant_set: SeaPlantSet, samples: int, seed: int,
+                   method: str, gamma, **problem_options):
+    """``(summary, robust design)`` of :func:`robust_sea_design`."""
+    result = robust_sea_design(ratio, plant_set, samples=samples, seed=seed, method=method,
+                               gamma=gamma, **problem_options)
+    return result.summary(), result
+
+
+def port_verdicts(gain, ratio: float, band_hz: float, known=()) -> dict:
+    """Passivity of the nominal port of ``gain`` on the band (``"band"``) and at all frequencies.
+
+    ``known`` are verdicts already certified for this port (a passive design's
+    ``result.passivity``): one whose range matches is reused, the other ranges
+    are certified here. Values are :meth:`PassivityAnalysis.summary` dicts.
+    """
+    params = SeaParameters()
+    impedance = None
+    out = {}
+    for name, rng in (("band", FrequencyRange.low(2 * np.pi * band_hz)),
+                      ("all", FrequencyRange.full())):
+        verdict = next((v for v in known if v.range == rng), None)
+        if verdict is None:
+            if impedance is None:
+                impedance = interaction_impedance(gain, ratio * params.spring_stiffness, params)
+            verdict = certify_passivity(impedance, rng)
+        out[name] = verdict.summary()
+    return out
+
+
+def passivity_section(gain, ratio: float, band_hz: float, known=()) -> dict:
+    """The port of ``gain``: certified (or not) on the band and at all frequencies, with grids.
+
+    ``known``: verdicts to reuse (:func:`port_verdicts`).
+    """
+    out = port_verdicts(gain, ratio, band_hz, known)
+    out["crossover_rad_s"] = passivity_crossover(SeaParameters())
+    return out
+
+
+def sampled_section(ratio: float, rate_hz: float, continuous, plant_set=None, samples=256,
+                    seed=0, **problem_options):
+    """``(summary, design)``: the discrete design at ``rate_hz`` vs ``continuous`` run sampled."""
+    result = sampled_sea_design(ratio, rate_hz, continuous=continuous, plant_set=plant_set,
+                                samples=samples, seed=seed, **problem_options)
+    summary = result.summary()
+    objective = result.discrete.checks[0]
+    band = FrequencyRange.low(objective.band[1]).sampled(1.0 / rate_hz)
+    system = result.discrete.closed_loop.subsystem(["e_tilde"], ["w"])
+    summary["discrete_grid_peak"] = range_grid_peak(system, band)
+    summary["discrete_passivity"] = passivity_section(
+        result.discrete.gain[0], ratio, problem_options.get("band_hz", BAND_HZ))
+    return summary, result
+
+
+def format_sections(summary: dict) -> list[str]:
+    """Human-readable lines for the lab sections present in a ``sea design`` summary."""
+    lines = []
+    robust = summary.get("robust")
+    if robust:
+        sample, nominal = robust["sample"], robust["nominal_sample"]
+        lines += [
+            f"  plant set           {robust['plant_set']}: {robust['design_plants']} design "
+            f"plants certified ({robust['certified_plants']}), claim {robust['claimed_bound']:.6g}",
+            f"  sampled check       {sample['size']} plants: worst peak {sample['worst_peak']:.6g}"
+            f" ({'within' if robust['holds_on_sample'] else 'ABOVE'} the claim), "
+            f"{sample['unstable']} unstable",
+            f"  nominal gain        worst over the same sample {nominal['worst_peak']:.6g}, "
+            f"{nominal['unstable']} unstable, {nominal['decay_missed']} miss the decay margin",
+        ]
+    passivity = summary.get("passivity")
+    if passivity:
+        for name in ("band", "all"):
+            p = passivity[name]
+            verdict = ("lossless (pure spring)" if p["lossless"] else
+                       "certified passive" if p["certified"] else "NOT passive")
+            lines.append(f"  passivity ({name:<4})    {verdict}; grid min Re Ẑ "
+                         f"{p['grid_min_real']:.3g} N·m·s/rad at {p['grid_min_frequency']:.4g} "
+                         "rad/s")
+    sampled = summary.get("sampled")
+    if sampled:
+        lines += [
+            f"  at {sampled['rate_hz']:g} Hz          discrete design peak "
+            f"{sampled['discrete_band_peak']:.6g} (certified "
+            f"{sampled['discrete_claimed_bound']:.6g}); the design run sampled: "
+            f"{sampled['continuous_sampled_peak']:.6g}",
+        ]
+    return lines

@@ -1,0 +1,86 @@
+"""``hinfblocks sea simulate``: the chirp simulation of the SEA stiffness-rendering loop.
+
+JSON keys (public): ``max_abs_error`` (N·m), ``sum_sq_error`` ((N·m)², over the
+samples), ``sample_time`` (s), ``max_abs_speed`` (rad/s), ``stable`` (bool),
+``poles`` ([re, im] pairs, 1/s, continuous loop), plus ``continuous_stable``,
+``sampled_poles`` ([re, im] of z with ``--rate``, else null), ``gain``,
+``desired_stiffness``, ``model``, ``rate_hz``, ``duration`` and, with
+``--plot``, ``plot``. ``stable`` is the verdict on the loop simulated (the
+sampled-data loop with ``--rate``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ...diagrams.sea_loop import INTEGRATORS, SEA_MODELS, ChirpResult, simulate_chirp
+from ..plots import plot_chirp
+
+
+def parse_gain(text: str) -> list[float]:
+    """``"K1,K2"`` → ``[K1, K2]``; the count is checked by the synthesis code."""
+    try:
+        return [float(part) for part in text.split(",")]
+    except ValueError as error:
+        raise ValueError(
+            f"--gain must be comma-separated numbers like 7.293,-370.63; got {text!r}"
+        ) from error
+
+
+def run(args) -> dict:
+    result: ChirpResult = simulate_chirp(
+        parse_gain(args.gain), args.stiffness_ratio, model=args.model, rate_hz=args.rate,
+        duration=args.duration, speed_limit=args.speed_limit, integrator=args.integrator,
+    )
+    summary = result.summary()
+    if args.plot:
+        summary["plot"] = str(plot_chirp(result, Path(args.plot)))
+    return summary
+
+
+def format_summary(summary: dict) -> str:
+    rate = "continuous" if summary["rate_hz"] is None else f"{summary['rate_hz']:g} Hz"
+    lines = [
+        f"SEA chirp simulation: K = [{summary['gain'][0]:.6g}, {summary['gain'][1]:.6g}], "
+        f"K_d = {summary['desired_stiffness']:.6g} N·m/rad, model {summary['model']}, "
+        f"controller {rate}, {summary['duration']:g} s",
+        f"  max |e|        {summary['max_abs_error']:.6g} N·m",
+        f"  sum e^2        {summary['sum_sq_error']:.6g} (N·m)^2 over samples every "
+        f"{summary['sample_time']:g} s",
+        f"  max |omega_d|  {summary['max_abs_speed']:.6g} rad/s",
+        f"  closed loop    {'STABLE' if summary['stable'] else 'UNSTABLE'}",
+        "  poles          " + ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in summary["poles"])
+        + ("" if summary["sampled_poles"] is None else "  (continuous loop)"),
+    ]
+    if summary["sampled_poles"] is not None:
+        radius = max(abs(complex(re, im)) for re, im in summary["sampled_poles"])
+        lines.append(f"  sampled loop   max |z| = {radius:.9f} at {summary['rate_hz']:g} Hz")
+    if not summary["stable"]:
+        lines.append("  warning: the loop is unstable; these figures grow without bound "
+                     "with a longer run")
+    if "plot" in summary:
+        lines.append(f"  plot           {summary['plot']}")
+    return "\n".join(lines)
+
+
+def register(groups) -> None:
+    parser = groups["sea"].add_parser(
+        "simulate", help="simulate the hand's chirp through the stiffness-rendering loop",
+        description="Simulate the 1 rad linear chirp (0 -> 5 Hz) of section 4.1 through the "
+                    "closed loop of Fig. 2 in Drake and report the paper's figures.",
+    )
+    parser.add_argument("--gain", required=True, help="static gain K1,K2 on y = [tau_h, e]")
+    parser.add_argument("--stiffness-ratio", type=float, required=True,
+                        help="desired stiffness as Z_d / K_s (e.g. 0.6)")
+    parser.add_argument("--duration", type=float, default=10.0, help="seconds (default 10)")
+    parser.add_argument("--rate", type=float, default=None,
+                        help="controller sample rate in Hz (zero-order hold); default continuous, "
+                             "which is what reproduces the paper's simulation figures")
+    parser.add_argument("--model", choices=SEA_MODELS, default="identified",
+                        help="identified G1 (default) or the physical cable chain")
+    parser.add_argument("--speed-limit", type=float, default=None,
+                        help="saturate the commanded speed at +/- this many rad/s (e.g. 44)")
+    parser.add_argument("--integrator", choices=INTEGRATORS, default=INTEGRATORS[0])
+    parser.add_argument("--plot", metavar="FILE.png", help="draw the Fig. 3 panels to this file")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run, format=format_summary)

@@ -1,0 +1,1 @@
+"""The ``reproduce`` reports (Markdown, JSON, PNG) and the figures the commands draw."""

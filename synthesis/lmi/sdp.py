@@ -1,0 +1,255 @@
+"""Solving the LMI problems of :mod:`hinfblocks.synthesis`: one solver policy, one place.
+
+Every semidefinite program goes through :func:`solve`: Clarabel with explicit
+tolerances first, SCS as a fall-back when Clarabel raises or stalls, and the
+result classified as *solved*, *inaccurate* (``optimal_inaccurate``: usable
+only if the caller's a-posteriori check in plain NumPy passes) or *failed*
+(infeasible, unbounded or a solver error; never used).
+
+Strict LMIs are written ``M << -STRICT_MARGIN * I`` (see :func:`negative_definite`).
+The margin is 100 times the solver's feasibility tolerance, so that a point
+the solver reports as feasible satisfies the strict inequality with room to
+spare when re-checked by an eigenvalue computation.
+
+Syntheses that cannot go on without a solution (a γ minimization, a central
+solution, a controller LMI) call :func:`solve_or_raise` instead: Clarabel at
+each tolerance of :data:`TOLERANCE_LADDER` in turn, a :class:`SolveRecord` of
+the solve that succeeded, and :class:`SdpFailure` (a
+:class:`~hinfblocks.synthesis.errors.SynthesisError`) saying what was tried
+when none did. Its classification is that of :func:`solve`; its results too
+are used only after the caller's check.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+import numpy as np
+
+from ..errors import SynthesisError
+
+#: Clarabel's primal/dual feasibility and duality-gap tolerances (absolute and
+#: relative). The LMIs are scaled so that their fixed blocks are O(1) (Π
+#: normalized by γ², balanced realizations), so 1e-8 is a relative accuracy.
+SOLVER_TOLERANCE = 1e-8
+#: Strictness margin of every LMI ``M < 0`` (as ``M << -STRICT_MARGIN I``):
+#: 100 x the feasibility tolerance, so solver residuals cannot flip a sign.
+STRICT_MARGIN = 100 * SOLVER_TOLERANCE
+#: Interior-point iteration limit; problems here converge in 10-40 iterations.
+MAX_ITERATIONS = 200
+#: SCS (fall-back) tolerance: first-order, so looser; its answers are only ever
+#: accepted after the caller's a-posteriori check.
+SCS_TOLERANCE = 1e-7
+#: SCS iteration limit: enough for the small LMIs here (they converge in a few
+#: hundred iterations when they converge at all), short enough not to stall a sweep.
+SCS_MAX_ITERATIONS = 5000
+
+SOLVED, INACCURATE, FAILED = "solved", "inaccurate", "failed"
+
+#: Clarabel tolerances tried in turn by :func:`solve_or_raise`. First ten times
+#: tighter than :data:`SOLVER_TOLERANCE`: the H∞ reconstructions invert the LMI
+#: variables (X, Y, scalings of norm up to 1e6), so their relative accuracy is
+#: what is left for the controller; near an optimal γ the interior-point method
+#: can stall there (numerical error), and the looser retry still gives a point
+#: that the caller verifies. Both stay below :data:`STRICT_MARGIN` (10x at the
+#: looser one), so a point feasible to solver accuracy is strictly feasible.
+TOLERANCE_LADDER = (0.1 * SOLVER_TOLERANCE, 10 * SOLVER_TOLERANCE)
+
+
+@dataclass
+class SolverStats:
+    """Accumulated statistics over the SDPs of one synthesis.
+
+    ``solver_time`` is the time spent inside the conic solver (as reported by
+    it), ``wall_time`` the time of the whole ``Problem.solve`` call; the
+    difference is cvxpy's parameter substitution and result retrieval.
+    """
+
+    n_sdp: int = 0
+    solver_time: float = 0.0
+    wall_time: float = 0.0
+    statuses: dict = field(default_factory=dict)
+    fallbacks: int = 0
+
+    def record(self, status: str, solver_time: float, wall_time: float):
+        self.n_sdp += 1
+        self.solver_time += solver_time
+        self.wall_time += wall_time
+        self.statuses[status] = self.statuses.get(status, 0) + 1
+
+    def merge(self, other: SolverStats):
+        self.n_sdp += other.n_sdp
+        self.solver_time += other.solver_time
+        self.wall_time += other.wall_time
+        self.fallbacks += other.fallbacks
+        for key, value in other.statuses.items():
+            self.statuses[key] = self.statuses.get(key, 0) + value
+
+    @classmethod
+    def from_summary(cls, summary: dict) -> SolverStats:
+        """Rebuild the accumulator from :meth:`summary` (to add one synthesis to another)."""
+        return cls(summary["n_sdp"], summary["solver_time_s"], summary["wall_time_s"],
+                   dict(summary["statuses"]), summary["fallbacks"])
+
+    def summary(self) -> dict:
+        return {
+            "n_sdp": self.n_sdp,
+            "solver_time_s": self.solver_time,
+            "cvxpy_time_s": max(self.wall_time - self.solver_time, 0.0),
+            "wall_time_s": self.wall_time,
+            "statuses": dict(self.statuses),
+            "fallbacks": self.fallbacks,
+        }
+
+
+def negative_definite(M, margin: float = STRICT_MARGIN):
+    """The strict LMI ``M < 0`` as ``sym(M) << -margin I`` (M is symmetrized explicitly)."""
+    n = M.shape[0]
+    return (M + M.T) / 2 << -margin * np.eye(n)
+
+
+def positive_definite(M, margin: float = STRICT_MARGIN):
+    """The strict LMI ``M > 0`` as ``sym(M) >> margin I``."""
+    n = M.shape[0]
+    return (M + M.T) / 2 >> margin * np.eye(n)
+
+
+def clarabel_options(tolerance: float = SOLVER_TOLERANCE) -> dict:
+    """Clarabel's settings for ``problem.solve``: feasibility and gap tolerances, max_iter."""
+    return dict(tol_feas=tolerance, tol_gap_abs=tolerance, tol_gap_rel=tolerance,
+                max_iter=MAX_ITERATIONS)
+
+
+def _run(problem: cp.Problem, solver: str, **options) -> tuple[str, float, float, str | None]:
+    """One solve: ``(classification, solver time, wall time, cvxpy status or None on an error)``."""
+    start = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            # cvxpy warns about inaccurate solutions; the status is classified below instead.
+            warnings.simplefilter("ignore", UserWarning)
+            problem.solve(solver=solver, **options)
+    except cp.error.SolverError:
+        return FAILED, 0.0, time.perf_counter() - start, None
+    wall = time.perf_counter() - start
+    stats = problem.solver_stats
+    solver_time = float(stats.solve_time) if stats is not None and stats.solve_time else 0.0
+    if problem.status == cp.OPTIMAL:
+        return SOLVED, solver_time, wall, problem.status
+    if problem.status == cp.OPTIMAL_INACCURATE:
+        return INACCURATE, solver_time, wall, problem.status
+    return FAILED, solver_time, wall, problem.status
+
+
+def solve(problem: cp.Problem, stats: SolverStats | None = None, fallback: bool = True) -> str:
+    """Solve ``problem`` (Clarabel, then SCS if Clarabel errors); return the classification.
+
+    Returns one of :data:`SOLVED`, :data:`INACCURATE`, :data:`FAILED`.
+    Clarabel's ``optimal_inaccurate`` is returned as :data:`INACCURATE` (the
+    caller accepts it only after its own check); an infeasibility certificate
+    is final; only a solver error or an unclassified status is retried with
+    SCS, whose answer is at best :data:`INACCURATE`. ``fallback=False``
+    skips SCS: for the heuristic's steps, where a failed step just moves on
+    (relaxes γ) and a 5000-iteration SCS run would cost 100x the Clarabel solve.
+    """
+    status, solver_time, wall, raw_status = _run(problem, cp.CLARABEL, **clarabel_options())
+    if stats is not None:
+        stats.record(status, solver_time, wall)
+    # raw_status is None after a solver error: problem.status would still hold the previous
+    # solve's status, so only this solve's own status may skip the fall-back.
+    if not fallback or status != FAILED or raw_status in _CERTIFIED_FAILURES:
+        return status
+    retry, solver_time, wall, _ = _run(problem, cp.SCS, eps=SCS_TOLERANCE,
+                                    max_iters=SCS_MAX_ITERATIONS)
+    if stats is not None:
+        stats.fallbacks += 1
+        stats.record(retry, solver_time, wall)
+    return FAILED if retry == FAILED else INACCURATE
+
+
+#: Statuses that are a solver's certificate, not a breakdown: no fall-back.
+_CERTIFIED_FAILURES = (cp.INFEASIBLE, cp.UNBOUNDED, cp.INFEASIBLE_INACCURATE,
+                       cp.UNBOUNDED_INACCURATE)
+
+
+@dataclass(frozen=True)
+class SolveRecord:
+    """What the successful solve of :func:`solve_or_raise` reported.
+
+    Attributes
+    ----------
+    status : str
+        :data:`SOLVED` or :data:`INACCURATE` (usable only after the caller's check).
+    value : float
+        Optimal objective value.
+    solver_time_s : float
+        Time inside Clarabel (s), as it reports it.
+    wall_time_s : float
+        Time of the whole ``Problem.solve`` call (s), cvxpy's substitution included.
+    iterations : int
+        Interior-point iterations.
+    tolerance : float
+        The tolerance of :data:`TOLERANCE_LADDER` that succeeded.
+    """
+
+    status: str
+    value: float
+    solver_time_s: float
+    wall_time_s: float
+    iterations: int
+    tolerance: float
+
+
+class SdpFailure(SynthesisError):
+    """:func:`solve_or_raise` found no solution at any tolerance.
+
+    Attributes
+    ----------
+    infeasible : bool
+        Clarabel returned an infeasibility certificate (possibly inaccurate) at
+        some tolerance: the problem, not the solver, is the likely cause.
+    """
+
+    def __init__(self, message: str, infeasible: bool):
+        super().__init__(message)
+        self.infeasible = infeasible
+
+
+def solve_or_raise(problem: cp.Problem, what: str, stats: SolverStats | None = None,
+                   tolerances=TOLERANCE_LADDER) -> SolveRecord:
+    """Solve ``problem`` with Clarabel at each of ``tolerances`` until one succeeds.
+
+    Every attempt is classified as by :func:`solve` (and added to ``stats``);
+    the first :data:`SOLVED` or :data:`INACCURATE` one is returned. An exact
+    infeasibility or unboundedness certificate ends the ladder; an inaccurate
+    one, a stall or a numerical error moves on to the next tolerance.
+
+    Raises
+    ------
+    SdpFailure
+        When every tolerance fails; the message names ``what`` was being
+        solved, each attempt's status, and the tolerances, iteration limit and
+        strictness margin tried.
+    """
+    outcomes, infeasible = [], False
+    for tol in tolerances:
+        status, solver_time, wall, raw = _run(problem, cp.CLARABEL, **clarabel_options(tol))
+        if stats is not None:
+            stats.record(status, solver_time, wall)
+        if status != FAILED:
+            info = problem.solver_stats
+            return SolveRecord(status, float(problem.value), solver_time, wall,
+                               int(info.num_iters or 0), tol)
+        if raw is None:
+            outcomes.append(f"tol {tol:g}: solver failure (numerical error)")
+            continue
+        outcomes.append(f"tol {tol:g}: status {raw!r}")
+        infeasible = infeasible or raw in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
+        if raw in (cp.INFEASIBLE, cp.UNBOUNDED):
+            break
+    raise SdpFailure(
+        f"{what}: Clarabel did not solve it ({'; '.join(outcomes)}); tried tol_feas = tol_gap "
+        f"in {list(tolerances)}, max_iter = {MAX_ITERATIONS}, strictness margin {STRICT_MARGIN:g}",
+        infeasible)

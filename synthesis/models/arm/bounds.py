@@ -1,0 +1,43 @@
+"""A lower bound on the arm's achievable H∞ performance from its DC gain (Yu & Chen eq. 5 weights).
+
+The arm's generalized plant is a double integrator whose disturbance enters as
+acceleration (:math:`B_1 = [0; I]`) and whose torque is weighted by
+:math:`z_u = \\operatorname{diag}(\\sqrt{\\rho})\\, u`. In any stable closed loop a
+constant :math:`w` gives a steady state with :math:`\\dot\\theta = 0` and
+:math:`\\ddot\\theta = B(r) u + w = 0`, so :math:`u(0) = -B(r)^{-1} w` whatever
+the controller, and
+
+.. math::
+
+    \\|T_{zw}\\|_\\infty \\ge \\sigma_{\\max}(T_{zw}(0)) \\ge
+    \\sigma_{\\max}\\big(\\operatorname{diag}(\\sqrt{\\rho})\\, B(r)^{-1}\\big),
+
+with :math:`B(r)` the acceleration rows of the input matrix. At :math:`r = 0`,
+:math:`B^{-1} = \\operatorname{diag}(a, c)` and the bound is :math:`1.2\\,a = 6.815`
+for the paper's :math:`\\rho = 1.44`; over :math:`|r| \\le 1` it is largest at
+:math:`|r| = 1`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .model import ArmParameters, input_matrix
+from .plant import PAPER_RHO
+
+
+def dc_lower_bound(r: float, exact: bool = False, params: ArmParameters | None = None,
+                   rho=PAPER_RHO) -> float:
+    """:math:`\\sigma_{\\max}(\\operatorname{diag}(\\sqrt\\rho) B(r)^{-1})` at a frozen ``r``."""
+    params = ArmParameters() if params is None else params
+    B = input_matrix(float(r), params, exact)
+    return float(np.linalg.norm(np.diag(np.sqrt(np.asarray(rho, float))) @ np.linalg.inv(B), 2))
+
+
+def dc_lower_bound_over_range(exact: bool = False, params: ArmParameters | None = None,
+                              rho=PAPER_RHO, points: int = 2001) -> tuple[float, float]:
+    """The largest :func:`dc_lower_bound` on a grid of ``r`` over [-1, 1], and where."""
+    grid = np.linspace(-1.0, 1.0, points)
+    values = np.array([dc_lower_bound(r, exact, params, rho) for r in grid])
+    k = int(np.argmax(values))
+    return float(values[k]), float(grid[k])

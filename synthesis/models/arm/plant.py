@@ -1,0 +1,232 @@
+"""The generalized plant of Yu & Chen (2002), eq. (5), for the two-link direct-drive arm.
+
+::
+
+              ┌──────────────┐
+    z_r <─────┤              │<───── w_r = r · z_r   (parameter channel, Δ = r I_k)
+     z  <─────┤      P       │<───── w               (disturbance)
+     y  <─────┤              │<───── u = τ            (joint torques, N·m)
+              └──────────────┘
+
+.. math::
+
+    \\dot x = A x + B_r w_r + B_1 w + B_2 u, \\quad
+    z_r = C_r x + D_{rr} w_r + D_{r2} u, \\quad
+    z = C_1 x + D_{12} u, \\quad
+    y = C_2 x + D_{21} w,
+
+with :math:`x = [\\hat\\theta_1, \\hat\\theta_2, \\dot\\theta_1, \\dot\\theta_2]`,
+:math:`C_1 = [\\operatorname{diag}(\\sqrt{q}); 0_{2\\times4}]`,
+:math:`D_{12} = [0_{4\\times2}; \\operatorname{diag}(\\sqrt{\\rho})]`,
+:math:`B_1 = [0; I_2]`, :math:`C_2 = [-I_2, 0]`, :math:`D_{21} = I_2`.
+
+Two parameter channels:
+
+* ``exact=False`` — the paper's approximation :math:`\\det M \\approx ac`
+  (eq. 3–4): :math:`B = B_2 + r B_r`, :math:`C_r = 0`, :math:`D_{rr} = 0`,
+  :math:`D_{r2} = I_2`, :math:`k = 2`;
+* ``exact=True`` — the exact linearization :math:`B = [0; M(r)^{-1}]`: the same
+  :math:`B_2, B_r, C_r, D_{r2}` and :math:`D_{rr} = -M_1 M_0^{-1}
+  = -\\begin{bmatrix} 0 & b/c \\\\ b/a & 0 \\end{bmatrix}`, :math:`k = 2`, because
+  :math:`(M_0 + r M_1)^{-1} = M_0^{-1} - r M_0^{-1} M_1 M_0^{-1} (I + r M_1 M_0^{-1})^{-1}`.
+
+Both are built by :mod:`hinfblocks.synthesis.lft` from the LPV models of
+:func:`arm_lpv` (CasADi) and checked against them at random ``r``; the closed
+forms above are what that construction returns (pinned by the tests).
+
+Closing :math:`w_r = r z_r` with
+``lft_upper(plant, r * np.eye(k), "z_r", "w_r")`` gives the LPV plant at
+``r`` (the upper LFT :math:`F_u(P, rI)` of eq. 6).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import casadi as ca
+import numpy as np
+
+from ...lpv.lft import ParameterLFT, check_lft, descriptor_lft, lpv_to_lft
+from ...lpv.linearize import LPVModel, SymbolicModel, linearize_family
+from ...systems.plant import GeneralizedPlant
+from .model import (
+    R_RANGE,
+    ArmParameters,
+    arm_dynamics,
+    input_matrix,
+    mass_matrix_coefficients,
+    scheduling_parameter,
+)
+
+#: Paper's weights (section 4): q on the four states, ρ on the two torques.
+PAPER_Q = (2.25, 9.0, 1.0, 16.0)
+PAPER_RHO = (1.44, 1.44)
+
+N_STATES = 4
+N_TORQUES = 2
+
+#: Points of the uniform r-grid on [-1, 1] on which the approximation error is
+#: maximized; the grid contains r = ±1, where the closed form b²r²/(ac) peaks.
+ERROR_GRID_POINTS = 2001
+
+
+def _weights(values, name: str, size: int) -> np.ndarray:
+    array = np.asarray(values, dtype=float).ravel()
+    if array.size != size or not np.all(np.isfinite(array)) or np.any(array < 0):
+        raise ValueError(
+            f"{name} must be {size} finite non-negative weights; got {list(np.ravel(values))}"
+        )
+    return array
+
+
+def _params(params: ArmParameters | None) -> ArmParameters:
+    if params is None:
+        return ArmParameters()
+    if not isinstance(params, ArmParameters):
+        raise TypeError(f"params must be an ArmParameters; got {type(params).__name__}")
+    return params
+
+
+def arm_symbolic_model(params: ArmParameters | None = None, parameters=None,
+                       scheduling_output: bool = False) -> SymbolicModel:
+    """Eq. (1) traced with CasADi (:func:`~.arm_model.arm_dynamics` with ``m=casadi``).
+
+    ``parameters`` (default ``{"r": (-1, 1)}``) are the scheduling parameters of
+    the equilibrium family to be used; the output is the state, followed by
+    :math:`r = \\cos(\\theta_2 - \\theta_1)` when ``scheduling_output`` (the outputs of
+    the Drake block :class:`~hinfblocks.blocks.arm.TwoLinkDirectDriveArm`).
+    """
+    params = _params(params)
+    parameters = {"r": R_RANGE} if parameters is None else parameters
+
+    def output(x, u, p):
+        return ca.vertcat(x, scheduling_parameter(x[0], x[1], ca)) if scheduling_output else x
+
+    return SymbolicModel.from_function(lambda x, u, p: arm_dynamics(x, u, params, m=ca),
+                                       N_STATES, N_TORQUES, parameters, output)
+
+
+def arm_lpv(exact: bool = False, params: ArmParameters | None = None) -> LPVModel:
+    """The arm linearized about :math:`(\\theta_e, 0)`, :math:`\\tau_e = 0`, as an LPV model in r.
+
+    ``exact=True``: CasADi Jacobians of eq. (1) along the family
+    :math:`\\theta_{1e} = 0`, :math:`\\theta_{2e} = -\\arccos r` (the paper's
+    :math:`\\theta_{2e} - \\theta_{1e} \\in [-\\pi, 0]`); the Jacobians depend on
+    :math:`\\theta_e` only through ``r``. ``exact=False``: the paper's eq. (3),
+    :math:`B = [0; \\operatorname{adj} M(r) / (ac)]`. Output :math:`y = x`.
+    """
+    params = _params(params)
+    if exact:
+        return linearize_family(arm_symbolic_model(params),
+                                lambda p: ca.vertcat(0, -ca.acos(p["r"]), 0, 0),
+                                lambda p: ca.vertcat(0, 0))
+
+    def matrices(p):
+        A = np.block([[np.zeros((2, 2)), np.eye(2)], [np.zeros((2, 4))]])
+        B = ca.vertcat(ca.SX.zeros(2, 2), input_matrix(p["r"], params, exact=False, m=ca))
+        return A, B, np.eye(N_STATES), np.zeros((N_STATES, N_TORQUES))
+
+    return LPVModel.from_expressions({"r": R_RANGE}, matrices)
+
+
+@functools.lru_cache(maxsize=16)
+def arm_lft(exact: bool = False, params: ArmParameters | None = None) -> ParameterLFT:
+    """The LFT :math:`[A, B(r); C, D] = F_u(S, r I_k)` of :func:`arm_lpv`, checked against it.
+
+    ``exact=False``: the affine eq. (3) through :func:`~.lft.lpv_to_lft`
+    (:math:`k = \\operatorname{rank} B_r = 2`). ``exact=True``: the descriptor form
+    :math:`[A, 0; C, D] + L M(r)^{-1} R` with :math:`M(r) = M_0 + r M_1` from
+    :func:`~.arm_model.mass_matrix_coefficients` (:math:`k = \\operatorname{rank} M_1 = 2`,
+    the least possible: the entries of :math:`M(r)^{-1}` have the denominator
+    :math:`ac - b^2 r^2` of degree 2 in ``r``, and an LFT in :math:`r I_k` has one of
+    degree at most ``k``). Either is verified against the CasADi LPV at random ``r``.
+    """
+    params = _params(params)
+    lpv = arm_lpv(exact, params)
+    if not exact:
+        return lpv_to_lft(lpv)
+    M0, M1 = mass_matrix_coefficients(params)
+    nominal = lpv.system_matrix(r=0.0)
+    nominal[:N_STATES, N_STATES:] = 0.0
+    left = np.vstack([np.zeros((2, 2)), np.eye(2), np.zeros((N_STATES, 2))])
+    right = np.hstack([np.zeros((2, N_STATES)), np.eye(N_TORQUES)])
+    lft = descriptor_lft((nominal, {}), left, (M0, {"r": M1}), right, lpv.parameters)
+    check_lft(lft, lambda values: lpv.system_matrix(values), what="the exact arm LPV")
+    return lft
+
+
+def arm_parameter_block_size(exact: bool = False) -> int:
+    """Size ``k`` of the parameter block :math:`\\Delta = r I_k` (2 for both forms)."""
+    return arm_lft(exact).delta_size
+
+
+def approximation_error(params: ArmParameters | None = None,
+                        n_grid: int = ERROR_GRID_POINTS) -> dict:
+    """Worst relative error of the paper's :math:`B(r)` (eq. 3) against the exact one (eq. 2).
+
+    .. math::
+
+        e(r) = \\frac{\\lVert B_{\\text{approx}}(r) - B(r) \\rVert_2}{\\lVert B(r) \\rVert_2},
+        \\qquad \\max_{r \\in [-1, 1]} e(r) = \\frac{b^2}{ac}
+
+    (spectral norms; :math:`B_{\\text{approx}} = (1 - b^2 r^2/ac) B`, so every norm and every
+    entry gives the same ratio). Evaluated from the two LFTs on a uniform grid.
+
+    Returns
+    -------
+    dict
+        ``max_rel_error`` (grid maximum), ``argmax_r``, ``closed_form`` (:math:`b^2/ac`).
+    """
+    params = _params(params)
+    approx, exact = arm_lft(False, params), arm_lft(True, params)
+    grid = np.linspace(*R_RANGE, n_grid)
+    errors = []
+    for r in grid:
+        B_approx = approx.evaluate(r=r)[:N_STATES, N_STATES:]
+        B_exact = exact.evaluate(r=r)[:N_STATES, N_STATES:]
+        errors.append(np.linalg.norm(B_approx - B_exact, 2) / np.linalg.norm(B_exact, 2))
+    worst = int(np.argmax(errors))
+    return {"max_rel_error": float(errors[worst]), "argmax_r": float(grid[worst]),
+            "closed_form": params.coupling_ratio}
+
+
+def arm_generalized_plant(exact: bool = False, params: ArmParameters | None = None,
+                          q=PAPER_Q, rho=PAPER_RHO) -> GeneralizedPlant:
+    """The generalized plant of eq. (5) with signal groups ``w_r, w, u`` → ``z_r, z, y``.
+
+    Parameters
+    ----------
+    exact : bool
+        ``False`` for the paper's approximation :math:`\\det M \\approx ac`,
+        ``True`` for the exact :math:`B(r) = [0; M(r)^{-1}]`.
+    params : ArmParameters, optional
+        Inertias (default: the paper's).
+    q : 4 non-negative floats
+        State weights of the performance output, :math:`z_{1..4} = \\sqrt{q_i} x_i`.
+    rho : 2 non-negative floats
+        Torque weights, :math:`z_{5,6} = \\sqrt{\\rho_j} u_j`.
+
+    Returns
+    -------
+    GeneralizedPlant
+        inputs ``[("w_r", k), ("w", 2), ("u", 2)]``, outputs
+        ``[("z_r", k), ("z", 6), ("y", 2)]``, ``k = arm_parameter_block_size(exact)``.
+    """
+    q = _weights(q, "q", N_STATES)
+    rho = _weights(rho, "rho", N_TORQUES)
+    blocks = arm_lft(bool(exact), _params(params)).state_space_blocks(N_STATES)
+    k = blocks["D_rr"].shape[0]
+    C1 = np.vstack([np.diag(np.sqrt(q)), np.zeros((2, N_STATES))])
+    D12 = np.vstack([np.zeros((N_STATES, 2)), np.diag(np.sqrt(rho))])
+    B1 = np.vstack([np.zeros((2, 2)), np.eye(2)])
+    C2 = np.hstack([-np.eye(2), np.zeros((2, 2))])
+    return GeneralizedPlant.from_blocks(
+        np.array(blocks["A"]),
+        B={"w_r": blocks["B_r"], "w": B1, "u": blocks["B"]},
+        C={"z_r": blocks["C_r"], "z": C1, "y": C2},
+        D={("z_r", "w_r"): blocks["D_rr"], ("z_r", "u"): blocks["D_ru"],
+           ("z", "u"): D12, ("y", "w"): np.eye(2)},
+        inputs=[("w_r", k), ("w", 2), ("u", N_TORQUES)],
+        outputs=[("z_r", k), ("z", 6), ("y", 2)],
+        state_names=("theta1", "theta2", "theta1_dot", "theta2_dot"),
+    )

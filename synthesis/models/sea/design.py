@@ -1,0 +1,98 @@
+"""SEA stiffness-rendering designs (section 4 of Yu & Zou 2019) on the general SOF machinery.
+
+:func:`sea_problem` states the paper's specification (3) on the plant of
+:mod:`~hinfblocks.synthesis.sea_plant`, optionally with the control-effort
+bound (4) and a high-frequency cap on :math:`|T_{we}|` (the water-bed peak),
+and a decay margin on the SEA loop's poles; :func:`design` runs one method.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...lmi.gkyp import FrequencyRange
+from ...sof.problem import DecayMargin, GainBound, PassivityBound, SofProblem
+from ...sof.refine import refined_synthesis
+from ...sof.two_step import full_frequency_synthesis, two_step_synthesis
+from ...sof.verify import SofResult
+from .model import BAND_HZ, SeaParameters
+from .plant import PORT_EFFORT, sea_generalized_plant
+
+METHODS = ("paper", "refined", "full-frequency")
+#: Where a passive design's port must be passive: the interaction band or all frequencies.
+PASSIVE_BANDS = ("band", "all")
+#: Default decay margin on the SEA loop poles, rad/s (the "Must show" value).
+DEFAULT_DECAY = 0.5
+
+#: Table 1 of the paper: Z_d/K_s -> the γ_e it used.
+TABLE1_GAMMA = {0.1: 0.143, 0.2: 0.132, 0.3: 0.120, 0.4: 0.108, 0.5: 0.094, 0.6: 0.080,
+                0.7: 0.066, 0.8: 0.050, 0.9: 0.030, 1.0: 0.001}
+
+
+def sea_problem(stiffness_ratio: float | None, *, band_hz: float = BAND_HZ,
+                decay: float = DEFAULT_DECAY, gamma: float | None = None,
+                effort_bound: float | None = None, waterbed_bound: float | None = None,
+                waterbed_hz: float | None = None, params: SeaParameters | None = None,
+                desired_stiffness: float | None = None,
+                passive: str | None = None) -> SofProblem:
+    """The SEA stiffness-rendering problem for :math:`Z_d = R K_s`.
+
+    Parameters
+    ----------
+    stiffness_ratio : float or None
+        :math:`R = Z_d / K_s` (>= 0), with :math:`K_s` of ``params``.
+    desired_stiffness : float, optional
+        :math:`K_d` in N·m/rad instead of ``stiffness_ratio`` (for a perturbed
+        plant, whose spring is not the nominal one, :math:`K_d` stays put).
+    passive : {None, "band", "all"}
+        Require the rendered port to be passive (:math:`\\hat Z = Z/s`
+        positive real) on the interaction band or at all frequencies
+        (:class:`~hinfblocks.synthesis.sof_problem.PassivityBound` on
+        ``w -> port_effort``; the plant then carries that output).
+    band_hz : float
+        Interaction band :math:`\\omega_l / 2\\pi` in Hz (5 Hz in the paper).
+    decay : float
+        Decay margin σ (rad/s) on the SEA loop poles (roots of
+        :math:`1 - (K_1 - K_2) G_1 = 0`); the weight's pole is not counted.
+    gamma : float, optional
+        Starting level :math:`\\gamma_e` of :math:`|T_{w\\tilde e}|` on the band.
+    effort_bound : float, optional
+        :math:`\\gamma_u` of eq. (4), rad/s per rad, on the same band.
+    waterbed_bound, waterbed_hz : float, optional
+        :math:`|T_{we}(j\\omega)| \\le` ``waterbed_bound`` (N·m/rad) for
+        :math:`|\\omega| \\ge 2\\pi` ``waterbed_hz``.
+    """
+    if not (np.isfinite(band_hz) and band_hz > 0):
+        raise ValueError(f"band_hz must be a positive finite frequency in Hz; got {band_hz}")
+    if passive not in (None, *PASSIVE_BANDS):
+        raise ValueError(f"passive must be None or one of {PASSIVE_BANDS}; got {passive!r}")
+    plant = sea_generalized_plant(desired_stiffness, stiffness_ratio=stiffness_ratio,
+                                  params=params, port=passive is not None)
+    omega_l = 2 * np.pi * band_hz
+    objective = GainBound("e_tilde", "w", FrequencyRange.low(omega_l), gamma, "gamma_e")
+    constraints = []
+    if effort_bound is not None:
+        constraints.append(GainBound("u_out", "w", FrequencyRange.low(omega_l), effort_bound,
+                                     "gamma_u"))
+    if (waterbed_bound is None) != (waterbed_hz is None):
+        raise ValueError("give both waterbed_bound and waterbed_hz, or neither; got "
+                         f"waterbed_bound={waterbed_bound}, waterbed_hz={waterbed_hz}")
+    if waterbed_bound is not None:
+        constraints.append(GainBound("e_out", "w", FrequencyRange.high(2 * np.pi * waterbed_hz),
+                                     waterbed_bound, "gamma_we_high"))
+    ports = ()
+    if passive is not None:
+        rng = FrequencyRange.low(omega_l) if passive == "band" else FrequencyRange.full()
+        ports = (PassivityBound(PORT_EFFORT, "w", rng, f"passive_{passive}"),)
+    return SofProblem(plant, objective, tuple(constraints), DecayMargin(decay), passivity=ports)
+
+
+def design(problem: SofProblem, method: str = "refined", gamma: float | None = None) -> SofResult:
+    """Run one method of :data:`METHODS` on ``problem``."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}; got {method!r}")
+    if method == "paper":
+        return two_step_synthesis(problem, gamma)
+    if method == "full-frequency":
+        return full_frequency_synthesis(problem, gamma)
+    return refined_synthesis(problem, gamma=gamma)

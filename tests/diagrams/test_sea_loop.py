@@ -1,0 +1,169 @@
+"""The stiffness-rendering closed loop: its linearization against the analytic T_we, T_wu,
+the paper's gain (unstable, yet its chirp figures match the paper), and bad input."""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from hinfblocks.diagrams.sea_loop import (
+    linearize_loop,
+    make_sea_loop,
+    simulate_chirp,
+    uncontrollable_poles,
+)
+from hinfblocks.synthesis.models.sea.model import (
+    SPRING_STIFFNESS,
+    SeaParameters,
+    closed_loop_responses,
+)
+
+PAPER_GAIN = [7.4, -1779.3]  # eq. (31): K = 1e3 · [0.0074, -1.7793]
+STABLE_GAIN = [7.293, -370.63]
+OMEGA = np.geomspace(1e-2, 1e3, 80)
+
+
+@pytest.mark.parametrize("model", ["identified", "cable"])
+@pytest.mark.parametrize("gain", [PAPER_GAIN, STABLE_GAIN, [0.0, 0.0], [30.0, 5.0]])
+def test_linearized_loop_equals_analytic_closed_loop(model, gain):
+    loop = make_sea_loop(gain, 0.6, model=model)
+    linear = linearize_loop(loop, ("torque_error", "commanded_speed"))
+    response = linear.frequency_response(OMEGA)
+    # Reference from the transfer-function algebra of eq. (6), independent of the diagram.
+    expected = closed_loop_responses(gain, 0.6 * SPRING_STIFFNESS, 1j * OMEGA)
+    np.testing.assert_allclose(response[:, 0, 0], expected["e"], rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(response[:, 1, 0], expected["u"], rtol=1e-8, atol=1e-12)
+
+
+def test_paper_gain_poles_are_unstable():
+    poles = linearize_loop(make_sea_loop(PAPER_GAIN, 0.6)).poles()
+    unstable = poles[poles.real > 0]
+    assert unstable.size == 2
+    np.testing.assert_allclose(unstable.real, 0.3846, atol=5e-4)
+    np.testing.assert_allclose(np.abs(unstable.imag), 77.94, atol=5e-3)
+    # Routh on s^3 + 81.64 s^2 + (5821 + 0.1064 a) s + (1389 + 279.4 a), a = K1 - K2:
+    # stable iff -4.971 < a < 1750.3; the paper's a = 1786.7 is past the upper edge.
+    a_max = (81.64 * 5821 - 1389) / (279.4 - 81.64 * 0.1064)
+    assert a_max == pytest.approx(1750.33, abs=0.01)
+    assert PAPER_GAIN[0] - PAPER_GAIN[1] > a_max
+
+
+def test_paper_gain_chirp_matches_the_paper_but_is_reported_unstable():
+    # Continuous controller: this is what reproduces Table 1's simulation column at 0.6 K_s.
+    result = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=10.0)
+    assert result.max_abs_error == pytest.approx(0.0075, abs=0.0002)
+    assert result.max_abs_speed == pytest.approx(13.42, abs=0.1)
+    assert not result.stable
+    assert result.sample_time == pytest.approx(5e-4)
+    assert result.time.size == 20001
+    # Sum of squares over the 2 kHz samples; the paper prints 0.1911 (N·m)^2.
+    assert 0.15 < result.sum_sq_error < 0.21
+
+
+def test_longer_run_of_the_paper_gain_shows_the_growth():
+    # Same chirp rate (0.5 Hz/s) for 30 s: the first 10 s are the paper's run.
+    paper = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=30.0, end_hz=15.0)
+    stable = simulate_chirp(STABLE_GAIN, 0.6, rate_hz=None, duration=30.0, end_hz=15.0)
+
+    def peak(result, start, stop):
+        window = (result.time >= start) & (result.time < stop)
+        return np.abs(result.error[window]).max()
+
+    assert peak(paper, 0.0, 10.0) == pytest.approx(0.0075, abs=0.0002)
+    # The stable loop's error stays bounded by its band behaviour (measured ≤ 0.028 N·m) ...
+    assert peak(stable, 27.0, 30.0) < 1.5 * peak(stable, 0.0, 30.0 / 2)
+    # ... while the unstable pair takes over: ~6 N·m by the end, ~770x the paper's figure.
+    assert peak(paper, 27.0, 30.0) > 100 * peak(paper, 0.0, 10.0)
+
+
+@pytest.mark.parametrize("rate_hz, expected", [(None, 0.02143), (2000.0, 0.02154)])
+def test_a_stable_gain(rate_hz, expected):
+    result = simulate_chirp(STABLE_GAIN, 0.6, rate_hz=rate_hz)
+    assert result.stable
+    assert np.all(result.poles.real < 0)
+    assert result.max_abs_error == pytest.approx(expected, abs=2e-4)
+    # τ_d = -K_d φ_h and e = τ_d - τ_h on every logged sample
+    np.testing.assert_allclose(result.tau_d, -0.6 * SPRING_STIFFNESS * result.phi_h, atol=1e-15)
+    np.testing.assert_allclose(result.error, result.tau_d - result.tau_h, atol=1e-15)
+
+
+# The error-controlled integrator (1e-6) tracks a stable loop to ~1e-8 N·m; on the paper's
+# unstable loop its local errors grow with the unstable pair, so compare relatively there.
+@pytest.mark.parametrize("gain, rtol, atol", [(STABLE_GAIN, 0.0, 1e-7), (PAPER_GAIN, 1e-3, 1e-6)])
+def test_discrete_plant_gives_the_samples_of_the_held_loop(gain, rtol, atol):
+    held = simulate_chirp(gain, 0.6, rate_hz=2000.0, duration=5.0, discrete_plant=False)
+    exact = simulate_chirp(gain, 0.6, rate_hz=2000.0, duration=5.0, discrete_plant=True)
+    # The continuous plant behind the controller's hold (RK3, 1e-6) and the exact
+    # discretization agree at every sample to the integrator's accuracy.
+    np.testing.assert_allclose(exact.error, held.error, rtol=rtol, atol=atol)
+    np.testing.assert_allclose(exact.tau_h, held.tau_h, rtol=rtol, atol=atol)
+    # ω_d is held: the held loop logs, at t_k, the command of the previous period.
+    # ω_d = K y amplifies the torque differences by |K| (up to ~1.8e3 rad/s per N·m).
+    speed_atol = atol * np.abs(gain).max()
+    np.testing.assert_allclose(exact.omega_d[:-1], held.omega_d[1:], rtol=rtol, atol=speed_atol)
+    assert exact.stable == held.stable
+
+
+def test_cable_model_agrees_with_identified_and_its_motor_mode_is_marginal():
+    cable = simulate_chirp(STABLE_GAIN, 0.6, model="cable", duration=3.0)
+    identified = simulate_chirp(STABLE_GAIN, 0.6, model="identified", duration=3.0)
+    np.testing.assert_allclose(cable.error, identified.error, atol=1e-7)  # RK3 at 1e-6 vs exact
+    assert cable.stable
+    linear = linearize_loop(make_sea_loop(STABLE_GAIN, 0.6, model="cable"))
+    hidden = uncontrollable_poles(linear)
+    assert hidden.size == 1 and abs(hidden[0]) < 1e-9
+
+
+def test_saturation_limits_the_command():
+    result = simulate_chirp([30.0, -1500.0], 0.1, rate_hz=2000.0, duration=4.0, speed_limit=5.0)
+    unsaturated = simulate_chirp([30.0, -1500.0], 0.1, rate_hz=2000.0, duration=4.0)
+    assert unsaturated.max_abs_speed > 5.0
+    # ω_d is the controller's output; the limit acts inside the SEA block, so what the
+    # motor sees is clipped and the tracking error grows.
+    assert result.max_abs_error > unsaturated.max_abs_error
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"gain": [1.0]}, "gain must have 2 entries"),
+        ({"gain": [1.0, np.inf]}, "gain must be finite"),
+        ({"desired_stiffness": -0.01, "stiffness_ratio": None},
+         r"desired_stiffness \(K_d\) must be finite and >= 0"),
+        ({"stiffness_ratio": -0.5}, "stiffness_ratio must be finite and >= 0"),
+        ({"rate_hz": 0.0}, "rate_hz must be a positive"),
+        ({"rate_hz": -100.0}, "rate_hz must be a positive"),
+        ({"duration": 0.0}, "duration must be a positive"),
+        ({"duration": -1.0}, "duration must be a positive"),
+        ({"model": "rigid"}, "model must be one of"),
+        ({"integrator": "euler"}, "integrator must be one of"),
+    ],
+)
+def test_bad_simulation_input(kwargs, match):
+    arguments = {"gain": STABLE_GAIN, "stiffness_ratio": 0.6, "duration": 0.1} | kwargs
+    with pytest.raises(ValueError, match=match):
+        simulate_chirp(**arguments)
+
+
+def test_stiffness_given_twice_is_rejected():
+    with pytest.raises(ValueError, match="exactly one of stiffness_ratio"):
+        make_sea_loop(STABLE_GAIN, 0.6, desired_stiffness=0.03)
+
+
+def test_sampled_verdict_describes_the_simulated_loop():
+    # An exact discrete recursion of the 2 kHz loop, independent of the diagram, gives its poles.
+    g1 = SeaParameters().g1()
+    a = STABLE_GAIN[0] - STABLE_GAIN[1]
+    h = 1.0 / 2000.0
+    # Ad = e^{Ah}; Bd = ∫ e^{Aτ} dτ B by quadrature, not by the augmented exponential the code uses.
+    Ad = expm(g1.A * h)
+    taus = np.linspace(0.0, h, 2001)
+    Bd = np.trapezoid([expm(g1.A * t) @ g1.B for t in taus], taus, axis=0)
+    expected = np.sort_complex(np.linalg.eigvals(Ad + a * Bd @ g1.C))
+    result = simulate_chirp(STABLE_GAIN, 0.6, rate_hz=2000.0, duration=0.5)
+    np.testing.assert_allclose(np.sort_complex(result.sampled_poles), expected, atol=1e-9)
+    assert result.stable and result.continuous_stable
+    # The paper gain's pair at +0.385 ± 77.9j stays unstable when sampled (|z| > 1).
+    paper = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=2000.0, duration=0.5)
+    assert not paper.stable and np.max(np.abs(paper.sampled_poles)) > 1.0
+    continuous = simulate_chirp(STABLE_GAIN, 0.6, rate_hz=None, duration=0.5)
+    assert continuous.sampled_poles is None and continuous.stable
