@@ -1,6 +1,6 @@
 """Arm benchmark: LFT gain-scheduled design time, and the 16 s experiment in Drake vs SciPy.
 
-Run: ``python benchmarks/bench_arm.py``. Targets (issue 5): design ≤ 0.5 s;
+Run: ``python benchmarks/bench_arm.py``. Targets: design (Steps 1-5) ≤ 0.5 s;
 the Drake loop ≥ 50x real time; the robust LTI search over scalings ≤ 5 s.
 The SciPy reference integrates the same equations (eq. 1 and
 u = F_l(K, r)(θ_d − θ)) with ``solve_ivp`` (RK45 at the Drake integrator's
@@ -36,10 +36,10 @@ def main() -> None:
     design_times, verify_times = [], []
     for _ in range(REPEATS):
         d = lft_synthesis(plant, (2,), backoff=1.1)
-        design_times.append(d.design_time_s)
-        verify_times.append(d.verify_time_s)
+        design_times.append(d.synthesis_time)
+        verify_times.append(d.verify_time)
     exact_times = [lft_synthesis(arm_generalized_plant(exact=True), (2,), backoff=1.1)
-                   .design_time_s for _ in range(REPEATS)]
+                   .synthesis_time for _ in range(REPEATS)]
     searches = [robust_lti_synthesis(plant, (2,), backoff=1.1).search for _ in range(3)]
     manoeuvre = ArmManoeuvre()
     drake_walls = [simulate_arm(d.controller, manoeuvre).wall_time_s for _ in range(REPEATS)]

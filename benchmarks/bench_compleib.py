@@ -55,7 +55,8 @@ def main(argv=None):
         try:
             paper = two_step_synthesis(problem)
             refined = refined_synthesis(problem, paper)
-            paper_gamma, gamma, sdps = paper.band_peak, refined.band_peak, refined.stats["n_sdp"]
+            paper_gamma, gamma = paper.verified_value, refined.verified_value
+            sdps = refined.solver_stats.n_sdp
             successes += 1
         except SynthesisError as error:
             paper_gamma = gamma = float("nan")

@@ -13,12 +13,13 @@ from __future__ import annotations
 import argparse
 import time
 
-from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, design, sea_problem
+from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, sea_problem
+from hinfblocks.synthesis.sof.methods import sof_design
 
 
 def run_one(method: str, ratio: float):
     start = time.perf_counter()
-    result = design(sea_problem(ratio), method, TABLE1_GAMMA[ratio])
+    result = sof_design(sea_problem(ratio), method, TABLE1_GAMMA[ratio])
     return time.perf_counter() - start, result
 
 
@@ -35,9 +36,9 @@ def main(argv=None):
     for method in methods:
         runs = [run_one(method, 0.6) for _ in range(args.repeat)]
         wall, result = min(runs, key=lambda r: r[0])
-        s = result.stats
+        s = result.solver_stats.summary()
         print(f"{method:<15}{wall:>9.3f}{s['n_sdp']:>6}{s['solver_time_s']:>12.3f}"
-              f"{s['cvxpy_time_s']:>9.3f}{result.band_peak:>12.5g}")
+              f"{s['cvxpy_time_s']:>9.3f}{result.verified_value:>12.5g}")
     print("\nTable 1 sweep (10 rows, Z_d = 0.1 ... 1.0 K_s)")
     print(f"{'method':<15}{'wall s':>9}{'SDPs':>6}{'Clarabel s':>12}{'cvxpy s':>9}")
     for method in ("paper", "refined"):
@@ -45,9 +46,10 @@ def main(argv=None):
         totals = [0, 0.0, 0.0]
         for ratio in sorted(TABLE1_GAMMA):
             _, result = run_one(method, ratio)
-            totals[0] += result.stats["n_sdp"]
-            totals[1] += result.stats["solver_time_s"]
-            totals[2] += result.stats["cvxpy_time_s"]
+            s = result.solver_stats.summary()
+            totals[0] += s["n_sdp"]
+            totals[1] += s["solver_time_s"]
+            totals[2] += s["cvxpy_time_s"]
         wall = time.perf_counter() - start
         print(f"{method:<15}{wall:>9.3f}{totals[0]:>6}{totals[1]:>12.3f}{totals[2]:>9.3f}")
 

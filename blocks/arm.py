@@ -22,6 +22,8 @@ from ..synthesis.models.arm.model import (
     scheduling_parameter,
 )
 
+__all__ = ["TwoLinkDirectDriveArm", "TwoLinkDirectDriveArm_"]
+
 
 @TemplateSystem.define("TwoLinkDirectDriveArm_")
 def TwoLinkDirectDriveArm_(T):

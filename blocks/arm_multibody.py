@@ -73,6 +73,16 @@ from pydrake.multibody.tree import (
 
 from ..synthesis.models.arm.model import ArmParameters
 
+__all__ = [
+    "ABSOLUTE_TO_JOINT",
+    "ArmGeometry",
+    "absolute_mass_matrix",
+    "arm_multibody_plant",
+    "joint_state_from_absolute",
+    "joint_torques_from_absolute",
+    "multibody_state_derivative",
+]
+
 #: :math:`q = S\\theta` (relative joint angles from absolute ones).
 ABSOLUTE_TO_JOINT = np.array([[1.0, 0.0], [-1.0, 1.0]])
 

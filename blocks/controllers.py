@@ -8,6 +8,8 @@ from pydrake.systems.primitives import MatrixGain, Multiplexer, ZeroOrderHold
 
 from ..synthesis.models.sea.model import check_gain
 
+__all__ = ["StaticOutputFeedback", "check_rate"]
+
 
 def check_rate(rate_hz: float | None) -> float | None:
     """Validate a sample rate in Hz (``None`` means continuous time)."""
@@ -48,6 +50,17 @@ class StaticOutputFeedback(Diagram):
         :math:`[K_1, K_2]` in (rad/s)/(N·m).
     rate_hz : float or None
         Controller sample rate in Hz (the experiment ran at 2 kHz).
+
+    Examples
+    --------
+    >>> controller = StaticOutputFeedback([2.0, -3.0])
+    >>> context = controller.CreateDefaultContext()
+    >>> controller.interaction_torque_input.FixValue(context, [1.0])  # doctest: +ELLIPSIS
+    <...>
+    >>> controller.torque_error_input.FixValue(context, [0.5])  # doctest: +ELLIPSIS
+    <...>
+    >>> float(controller.commanded_speed_output.Eval(context)[0])  # 2·1 - 3·0.5
+    0.5
     """
 
     def __init__(self, gain, rate_hz: float | None = None):

@@ -8,6 +8,8 @@ import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, LinearSystem
 
+__all__ = ["HumanArm", "HumanArmParameters"]
+
 
 @dataclass(frozen=True)
 class HumanArmParameters:

@@ -2,12 +2,50 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pydrake.math as drake_math
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..synthesis.lpv.scheduled import ScheduledController
+
+__all__ = ["LftScheduledController", "LftScheduledController_"]
+
+
+@dataclass(frozen=True)
+class _Partition:
+    """The blocks of :math:`K` with inputs ``[y, w_Kr]`` and outputs ``[u, z_Kr]``."""
+
+    AK: np.ndarray
+    BK1: np.ndarray
+    BKr: np.ndarray
+    CK1: np.ndarray
+    CKr: np.ndarray
+    DK11: np.ndarray
+    DK1r: np.ndarray
+    DKr1: np.ndarray
+    DKrr: np.ndarray
+
+    @classmethod
+    def of(cls, K: ScheduledController) -> _Partition:
+        ny, nu = K.n_y, K.n_u
+        return cls(K.AK, K.BK[:, :ny], K.BK[:, ny:], K.CK[:nu], K.CK[nu:], K.DK[:nu, :ny],
+                   K.DK[:nu, ny:], K.DK[nu:, :ny], K.DK[nu:, ny:])
+
+
+def _parameter_signal(k: _Partition, x, y, p_channels, is_float: bool):
+    """:math:`w_{Kr} = \\Delta z_{Kr}`, :math:`z_{Kr} = (I - D_{Krr}\\Delta)^{-1}(C_{Kr} x_K +
+    D_{Kr1} y)`, for float (``numpy.linalg.solve``) or Drake scalars (``pydrake.math.inv``)."""
+    if is_float:
+        loop = np.eye(len(p_channels)) - k.DKrr * p_channels[None, :]
+        return p_channels * np.linalg.solve(loop, k.CKr @ x + k.DKr1 @ y)
+    # Drake's sparsity analysis evaluates this on symbolic NaN placeholders, for
+    # which NumPy's object arithmetic raises a spurious "invalid value" warning.
+    with np.errstate(invalid="ignore"):
+        loop = np.eye(len(p_channels)) - k.DKrr * p_channels[None, :]
+        return p_channels * (drake_math.inv(loop) @ (k.CKr @ x + k.DKr1 @ y))
 
 
 @TemplateSystem.define("LftScheduledController_")
@@ -57,51 +95,36 @@ def LftScheduledController_(T):
                     f"controller must be a ScheduledController; got {type(controller).__name__}"
                 )
             self.controller = controller
-            K, ny, nu, k = controller, controller.n_y, controller.n_u, controller.n_r
-            self._AK, self._BK1, self._BKr = K.AK, K.BK[:, :ny], K.BK[:, ny:]
-            self._CK1, self._CKr = K.CK[:nu], K.CK[nu:]
-            self._DK11, self._DK1r = K.DK[:nu, :ny], K.DK[:nu, ny:]
-            self._DKr1, self._DKrr = K.DK[nu:, :ny], K.DK[nu:, ny:]
-            self._sizes = np.asarray(K.blocks.sizes)
-            self._k = k
+            self._k = _Partition.of(controller)
+            self._sizes = np.asarray(controller.blocks.sizes)
             self._is_float = T is float
-            self.DeclareContinuousState(K.n_states)
-            self.y_input = self.DeclareVectorInputPort("y", ny)
+            self.DeclareContinuousState(controller.n_states)
+            self.y_input = self.DeclareVectorInputPort("y", controller.n_y)
             self.scheduling_parameter_input = self.DeclareVectorInputPort(
-                "scheduling_parameter", K.blocks.n_parameters)
-            self.u_output = self.DeclareVectorOutputPort("u", nu, self._calc_u)
+                "scheduling_parameter", controller.blocks.n_parameters)
+            self.u_output = self.DeclareVectorOutputPort("u", controller.n_u, self._calc_u)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.controller, converter=converter)
 
-        def _parameter_loop(self, context):
+        def _signals(self, context):
             """``(x_K, y, w_Kr)`` at the current context."""
             x = context.get_continuous_state_vector().CopyToVector()
             y = self.y_input.Eval(context)
-            p = self.scheduling_parameter_input.Eval(context)
-            p_channels = np.repeat(np.asarray(p), self._sizes)
-            if self._is_float:
-                rhs = self._CKr @ x + self._DKr1 @ y
-                z = np.linalg.solve(np.eye(self._k) - self._DKrr * p_channels[None, :], rhs)
-                return x, y, p_channels * z
-            # Drake's sparsity analysis evaluates this on symbolic NaN placeholders, for
-            # which NumPy's object matmul raises a spurious "invalid value" warning.
-            with np.errstate(invalid="ignore"):
-                rhs = self._CKr @ x + self._DKr1 @ y
-                loop = np.eye(self._k) - self._DKrr * p_channels[None, :]
-                z = drake_math.inv(loop) @ rhs
-                return x, y, p_channels * z
+            p_channels = np.repeat(np.asarray(self.scheduling_parameter_input.Eval(context)),
+                                   self._sizes)
+            return x, y, _parameter_signal(self._k, x, y, p_channels, self._is_float)
 
         def DoCalcTimeDerivatives(self, context, derivatives):
-            x, y, w = self._parameter_loop(context)
+            x, y, w = self._signals(context)
             with np.errstate(invalid="ignore"):
-                value = self._AK @ x + self._BK1 @ y + self._BKr @ w
+                value = self._k.AK @ x + self._k.BK1 @ y + self._k.BKr @ w
             derivatives.get_mutable_vector().SetFromVector(value)
 
         def _calc_u(self, context, output):
-            x, y, w = self._parameter_loop(context)
+            x, y, w = self._signals(context)
             with np.errstate(invalid="ignore"):
-                value = self._CK1 @ x + self._DK11 @ y + self._DK1r @ w
+                value = self._k.CK1 @ x + self._k.DK11 @ y + self._k.DK1r @ w
             output.SetFromVector(value)
 
     return Impl

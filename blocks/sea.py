@@ -22,11 +22,14 @@ from pydrake.systems.primitives import (
     LinearSystem,
     MatrixGain,
     Multiplexer,
+    PassThrough,
     Saturation,
 )
 
 from ..synthesis.models.sea.model import SeaParameters, check_desired_stiffness
 from ..synthesis.systems.lti import StateSpace, zoh_discretization
+
+__all__ = ["CableSEA", "DesiredStiffness", "IdentifiedSEA", "MotorVelocityLoop"]
 
 
 def _linear_system(system: StateSpace) -> LinearSystem:
@@ -42,6 +45,22 @@ def _check_speed_limit(speed_limit: float | None) -> float | None:
     return limit
 
 
+def _export_speed_limit(builder: DiagramBuilder, speed_limit: float | None, driven) -> None:
+    """Export ``commanded_speed`` in and ``applied_speed`` out around the optional limiter.
+
+    The applied speed (after the ±``speed_limit`` saturation, or the command
+    itself without one) drives the input port ``driven``.
+    """
+    if speed_limit is None:
+        limiter = builder.AddNamedSystem("speed_command", PassThrough(1))
+    else:
+        limiter = builder.AddNamedSystem("speed_saturation",
+                                         Saturation([-speed_limit], [speed_limit]))
+    builder.Connect(limiter.get_output_port(), driven)
+    builder.ExportInput(limiter.get_input_port(), "commanded_speed")
+    builder.ExportOutput(limiter.get_output_port(), "applied_speed")
+
+
 class MotorVelocityLoop(Diagram):
     """The motor's closed velocity loop :math:`\\omega_m = V(s)\\,\\omega_d`.
 
@@ -52,6 +71,7 @@ class MotorVelocityLoop(Diagram):
         - commanded_speed
         output_ports:
         - motor_speed
+        - applied_speed
 
     Parameters
     ----------
@@ -66,7 +86,8 @@ class MotorVelocityLoop(Diagram):
         before it reaches the loop (the experiment's 44 rad/s).
 
     Ports: ``commanded_speed`` :math:`\\omega_d` (rad/s) in, ``motor_speed``
-    :math:`\\omega_m` (rad/s) out.
+    :math:`\\omega_m` (rad/s) and ``applied_speed`` (rad/s: the command after the
+    limit, what the loop follows) out.
     """
 
     def __init__(self, params: SeaParameters | None = None, velocity_loop: StateSpace | None = None,
@@ -81,19 +102,13 @@ class MotorVelocityLoop(Diagram):
         self.speed_limit = _check_speed_limit(speed_limit)
         builder = DiagramBuilder()
         dynamics = builder.AddNamedSystem("velocity_loop", _linear_system(loop))
-        if self.speed_limit is None:
-            builder.ExportInput(dynamics.get_input_port(), "commanded_speed")
-        else:
-            limiter = builder.AddNamedSystem(
-                "speed_saturation", Saturation([-self.speed_limit], [self.speed_limit])
-            )
-            builder.Connect(limiter.get_output_port(), dynamics.get_input_port())
-            builder.ExportInput(limiter.get_input_port(), "commanded_speed")
         builder.ExportOutput(dynamics.get_output_port(), "motor_speed")
+        _export_speed_limit(builder, self.speed_limit, dynamics.get_input_port())
         builder.BuildInto(self)
         self.set_name("motor_velocity_loop")
         self.commanded_speed_input = self.GetInputPort("commanded_speed")
         self.motor_speed_output = self.GetOutputPort("motor_speed")
+        self.applied_speed_output = self.GetOutputPort("applied_speed")
 
 
 class CableSEA(Diagram):
@@ -158,9 +173,11 @@ class IdentifiedSEA(Diagram):
         - handle_angle
         output_ports:
         - interaction_torque
+        - applied_speed
 
     Ports: ``commanded_speed`` :math:`\\omega_d` (rad/s) and ``handle_angle``
-    :math:`\\varphi_h` (rad) in; ``interaction_torque`` :math:`\\tau_h` (N·m) out.
+    :math:`\\varphi_h` (rad) in; ``interaction_torque`` :math:`\\tau_h` (N·m) and
+    ``applied_speed`` (rad/s, the command after the limit) out.
 
     Parameters
     ----------
@@ -190,28 +207,22 @@ class IdentifiedSEA(Diagram):
         if self.hold_period is None:
             realization = _linear_system(g1)
         else:
-            Ad, Bd = zoh_discretization(g1, self.hold_period)
-            realization = LinearSystem(Ad, Bd, g1.C, g1.D, self.hold_period)
+            sampled = zoh_discretization(g1, self.hold_period)
+            realization = LinearSystem(sampled.A, sampled.B, g1.C, g1.D, self.hold_period)
         actuator = builder.AddNamedSystem("identified_actuator", realization)
         handle_spring = builder.AddNamedSystem("handle_side_spring", Gain(-ks, 1))
         torque = builder.AddNamedSystem("interaction_torque", Adder(2, 1))
         builder.Connect(actuator.get_output_port(), torque.get_input_port(0))
         builder.Connect(handle_spring.get_output_port(), torque.get_input_port(1))
-        if self.speed_limit is None:
-            builder.ExportInput(actuator.get_input_port(), "commanded_speed")
-        else:
-            limiter = builder.AddNamedSystem(
-                "speed_saturation", Saturation([-self.speed_limit], [self.speed_limit])
-            )
-            builder.Connect(limiter.get_output_port(), actuator.get_input_port())
-            builder.ExportInput(limiter.get_input_port(), "commanded_speed")
-        builder.ExportInput(handle_spring.get_input_port(), "handle_angle")
         builder.ExportOutput(torque.get_output_port(), "interaction_torque")
+        _export_speed_limit(builder, self.speed_limit, actuator.get_input_port())
+        builder.ExportInput(handle_spring.get_input_port(), "handle_angle")
         builder.BuildInto(self)
         self.set_name("identified_sea")
         self.commanded_speed_input = self.GetInputPort("commanded_speed")
         self.handle_angle_input = self.GetInputPort("handle_angle")
         self.interaction_torque_output = self.GetOutputPort("interaction_torque")
+        self.applied_speed_output = self.GetOutputPort("applied_speed")
 
 
 class DesiredStiffness(Diagram):

@@ -4,21 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import TrajectorySource
+from pydrake.systems.primitives import Sine, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
+
+__all__ = ["HandMotion", "chirp_phase"]
 
 
 def chirp_phase(t, start_hz: float, end_hz: float, duration: float):
     """Phase (rad) of a linear chirp from ``start_hz`` to ``end_hz`` Hz over ``duration`` s."""
     return 2.0 * np.pi * (start_hz * t + (end_hz - start_hz) * t * t / (2.0 * duration))
-
-
-#: Largest interpolation error of the chirp's piecewise-cubic representation, rad.
-#: A cubic Hermite interpolant with exact slopes errs by at most
-#: :math:`A (\omega h)^4 / 384` on knots :math:`h` apart, so the knot spacing is
-#: chosen from the highest frequency to keep the error below this (rounding-level
-#: against the ~1e-2 N·m signals the loop produces).
-CHIRP_INTERPOLATION_ERROR = 1e-10
 
 
 class HandMotion(Diagram):
@@ -32,10 +26,12 @@ class HandMotion(Diagram):
     whose instantaneous frequency rises linearly from :math:`f_0` to
     :math:`f_1` over :math:`T` seconds (paper: 1 rad, 0 → 5 Hz, 10 s).
 
-    Realized as Drake's ``TrajectorySource`` of a cubic Hermite interpolant
-    with the exact values and slopes on knots close enough that the error is
-    below :data:`CHIRP_INTERPOLATION_ERROR`: evaluated in C++, with no state,
-    so a loop with a discrete plant has nothing to integrate.
+    Realized with Drake's C++ primitives: a ``TrajectorySource`` of the phase
+    (one quadratic segment, exact: the cubic Hermite interpolant of a
+    quadratic's values and slopes is that quadratic) into a ``Sine`` driven
+    by its input. No state (a loop with a discrete plant has nothing to
+    integrate) and constant memory whatever the duration (interpolating the
+    chirp itself would need a knot every ~0.4 ms at 5 Hz, about 0.8 kB each).
 
     .. pydrake_system::
 
@@ -66,15 +62,16 @@ class HandMotion(Diagram):
             raise ValueError(f"start_hz must be >= 0 and end_hz > 0; got {start_hz}, {end_hz}")
         self.amplitude, self.start_hz, self.end_hz, self.duration = (
             float(amplitude), float(start_hz), float(end_hz), float(duration))
-        omega_max = 2.0 * np.pi * max(self.start_hz, self.end_hz)
-        scale = max(abs(self.amplitude), 1e-300)
-        spacing = (384.0 * CHIRP_INTERPOLATION_ERROR / scale) ** 0.25 / omega_max
-        knots = np.linspace(0.0, self.duration, int(np.ceil(self.duration / spacing)) + 1)
-        trajectory = PiecewisePolynomial.CubicHermite(
-            knots, self.value(knots).reshape(1, -1), self.rate(knots).reshape(1, -1))
+        ends = np.array([0.0, self.duration])
+        phase = PiecewisePolynomial.CubicHermite(
+            ends, chirp_phase(ends, self.start_hz, self.end_hz, self.duration).reshape(1, -1),
+            (2.0 * np.pi * self.frequency_hz(ends)).reshape(1, -1))
         builder = DiagramBuilder()
-        source = builder.AddNamedSystem("chirp", TrajectorySource(trajectory))
-        builder.ExportOutput(source.get_output_port(), "handle_angle")
+        source = builder.AddNamedSystem("chirp_phase", TrajectorySource(phase))
+        sine = builder.AddNamedSystem(
+            "chirp", Sine(self.amplitude, 1.0, 0.0, 1, is_time_based=False))
+        builder.Connect(source.get_output_port(), sine.get_input_port())
+        builder.ExportOutput(sine.get_output_port(0), "handle_angle")
         builder.BuildInto(self)
         self.set_name("hand_motion")
         self.handle_angle_output = self.GetOutputPort("handle_angle")

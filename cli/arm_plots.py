@@ -9,6 +9,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from .output import FIGURE_DPI  # noqa: E402
+
 
 def plot_arm_runs(runs: dict, path: Path, title: str) -> Path:
     """Joint angles against the references, torques and r for each labelled :class:`ArmRun`."""
@@ -35,6 +37,6 @@ def plot_arm_runs(runs: dict, path: Path, title: str) -> Path:
         ax.set_xlabel("time (s)")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=FIGURE_DPI)
     plt.close(fig)
     return path

@@ -8,14 +8,24 @@ dict; ``--json`` prints it as one JSON object, otherwise the subcommand's
 
 ``hinfblocks reproduce`` with no target runs every registered reproduction in
 turn (both papers) into one output folder.
+
+The contract of every command: a failure (bad arguments, unreadable or
+unwritable files, malformed input files, a solver or verification failure)
+prints one line ``hinfblocks: error: ...`` on stderr and exits with status 2,
+never a traceback; an interruption (Ctrl-C) prints one line and exits with
+status 130. Output paths are checked before the work starts and written
+atomically (:mod:`hinfblocks.cli.output`), so a failed run leaves no files.
+``--json`` output is strict JSON (no NaN or Infinity).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import sys
+
+from ..synthesis.errors import SynthesisError
+from .output import OutputFiles, strict_json
 
 #: Modules that add subcommands, in the order their help is listed.
 SUBCOMMAND_MODULES = [
@@ -34,8 +44,38 @@ GROUPS = {
 }
 
 
+#: Exit status of a failed command (argparse's own for bad arguments).
+EXIT_FAILURE = 2
+#: Exit status of an interrupted command (128 + SIGINT, the shell's convention).
+EXIT_INTERRUPTED = 130
+
+#: The errors a command reports as one line: bad input (ValueError, TypeError,
+#: KeyError from malformed files), file-system failures (OSError) and solver or
+#: verification failures (SynthesisError, a RuntimeError).
+REPORTED_ERRORS = (ValueError, TypeError, KeyError, OSError, RuntimeError, SynthesisError)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr (exit status 2), usage aside."""
+
+    def error(self, message: str):
+        self.exit(EXIT_FAILURE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def error_text(error: BaseException) -> str:
+    """One line for ``error``: an OSError names its file and reason, others their message."""
+    if isinstance(error, OSError) and error.strerror:
+        where = error.filename if error.filename is not None else ""
+        text = f"{where}: {error.strerror}" if where else error.strerror
+    elif isinstance(error, KeyError):
+        text = f"missing key {error.args[0]!r}" if error.args else "missing key"
+    else:
+        text = str(error) or type(error).__name__
+    return " ".join(text.split())
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="hinfblocks",
         description="Robust-control design and simulation for SEAs and manipulators on Drake.",
     )
@@ -60,30 +100,47 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _run_all_reproductions(args) -> tuple[dict, str]:
-    """``hinfblocks reproduce`` with no target: every reproduction, one after another."""
+    """``hinfblocks reproduce`` with no target: every reproduction, one after another.
+
+    Every reproduction's output files are checked before the first one starts.
+    """
     results, texts = {}, []
-    for name, sub_parser in args.reproductions.items():
-        sub_args = sub_parser.parse_args(["--out", args.out])
+    runs = {name: sub_parser.parse_args(["--out", args.out])
+            for name, sub_parser in args.reproductions.items()}
+    for sub_args in runs.values():
+        OutputFiles(sub_args.out, getattr(sub_args, "output_names", ()))
+    for name, sub_args in runs.items():
         result = sub_args.func(sub_args)
         results[name] = result
         texts.append(sub_args.format(result))
     return results, "\n\n".join(texts)
 
 
+def _run(args) -> tuple[dict, str | None]:
+    if args.group == "reproduce" and args.func is None:
+        return _run_all_reproductions(args)
+    result = args.func(args)
+    return result, None if args.json else args.format(result)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    """Run the command line on ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    args = build_parser().parse_args(argv)  # a bad argument: one line, SystemExit(2)
     try:
-        if args.group == "reproduce" and args.func is None:
-            result, text = _run_all_reproductions(args)
-        else:
-            result = args.func(args)
-            text = None if args.json else args.format(result)
-    except (ValueError, RuntimeError) as error:
-        print(f"hinfblocks: error: {error}", file=sys.stderr)
-        return 2
+        result, text = _run(args)
+        output = strict_json(result) if args.json else text
+    except KeyboardInterrupt:
+        print("hinfblocks: interrupted; no output files were written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except REPORTED_ERRORS as error:
+        print(f"hinfblocks: error: {error_text(error)}", file=sys.stderr)
+        return EXIT_FAILURE
+    except Exception as error:  # a bug, but the contract still holds: one line, status 2
+        print(f"hinfblocks: internal error ({type(error).__name__}): {error_text(error)}",
+              file=sys.stderr)
+        return EXIT_FAILURE
     try:
-        print(json.dumps(result) if args.json else text)
+        print(output)
     except BrokenPipeError:  # the reader (e.g. `| head`) closed the pipe: not an error
         sys.stderr.close()
     return 0

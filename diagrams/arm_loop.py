@@ -41,6 +41,16 @@ from ..synthesis.models.arm.model import ArmParameters
 from ..synthesis.systems.lti import StateSpace
 from .arm_metrics import JointMetrics, joint_metrics
 
+__all__ = [
+    "INTEGRATOR_ACCURACY",
+    "REFERENCE_KNOT_SPACING",
+    "ArmLoop",
+    "ArmManoeuvre",
+    "ArmRun",
+    "simulate_arm",
+    "sweep_manoeuvre",
+]
+
 #: Integrator accuracy (relative, RK3 error control). Between 1e-4 and 1e-6 the
 #: paper-manoeuvre metrics agree to 1e-4 relative; 1e-5 runs at ~150x real time.
 INTEGRATOR_ACCURACY = 1e-5

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["JointMetrics", "joint_metrics"]
+
 
 @dataclass(frozen=True)
 class JointMetrics:

@@ -31,6 +31,8 @@ from ..blocks.human import HumanArm, HumanArmParameters
 from ..synthesis.models.sea.model import SeaParameters, resolve_desired_stiffness
 from .sea_loop import INTEGRATION_ACCURACY, add_sea_loop
 
+__all__ = ["COUPLED_SIGNALS", "ENERGY_RTOL", "CoupledResult", "simulate_coupled"]
+
 #: Energies are compared relative to the arm's initial energy; the integrator's
 #: relative accuracy (1e-6) bounds the metering error well below this.
 ENERGY_RTOL = 1e-4
@@ -64,6 +66,47 @@ class CoupledResult:
         return self.min_absorbed >= -ENERGY_RTOL * self.initial_energy
 
 
+#: Signals of a coupled run, in the order they are logged.
+COUPLED_SIGNALS = ("handle_angle", "handle_velocity", "interaction_torque", "absorbed",
+                   "dissipated")
+
+
+def _add_energy_meter(builder: DiagramBuilder, torque_port, velocity_port, damping: float):
+    """The meter integrating :math:`-\\tau_h\\dot\\varphi_h` and :math:`b_h\\dot\\varphi_h^2`."""
+    torque, velocity = Variable("tau_h"), Variable("velocity")
+    absorbed, dissipated = Variable("absorbed"), Variable("dissipated")
+    meter = builder.AddNamedSystem("energy_meter", SymbolicVectorSystem(
+        state=[absorbed, dissipated], input=[torque, velocity],
+        dynamics=[-torque * velocity, damping * velocity * velocity],
+        output=[absorbed, dissipated]))
+    meter_inputs = builder.AddNamedSystem("meter_inputs", Multiplexer([1, 1]))
+    builder.Connect(torque_port, meter_inputs.get_input_port(0))
+    builder.Connect(velocity_port, meter_inputs.get_input_port(1))
+    builder.Connect(meter_inputs.get_output_port(), meter.get_input_port())
+    return meter
+
+
+def _coupled_diagram(gain, kd, human, model, rate_hz, speed_limit, params, sample_time):
+    """``(diagram, arm, logger)``: the loop, the arm, the meter and the logger of
+    :data:`COUPLED_SIGNALS`."""
+    builder = DiagramBuilder()
+    loop = add_sea_loop(builder, gain, kd, model=model, rate_hz=rate_hz, speed_limit=speed_limit,
+                        params=params)
+    arm = builder.AddNamedSystem("human_arm", HumanArm(human))
+    for port in loop.handle_angle_inputs:
+        builder.Connect(arm.handle_angle_output, port)
+    torque = loop.outputs["interaction_torque"]
+    builder.Connect(torque, arm.interaction_torque_input)
+    meter = _add_energy_meter(builder, torque, arm.handle_velocity_output, human.damping)
+    stack = builder.AddNamedSystem("logged_signals", Multiplexer([1, 1, 1, 2]))
+    for i, port in enumerate((arm.handle_angle_output, arm.handle_velocity_output, torque,
+                              meter.get_output_port())):
+        builder.Connect(port, stack.get_input_port(i))
+    logger = builder.AddNamedSystem("log", VectorLogSink(len(COUPLED_SIGNALS), sample_time))
+    builder.Connect(stack.get_output_port(), logger.get_input_port())
+    return builder.Build(), arm, logger
+
+
 def simulate_coupled(gain, stiffness_ratio: float | None = None, *,
                      desired_stiffness: float | None = None,
                      human: HumanArmParameters | None = None,
@@ -76,7 +119,7 @@ def simulate_coupled(gain, stiffness_ratio: float | None = None, *,
 
     The SEA starts at rest. Start the arm at ``initial_angle = 0`` to compare
     with zero stored energy: at another angle the SEA's spring is already
-    loaded (storage :math:`\tfrac12 K_s\varphi_h^2`) and may give that back.
+    loaded (storage :math:`\\tfrac12 K_s\\varphi_h^2`) and may give that back.
     With ``rate_hz`` the controller is sampled behind
     a zero-order hold (the continuous plant is kept: between samples the hand
     moves, so the exact discrete plant of :func:`add_sea_loop` does not apply).
@@ -87,35 +130,8 @@ def simulate_coupled(gain, stiffness_ratio: float | None = None, *,
     for name, value in (("duration", duration), ("sample_time", sample_time)):
         if not (np.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a positive number of seconds; got {value}")
-    builder = DiagramBuilder()
-    loop = add_sea_loop(builder, gain, kd, model=model, rate_hz=rate_hz, speed_limit=speed_limit,
-                        params=params)
-    arm = builder.AddNamedSystem("human_arm", HumanArm(human))
-    for port in loop.handle_angle_inputs:
-        builder.Connect(arm.handle_angle_output, port)
-    builder.Connect(loop.outputs["interaction_torque"], arm.interaction_torque_input)
-
-    torque, velocity = Variable("tau_h"), Variable("velocity")
-    absorbed, dissipated = Variable("absorbed"), Variable("dissipated")
-    meter = builder.AddNamedSystem("energy_meter", SymbolicVectorSystem(
-        state=[absorbed, dissipated], input=[torque, velocity],
-        dynamics=[-torque * velocity, human.damping * velocity * velocity],
-        output=[absorbed, dissipated]))
-    meter_inputs = builder.AddNamedSystem("meter_inputs", Multiplexer([1, 1]))
-    builder.Connect(loop.outputs["interaction_torque"], meter_inputs.get_input_port(0))
-    builder.Connect(arm.handle_velocity_output, meter_inputs.get_input_port(1))
-    builder.Connect(meter_inputs.get_output_port(), meter.get_input_port())
-
-    names = ("handle_angle", "handle_velocity", "interaction_torque", "absorbed", "dissipated")
-    stack = builder.AddNamedSystem("logged_signals", Multiplexer([1, 1, 1, 2]))
-    builder.Connect(arm.handle_angle_output, stack.get_input_port(0))
-    builder.Connect(arm.handle_velocity_output, stack.get_input_port(1))
-    builder.Connect(loop.outputs["interaction_torque"], stack.get_input_port(2))
-    builder.Connect(meter.get_output_port(), stack.get_input_port(3))
-    logger = builder.AddNamedSystem("log", VectorLogSink(5, sample_time))
-    builder.Connect(stack.get_output_port(), logger.get_input_port())
-    diagram = builder.Build()
-
+    diagram, arm, logger = _coupled_diagram(gain, kd, human, model, rate_hz, speed_limit,
+                                            params, sample_time)
     simulator = Simulator(diagram)
     simulator.get_mutable_integrator().set_target_accuracy(INTEGRATION_ACCURACY)
     arm.set_initial_state(arm.GetMyMutableContextFromRoot(simulator.get_mutable_context()),
@@ -123,7 +139,7 @@ def simulate_coupled(gain, stiffness_ratio: float | None = None, *,
     simulator.Initialize()
     simulator.AdvanceTo(float(duration))
     log = logger.FindLog(simulator.get_context())
-    data = dict(zip(names, log.data(), strict=True))
+    data = dict(zip(COUPLED_SIGNALS, log.data(), strict=True))
     return CoupledResult(
         time=log.sample_times(), phi_h=data["handle_angle"], velocity=data["handle_velocity"],
         tau_h=data["interaction_torque"], absorbed=data["absorbed"],

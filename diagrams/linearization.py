@@ -15,6 +15,8 @@ from pydrake.systems.framework import System
 
 from ..synthesis.systems.lti import StateSpace
 
+__all__ = ["EQUILIBRIUM_TOLERANCE", "linearize_at_rest"]
+
 #: A rest point must have |ẋ| below this (same default as Drake's Linearize).
 EQUILIBRIUM_TOLERANCE = 1e-6
 

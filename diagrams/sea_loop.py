@@ -14,6 +14,13 @@ The loop diagram exports ``handle_angle`` in and ``desired_torque``,
 simulation puts the :class:`~hinfblocks.blocks.sources.HandMotion` source and
 the loggers in an outer diagram, so the loop itself stays convertible to
 ``AutoDiffXd`` for ``Linearize``.
+
+A chirp simulation ends: it advances in chunks and stops at the first sample
+whose torque error passes a threshold derived from the inputs and the speed
+limit (:func:`divergence_threshold`; verdict ``"diverged"`` and the time
+reached), it refuses more than :data:`MAX_SIMULATED_SAMPLES` samples, and it
+keeps at most :data:`MAX_LOGGED_SAMPLES` of them (every k-th beyond), so its
+memory does not grow with simulated time.
 """
 
 from __future__ import annotations
@@ -33,14 +40,23 @@ from ..synthesis.models.sea.model import (
     resolve_desired_stiffness,
     sampled_loop_poles,
 )
-from ..synthesis.systems.lti import STABILITY_MARGIN, StateSpace
+from ..synthesis.systems.lti import STABILITY_MARGIN, StateSpace, is_stable
+from ..synthesis.systems.norms import hinf_norm
 from .linearization import linearize_at_rest
+
+__all__ = ["CHUNK_GROWTH", "CHUNK_SAMPLES", "DEFAULT_LOG_RATE_HZ", "DIVERGENCE_FACTOR",
+           "INTEGRATION_ACCURACY", "INTEGRATORS", "LOGGED_SIGNALS", "MAX_LOGGED_SAMPLES",
+           "MAX_SIMULATED_SAMPLES", "RUN_VERDICTS", "SEA_MODELS",
+           "ChirpLog", "ChirpResult", "SeaLoopPorts", "add_sea_loop", "check_chirp_timing",
+           "divergence_threshold", "guard_interval", "linearize_loop", "loop_stability",
+           "make_sea_loop", "simulate_chirp", "uncontrollable_poles"]
 
 #: The SEA models a loop can be built with.
 SEA_MODELS = ("identified", "cable")
 
 #: Signals logged by the chirp simulation, by the loop output that carries them.
-LOGGED_SIGNALS = ("desired_torque", "interaction_torque", "torque_error", "commanded_speed")
+LOGGED_SIGNALS = ("desired_torque", "interaction_torque", "torque_error", "commanded_speed",
+                  "applied_speed")
 
 #: Rate at which a continuous-time loop is logged when no controller rate is given, Hz
 #: (the experiment's data-acquisition rate, so that sums of squares compare with the paper's).
@@ -52,16 +68,36 @@ DEFAULT_LOG_RATE_HZ = 2000.0
 #: unstable paper gain, ~2e-7 on a stable gain, against 1e-9) far below that.
 INTEGRATION_ACCURACY = 1e-6
 
-#: A sampled loop counts as stable when every pole has |z| below 1 minus this
-#: (the discrete analogue of STABILITY_MARGIN: eigenvalues of the 3x3 sampled
-#: loop matrix are accurate to ~1e-12).
-SAMPLED_STABILITY_MARGIN = 1e-9
-
 #: Integrators a chirp simulation can use: "runge_kutta3" is error-controlled
 #: (accurate for unstable loops too); "runge_kutta2" takes one fixed step per
 #: log sample (about 1.8x faster; ~1e-5 relative error on stable loops, but
 #: several percent on a growing unstable mode).
 INTEGRATORS = ("runge_kutta3", "runge_kutta2")
+
+#: Most samples (duration × rate + 1) one chirp simulation may take. 1000 s at 2 kHz is 2e6
+#: samples (measured: ~17 s of computing with the exact discrete plant, ~45 s integrated);
+#: the cap keeps a mistyped rate (1e8 Hz) from running for hours.
+MAX_SIMULATED_SAMPLES = 4_000_000
+
+#: Most samples kept of the time series: a longer run keeps every k-th sample (the figures
+#: still cover every sample). 2e5 samples of six signals are ~10 MB.
+MAX_LOGGED_SAMPLES = 200_000
+
+#: Samples the logger holds before it is drained into the result (its memory bound:
+#: 5e4 samples of six signals, 2.4 MB).
+CHUNK_SAMPLES = 50_000
+
+#: Factor by which the fastest linearized mode may grow between two looks of the
+#: divergence guard (so an unstable run overshoots its threshold by at most this).
+CHUNK_GROWTH = 10.0
+
+#: A run has diverged when |e| exceeds this many times the largest error a bounded run can
+#: make (:func:`divergence_threshold`). The paper's unstable gain reaches ~80 times its
+#: scale after 30 s; 1e3 leaves room for that and stops a growing mode within seconds.
+DIVERGENCE_FACTOR = 1e3
+
+#: Verdicts of a run (:attr:`ChirpResult.run_verdict`): the guard stopped it, or it ended.
+RUN_VERDICTS = ("diverged", "bounded")
 
 
 @dataclass(frozen=True)
@@ -121,6 +157,7 @@ def add_sea_loop(builder: DiagramBuilder, gain, desired_stiffness: float, *,
             "interaction_torque": sea.interaction_torque_output,
             "torque_error": stiffness.torque_error_output,
             "commanded_speed": controller.commanded_speed_output,
+            "applied_speed": (sea if model == "identified" else motor).applied_speed_output,
         },
     )
 
@@ -152,7 +189,17 @@ def make_sea_loop(gain, stiffness_ratio: float | None = None, *,
     Diagram
         Input ``handle_angle`` (rad); outputs ``desired_torque`` (N·m),
         ``interaction_torque`` (N·m), ``torque_error`` (N·m),
-        ``commanded_speed`` (rad/s).
+        ``commanded_speed`` (rad/s, the controller's output) and
+        ``applied_speed`` (rad/s, after the speed limit).
+
+    Examples
+    --------
+    The paper's printed gain closes an unstable loop (a pole pair at +0.38 ± 77.9j):
+
+    >>> loop = make_sea_loop([7.4, -1779.3], 0.6)
+    >>> poles = linearize_loop(loop).poles()
+    >>> round(float(poles.real.max()), 3)
+    0.385
     """
     params = params or SeaParameters()
     kd = resolve_desired_stiffness(stiffness_ratio, desired_stiffness, params)
@@ -200,7 +247,7 @@ def loop_stability(system: StateSpace, margin: float = STABILITY_MARGIN) -> bool
     hidden = uncontrollable_poles(system)
     for pole in system.poles():
         is_hidden = hidden.size and np.min(np.abs(hidden - pole)) <= 1e-9 * max(1.0, abs(pole))
-        if pole.real >= (margin if is_hidden else -margin):
+        if (pole.real >= margin) if is_hidden else not is_stable([pole], margin=margin):
             return False
     return True
 
@@ -209,16 +256,26 @@ def loop_stability(system: StateSpace, margin: float = STABILITY_MARGIN) -> bool
 class ChirpResult:
     """A chirp simulation of the stiffness-rendering loop.
 
-    Time series are sampled every ``sample_time`` s. ``sum_sq_error`` is
-    :math:`\\sum_k e(kT)^2` over those samples, in (N·m)², the paper's measure.
+    Time series are sampled every ``sample_time`` s; a run of more than
+    :data:`MAX_LOGGED_SAMPLES` samples keeps every ``log_decimation``-th one,
+    while the figures (``max_abs_*``, ``sum_sq_error``, ``saturated_time``)
+    cover every sample. ``sum_sq_error`` is :math:`\\sum_k e(kT)^2` in (N·m)²,
+    the paper's measure. ``omega_d`` is the controller's command,
+    ``applied_speed`` the command after the speed limit (what the actuator
+    follows): ``max_abs_speed`` is the largest applied speed,
+    ``max_abs_commanded_speed`` the largest command, ``saturated_time`` the
+    time (s) the command spent beyond the limit.
+
     ``poles`` are the continuous closed loop's poles, from the AutoDiffXd
     linearization of the diagram built with a continuous controller
     (:func:`linearize_loop`). With a sample rate, ``sampled_poles`` are the
     poles :math:`z` of the sampled-data loop
     (:func:`~hinfblocks.synthesis.models.sea.model.sampled_loop_poles`).
-    ``stable`` is the verdict on the loop that was simulated: the sampled one
-    when there is a rate (a simulation of an unstable loop says so, however
-    small its error looks); ``continuous_stable`` the verdict on ``poles``.
+    ``stable`` is the linearized verdict on the loop that was simulated: the
+    sampled one when there is a rate; ``continuous_stable`` the verdict on
+    ``poles``. ``run_verdict`` is the run's own: ``"diverged"`` when
+    :math:`|e|` passed ``divergence_threshold`` (N·m) and the run stopped at
+    ``time_reached`` (s), else ``"bounded"`` (``time_reached == duration``).
     """
 
     time: np.ndarray
@@ -227,10 +284,13 @@ class ChirpResult:
     tau_h: np.ndarray
     error: np.ndarray
     omega_d: np.ndarray
+    applied_speed: np.ndarray
     sample_time: float
     max_abs_error: float
     sum_sq_error: float
     max_abs_speed: float
+    max_abs_commanded_speed: float
+    saturated_time: float
     poles: np.ndarray
     stable: bool
     continuous_stable: bool
@@ -239,6 +299,13 @@ class ChirpResult:
     desired_stiffness: float
     model: str
     rate_hz: float | None
+    speed_limit: float | None
+    duration: float
+    time_reached: float
+    run_verdict: str
+    divergence_threshold: float
+    samples: int
+    log_decimation: int
 
     def summary(self) -> dict:
         """The JSON-ready figures (public keys of ``hinfblocks sea simulate --json``)."""
@@ -247,17 +314,177 @@ class ChirpResult:
             "desired_stiffness": self.desired_stiffness,
             "model": self.model,
             "rate_hz": self.rate_hz,
-            "duration": float(self.time[-1]),
+            "duration": self.duration,
             "max_abs_error": self.max_abs_error,
             "sum_sq_error": self.sum_sq_error,
             "sample_time": self.sample_time,
             "max_abs_speed": self.max_abs_speed,
+            "max_abs_commanded_speed": self.max_abs_commanded_speed,
+            "speed_limit": self.speed_limit,
+            "saturated_time_s": self.saturated_time,
             "stable": self.stable,
             "poles": [[float(p.real), float(p.imag)] for p in self.poles],
             "continuous_stable": self.continuous_stable,
             "sampled_poles": None if self.sampled_poles is None else
             [[float(z.real), float(z.imag)] for z in self.sampled_poles],
+            "run_verdict": self.run_verdict,
+            "time_reached": self.time_reached,
+            "divergence_threshold": self.divergence_threshold,
+            "samples": self.samples,
+            "log_decimation": self.log_decimation,
         }
+
+
+class ChirpLog:
+    """The logged signals of a run, drained chunk by chunk: figures over every sample, and
+    every ``decimation``-th sample kept; the first sample with :math:`|e|` above
+    ``threshold`` (or not finite) ends the run (:attr:`diverged_at`, s)."""
+
+    def __init__(self, names, decimation: int, threshold: float, speed_limit: float | None):
+        self.names = tuple(names)
+        self.decimation = int(decimation)
+        self.threshold = float(threshold)
+        self.speed_limit = speed_limit
+        self.count = 0
+        self.saturated = 0
+        self.sum_sq_error = 0.0
+        self.max_abs = dict.fromkeys(("torque_error", "commanded_speed", "applied_speed"), 0.0)
+        self.diverged_at: float | None = None
+        self._times, self._data = [], []
+
+    def add(self, times: np.ndarray, data: np.ndarray) -> bool:
+        """Take one chunk (``data``: a row per name); True when the run has diverged."""
+        error = data[self.names.index("torque_error")]
+        beyond = np.nonzero(~(np.abs(error) <= self.threshold))[0]
+        if beyond.size:
+            times, data = times[:beyond[0] + 1], data[:, :beyond[0] + 1]
+            error = error[:beyond[0] + 1]
+            self.diverged_at = float(times[-1])
+        for name in self.max_abs:
+            row = data[self.names.index(name)]
+            if row.size:
+                self.max_abs[name] = max(self.max_abs[name], float(np.max(np.abs(row))))
+        self.sum_sq_error += float(np.sum(error**2))
+        if self.speed_limit is not None:
+            command = data[self.names.index("commanded_speed")]
+            self.saturated += int(np.count_nonzero(np.abs(command) > self.speed_limit))
+        keep = (self.count + np.arange(times.size)) % self.decimation == 0
+        self._times.append(times[keep])
+        self._data.append(data[:, keep])
+        self.count += times.size
+        return self.diverged_at is not None
+
+    def series(self) -> tuple[np.ndarray, dict]:
+        """The kept sample times and ``{name: samples}``."""
+        data = np.hstack(self._data) if self._data else np.zeros((len(self.names), 0))
+        time = np.concatenate(self._times) if self._times else np.zeros(0)
+        return time, dict(zip(self.names, data, strict=True))
+
+
+def check_chirp_timing(rate_hz: float | None, duration: float, end_hz: float,
+                       integrator: str) -> tuple[float | None, float, float, int]:
+    """``(rate, duration, sample_time, samples)`` of a chirp run, or a ValueError.
+
+    The rate (when given) must exceed twice the chirp's end frequency (a
+    controller sampling slower cannot see the motion: the design commands
+    reject such rates for the band), and duration × rate within
+    :data:`MAX_SIMULATED_SAMPLES`.
+    """
+    rate = check_rate(rate_hz)
+    if rate is not None and not rate > 2.0 * end_hz:
+        raise ValueError(f"rate_hz {rate:g} Hz must exceed twice the chirp's end frequency "
+                         f"{end_hz:g} Hz (Nyquist); give at least {2.0 * end_hz:g} Hz")
+    duration = float(duration)
+    if not np.isfinite(duration) or duration <= 0:
+        raise ValueError(f"duration must be a positive number of seconds; got {duration}")
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator must be one of {INTEGRATORS}; got {integrator!r}")
+    sample_time = 1.0 / (rate if rate is not None else DEFAULT_LOG_RATE_HZ)
+    samples = int(np.floor(duration / sample_time * (1.0 + 1e-12))) + 1
+    if samples > MAX_SIMULATED_SAMPLES:
+        raise ValueError(
+            f"duration x rate = {duration:g} s x {1.0 / sample_time:g} Hz is {samples:.3g} "
+            f"samples, above the cap of {MAX_SIMULATED_SAMPLES:.3g}; shorten the duration "
+            "or lower the rate")
+    return rate, duration, sample_time, samples
+
+
+def divergence_threshold(desired_stiffness: float, amplitude: float, speed_limit: float | None,
+                         params: SeaParameters) -> float:
+    """The |e| (N·m) beyond which a run counts as diverged: :data:`DIVERGENCE_FACTOR` × a scale.
+
+    With :math:`e = -K_d\\varphi_h - \\tau_h` and :math:`\\tau_h = -K_s\\varphi_h + G_1\\omega`,
+    the scale is :math:`(K_s + K_d)|A|` (the error with the actuator idle)
+    plus, with a speed limit :math:`L`, :math:`2n\\|G_1\\|_\\infty L`, which
+    bounds :math:`|G_1\\omega|` for any :math:`|\\omega| \\le L` (the impulse
+    response's L1 norm is at most :math:`2n` times the H∞ norm for :math:`n`
+    states): a saturated run stays below the scale, whatever the gain.
+    """
+    scale = (params.spring_stiffness + desired_stiffness) * abs(amplitude)
+    g1 = params.g1()
+    if speed_limit is not None and g1.is_stable():
+        scale += 2 * g1.n_states * hinf_norm(g1).value * speed_limit
+    return DIVERGENCE_FACTOR * scale
+
+
+def guard_interval(growth_rate: float, sample_time: float) -> int:
+    """Samples between two looks of the guard: the fastest mode grows at most :data:`CHUNK_GROWTH`
+    times in between (``growth_rate`` in 1/s), and never more than :data:`CHUNK_SAMPLES`."""
+    if not growth_rate > 0:
+        return CHUNK_SAMPLES
+    return int(np.clip(np.log(CHUNK_GROWTH) / (growth_rate * sample_time), 1, CHUNK_SAMPLES))
+
+
+def _chirp_diagram(gain, kd, model, rate, speed_limit, params, discrete_plant, hand, sample_time):
+    builder = DiagramBuilder()
+    loop = add_sea_loop(builder, gain, kd, model=model, rate_hz=rate, speed_limit=speed_limit,
+                        params=params, discrete_plant=discrete_plant)
+    builder.AddNamedSystem("hand", hand)
+    for port in loop.handle_angle_inputs:
+        builder.Connect(hand.handle_angle_output, port)
+    names = ("handle_angle", *LOGGED_SIGNALS)
+    stack = builder.AddNamedSystem("logged_signals", Multiplexer([1] * len(names)))
+    for i, name in enumerate(names):
+        source = hand.handle_angle_output if name == "handle_angle" else loop.outputs[name]
+        builder.Connect(source, stack.get_input_port(i))
+    logger = builder.AddNamedSystem("log", VectorLogSink(len(names), sample_time))
+    builder.Connect(stack.get_output_port(), logger.get_input_port())
+    return builder.Build(), logger, names
+
+
+def _run_guarded(diagram, logger, log: ChirpLog, integrator: str, duration: float,
+                 sample_time: float, samples: int, interval: int) -> None:
+    """Advance in chunks of ``interval`` samples, draining the logger into ``log`` after each."""
+    simulator = Simulator(diagram)
+    ResetIntegratorFromFlags(simulator, integrator, sample_time)
+    if integrator == "runge_kutta3":
+        simulator.get_mutable_integrator().set_target_accuracy(INTEGRATION_ACCURACY)
+    simulator.Initialize()
+    last = samples - 1
+    index = 0
+    while True:
+        index = min(index + interval, last)
+        simulator.AdvanceTo(duration if index == last else index * sample_time)
+        sink = logger.FindMutableLog(simulator.get_mutable_context())
+        diverged = log.add(sink.sample_times().copy(), sink.data().copy())
+        sink.Clear()
+        if diverged or index == last:
+            return
+
+
+def _linear_verdicts(gain, kd, model, rate, params):
+    """``(continuous linearization, its verdict, sampled poles or None, verdict, growth 1/s)``."""
+    linear = linearize_loop(make_sea_loop(gain, desired_stiffness=kd, model=model, rate_hz=None,
+                                          params=params))
+    continuous_stable = loop_stability(linear)
+    if rate is None:
+        reachable = np.setdiff1d(linear.poles(), uncontrollable_poles(linear))
+        growth = float(np.max(reachable.real)) if reachable.size else 0.0
+        return linear, continuous_stable, None, continuous_stable, growth
+    sampled = sampled_loop_poles(gain, rate, params)
+    radius = float(np.max(np.abs(sampled)))
+    return (linear, continuous_stable, sampled, is_stable(sampled, 1.0 / rate),
+            float(np.log(radius) * rate))
 
 
 def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
@@ -270,19 +497,26 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
                    discrete_plant: bool | None = None) -> ChirpResult:
     """Simulate the hand's chirp (section 4.1) through the closed loop with Drake's Simulator.
 
+    The run ends early when :math:`|e|` passes :func:`divergence_threshold`
+    (looking every :func:`guard_interval` samples, sized from the linearized
+    loop's fastest growing mode), and a long run keeps every k-th sample
+    (:data:`MAX_LOGGED_SAMPLES`): memory stays flat in simulated time.
+
     Parameters
     ----------
     gain, stiffness_ratio, desired_stiffness, model, rate_hz, speed_limit, params
-        As in :func:`make_sea_loop` (default: 2 kHz sampled controller).
+        As in :func:`make_sea_loop` (default: 2 kHz sampled controller; a rate
+        must exceed twice ``end_hz``).
     duration : float
-        Simulated time in s (> 0); the chirp sweeps 0 → ``end_hz`` over it.
+        Simulated time in s (> 0); the chirp sweeps 0 → ``end_hz`` over it;
+        duration × rate at most :data:`MAX_SIMULATED_SAMPLES`.
     amplitude : float
         Chirp amplitude in rad.
     end_hz : float
         Final chirp frequency in Hz.
     integrator : {"runge_kutta3", "runge_kutta2"}
-        See :data:`INTEGRATORS` (only the hand's chirp phase is integrated
-        when ``discrete_plant`` is set).
+        See :data:`INTEGRATORS` (nothing is integrated when ``discrete_plant``
+        is set: the hand is an expression of time).
     discrete_plant : bool or None
         Simulate the sampled loop through the exact discretization of the
         identified plant (see :func:`add_sea_loop`): the same samples (to
@@ -294,58 +528,42 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
     ChirpResult
     """
     params = params or SeaParameters()
-    rate = check_rate(rate_hz)
-    duration = float(duration)
-    if not np.isfinite(duration) or duration <= 0:
-        raise ValueError(f"duration must be a positive number of seconds; got {duration}")
+    rate, duration, sample_time, samples = check_chirp_timing(rate_hz, duration, end_hz,
+                                                              integrator)
     kd = resolve_desired_stiffness(stiffness_ratio, desired_stiffness, params)
-    sample_time = 1.0 / (rate if rate is not None else DEFAULT_LOG_RATE_HZ)
     if discrete_plant is None:
         discrete_plant = model == "identified" and rate is not None
+    hand = HandMotion(amplitude, 0.0, end_hz, duration)
+    diagram, logger, names = _chirp_diagram(gain, kd, model, rate, speed_limit, params,
+                                            discrete_plant, hand, sample_time)
+    linear, continuous_stable, sampled, stable, growth = _linear_verdicts(gain, kd, model, rate,
+                                                                          params)
+    threshold = divergence_threshold(kd, amplitude, speed_limit, params)
+    log = ChirpLog(names, -(-samples // MAX_LOGGED_SAMPLES), threshold, speed_limit)
+    _run_guarded(diagram, logger, log, integrator, duration, sample_time, samples,
+                 guard_interval(growth, sample_time))
+    return _chirp_result(log, sample_time, linear, (continuous_stable, sampled, stable), gain,
+                         kd, model, rate, speed_limit, duration)
 
-    builder = DiagramBuilder()
-    loop = add_sea_loop(builder, gain, kd, model=model, rate_hz=rate, speed_limit=speed_limit,
-                        params=params, discrete_plant=discrete_plant)
-    hand = builder.AddNamedSystem("hand", HandMotion(amplitude, 0.0, end_hz, duration))
-    for port in loop.handle_angle_inputs:
-        builder.Connect(hand.handle_angle_output, port)
-    names = ("handle_angle", *LOGGED_SIGNALS)
-    stack = builder.AddNamedSystem("logged_signals", Multiplexer([1] * len(names)))
-    for i, name in enumerate(names):
-        source = hand.handle_angle_output if name == "handle_angle" else loop.outputs[name]
-        builder.Connect(source, stack.get_input_port(i))
-    logger = builder.AddNamedSystem("log", VectorLogSink(len(names), sample_time))
-    builder.Connect(stack.get_output_port(), logger.get_input_port())
-    diagram = builder.Build()
 
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"integrator must be one of {INTEGRATORS}; got {integrator!r}")
-    simulator = Simulator(diagram)
-    ResetIntegratorFromFlags(simulator, integrator, sample_time)
-    if integrator == "runge_kutta3":
-        simulator.get_mutable_integrator().set_target_accuracy(INTEGRATION_ACCURACY)
-    simulator.Initialize()
-    simulator.AdvanceTo(duration)
-    log = logger.FindLog(simulator.get_context())
-    time = log.sample_times()
-    data = dict(zip(names, log.data(), strict=True))
-
-    linear = linearize_loop(make_sea_loop(gain, desired_stiffness=kd, model=model, rate_hz=None,
-                                          params=params))
-    continuous_stable = loop_stability(linear)
-    sampled = None if rate is None else sampled_loop_poles(gain, rate, params)
-    stable = continuous_stable if sampled is None else bool(
-        np.max(np.abs(sampled)) < 1.0 - SAMPLED_STABILITY_MARGIN)
-    error = data["torque_error"]
+def _chirp_result(log: ChirpLog, sample_time, linear, verdicts, gain, kd, model, rate,
+                  speed_limit, duration) -> ChirpResult:
+    continuous_stable, sampled, stable = verdicts
+    time, data = log.series()
     return ChirpResult(
         time=time, phi_h=data["handle_angle"], tau_d=data["desired_torque"],
-        tau_h=data["interaction_torque"], error=error, omega_d=data["commanded_speed"],
-        sample_time=sample_time,
-        max_abs_error=float(np.max(np.abs(error))),
-        sum_sq_error=float(np.sum(error**2)),
-        max_abs_speed=float(np.max(np.abs(data["commanded_speed"]))),
+        tau_h=data["interaction_torque"], error=data["torque_error"],
+        omega_d=data["commanded_speed"], applied_speed=data["applied_speed"],
+        sample_time=sample_time, max_abs_error=log.max_abs["torque_error"],
+        sum_sq_error=log.sum_sq_error, max_abs_speed=log.max_abs["applied_speed"],
+        max_abs_commanded_speed=log.max_abs["commanded_speed"],
+        saturated_time=log.saturated * sample_time,
         poles=linear.poles(), stable=stable, continuous_stable=continuous_stable,
         sampled_poles=sampled,
         gain=tuple(float(k) for k in np.asarray(gain, float).reshape(-1)),
         desired_stiffness=kd, model=model, rate_hz=rate,
+        speed_limit=None if speed_limit is None else float(speed_limit), duration=duration,
+        time_reached=duration if log.diverged_at is None else log.diverged_at,
+        run_verdict=RUN_VERDICTS[0] if log.diverged_at is not None else RUN_VERDICTS[1],
+        divergence_threshold=log.threshold, samples=log.count, log_decimation=log.decimation,
     )

@@ -43,3 +43,13 @@ def _assert_certificates_hold(result, problem):
 def assert_certificates_hold_fixture():
     """The certificate re-check: call it as ``assert_certificates_hold(result, problem)``."""
     return _assert_certificates_hold
+
+
+@pytest.fixture(name="arm_designs", scope="session")
+def arm_designs_fixture():
+    """The arm's designs on the approximate LFT at the default back-off (1.1), made once per
+    session: the scheduled design, the robust LTI baseline (its search over scalings L takes
+    most of the time) and the nominal optimum. Shared by the LPV, CLI, block and diagram tests."""
+    from hinfblocks.synthesis.models.arm.design import DEFAULT_ARM_BACKOFF, design_arm
+
+    return design_arm(exact=False, backoff=DEFAULT_ARM_BACKOFF)

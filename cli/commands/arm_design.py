@@ -35,60 +35,27 @@ and the LTI baselines. JSON keys (public):
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
-from dataclasses import dataclass
-
-import numpy as np
 
 from ...diagrams.arm_loop import ArmManoeuvre, simulate_arm
-from ...synthesis.hinf.projected import hinf_lmi_synthesis
-from ...synthesis.lpv.robust_lti import RobustLtiDesign, robust_lti_synthesis
-from ...synthesis.lpv.synthesis import LftDesign, lft_synthesis
 from ...synthesis.models.arm.bounds import dc_lower_bound, dc_lower_bound_over_range
-from ...synthesis.models.arm.plant import arm_generalized_plant
-from ...synthesis.systems.plant import lft_upper
+from ...synthesis.models.arm.design import (
+    DEFAULT_ARM_BACKOFF,
+    PAPER_GAMMA,
+    ArmDesigns,
+    design_arm,
+)
 from ..arm_plots import plot_arm_runs
-
-#: The optimum printed in section 4 of the paper.
-PAPER_GAMMA = 1.0324
-
-#: Default design back-off (issue 5: 5-10% gives a well-conditioned reconstruction).
-DEFAULT_ARM_BACKOFF = 1.1
-
-
-@dataclass(frozen=True)
-class ArmDesigns:
-    """The scheduled design and the LTI baselines for one arm model."""
-
-    exact: bool
-    scheduled: LftDesign
-    robust: RobustLtiDesign
-    nominal_gamma: float
-
-
-def design_arm(exact: bool = False, backoff: float = DEFAULT_ARM_BACKOFF,
-               with_lti: bool = True,
-               progress: Callable[[str], None] | None = None) -> ArmDesigns:
-    """Scheduled design, robust LTI baseline and nominal LTI optimum for the arm.
-
-    ``progress`` receives the robust LTI search's progress lines.
-    """
-    plant = arm_generalized_plant(exact=exact)
-    scheduled = lft_synthesis(plant, (2,), backoff=backoff)
-    robust = (robust_lti_synthesis(plant, (2,), backoff=backoff, progress=progress)
-              if with_lti else None)
-    nominal = hinf_lmi_synthesis(lft_upper(plant, np.zeros((2, 2)))).gamma_optimal \
-        if with_lti else float("nan")
-    return ArmDesigns(exact, scheduled, robust, nominal)
+from ..output import OutputFiles
 
 
 def design_summary(designs: ArmDesigns, backoff: float) -> dict:
+    """The JSON of ``arm design`` (keys in the module docstring)."""
     d, robust = designs.scheduled, designs.robust
     bound, bound_r = dc_lower_bound_over_range(designs.exact)
     return {
         "form": "exact" if designs.exact else "approximate",
         "gamma_optimal": d.gamma_optimal,
-        "gamma_design": d.gamma_design,
+        "gamma_design": d.design_level,
         "backoff": backoff,
         "frozen_worst_norm": d.frozen.worst_norm,
         "frozen_worst_r": float(d.frozen.worst_parameter[0]),
@@ -99,16 +66,16 @@ def design_summary(designs: ArmDesigns, backoff: float) -> dict:
         "lti_robust_scalings_evaluated": robust.search.evaluations,
         "lti_robust_grid_scalings": robust.search.grid_evaluations,
         "lti_robust_search_time_s": robust.search.time_s,
-        "lti_robust_gamma_design": robust.gamma_design,
+        "lti_robust_gamma_design": robust.design_level,
         "lti_robust_frozen_worst_norm": robust.frozen.worst_norm,
         "lti_nominal_gamma": designs.nominal_gamma,
         "dc_lower_bound": bound,
         "dc_lower_bound_r": bound_r,
         "dc_lower_bound_r0": dc_lower_bound(0.0, designs.exact),
         "paper_gamma": PAPER_GAMMA,
-        "design_time_s": d.design_time_s,
-        "verify_time_s": d.verify_time_s,
-        "lti_robust_design_time_s": robust.design_time_s,
+        "design_time_s": d.synthesis_time,
+        "verify_time_s": d.verify_time,
+        "lti_robust_design_time_s": robust.design_time,
         "condition_numbers": d.condition_numbers,
         "lmi20_max_eigenvalue": d.controller_lmi_max_eigenvalue,
         "controller_well_posedness": d.controller_well_posedness.min_singular_value,
@@ -122,6 +89,13 @@ def run_design(args) -> dict:
     return design_summary(design_arm(args.exact, args.backoff), args.backoff)
 
 
+def _against_dc_bound(s: dict) -> str:
+    """Where the paper's γ lies against the DC lower bound over the range."""
+    if s["paper_gamma"] < s["dc_lower_bound"]:
+        return "below the DC bound: unreachable"
+    return "not below the DC bound"
+
+
 def format_design(s: dict) -> str:
     c = s["condition_numbers"]
     rows = [
@@ -132,7 +106,7 @@ def format_design(s: dict) -> str:
         ("DC lower bound, any controller",
          f"{s['dc_lower_bound']:.4f} at r = {s['dc_lower_bound_r']:g} "
          f"({s['dc_lower_bound_r0']:.4f} at r = 0)"),
-        ("paper's γ", f"{s['paper_gamma']} (below the DC bound: unreachable)"),
+        ("paper's γ", f"{s['paper_gamma']} ({_against_dc_bound(s)})"),
         ("robust LTI γ (r unmeasured, upper bound)",
          f"{s['lti_robust_gamma']:.5f} ({s['lti_robust_gamma'] / s['gamma_optimal']:.3f}x "
          f"the scheduled γ; best of {s['lti_robust_scalings_evaluated']} scalings L)"),
@@ -152,7 +126,8 @@ def format_design(s: dict) -> str:
 
 
 def run_simulate(args) -> dict:
-    need_lti = args.controller == "lti" or args.plot is not None
+    plot = OutputFiles.for_file(args.plot, ".png") if args.plot is not None else None
+    need_lti = args.controller == "lti" or plot is not None
     designs = design_arm(args.exact, args.backoff, with_lti=need_lti)
     manoeuvre = ArmManoeuvre()
     runs = {"lpv": simulate_arm(designs.scheduled.controller, manoeuvre)}
@@ -161,10 +136,12 @@ def run_simulate(args) -> dict:
     result = dict(runs[args.controller].to_dict())
     result["manoeuvre_definition"] = _manoeuvre_text(manoeuvre)
     result["plot"] = None
-    if args.plot is not None:
-        path = plot_arm_runs({"LFT gain-scheduled": runs["lpv"], "robust LTI": runs["lti"]},
-                             args.plot, "Arm experiment (Yu & Chen 2002, Fig. 4 manoeuvre)")
-        result["plot"] = str(path)
+    if plot is not None:
+        with plot:
+            plot_arm_runs({"LFT gain-scheduled": runs["lpv"], "robust LTI": runs["lti"]},
+                          plot.path(plot.target.name),
+                          "Arm experiment (Yu & Chen 2002, Fig. 4 manoeuvre)")
+        result["plot"] = str(plot.target)
         result["both"] = {k: v.to_dict() for k, v in runs.items()}
     return result
 
@@ -218,7 +195,7 @@ def register(groups) -> None:
     design.add_argument("--exact", action="store_true",
                         help="the exact LFT B(r) = M(r)^-1 instead of the paper's det M ~ ac")
     design.add_argument("--backoff", type=_backoff, default=DEFAULT_ARM_BACKOFF,
-                        help="design γ over the optimum (default 1.1)")
+                        help=f"design γ over the optimum (default {DEFAULT_ARM_BACKOFF:g})")
     design.add_argument("--json", action="store_true", help="print one JSON object")
     design.set_defaults(func=run_design, format=format_design)
     simulate = groups["arm"].add_parser(

@@ -97,10 +97,10 @@ def register(groups) -> None:
     parser.add_argument("--exact", action="store_true",
                         help="the exact B(r) = [0; M(r)^-1] instead of the paper's approximation")
     parser.add_argument("--a", type=float, default=ArmParameters().a,
-                        help="kg·m^2 (default 5.6794)")
+                        help=f"kg·m^2 (default {ArmParameters().a:g})")
     parser.add_argument("--b", type=float, default=ArmParameters().b,
-                        help="kg·m^2 (default 1.4730)")
+                        help=f"kg·m^2 (default {ArmParameters().b:g})")
     parser.add_argument("--c", type=float, default=ArmParameters().c,
-                        help="kg·m^2 (default 1.7985)")
+                        help=f"kg·m^2 (default {ArmParameters().c:g})")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run, format=format_summary)

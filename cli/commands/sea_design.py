@@ -16,7 +16,7 @@ robust gain for the plant set (key ``robust``), with ``--passive`` the port is
 required passive (``--passive-band band|all``), with ``--rate`` the 2 kHz
 (or other rate) sampled-data design is added (key ``sampled``); the key
 ``passivity`` always gives the gain's passivity verdicts. See
-:mod:`hinfblocks.cli.sea_lab` for these keys.
+:mod:`hinfblocks.cli.commands.sea_lab` for these keys.
 
 ``sea check`` JSON keys: ``stable``, ``poles``, ``band_peak``, ``movable_poles``,
 ``decay_ok``, ``certified``, ``reason``, ``at_band_edge``, ``gain``, ``stiffness_ratio``.
@@ -26,33 +26,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...synthesis.errors import VerificationError
+from ...synthesis.models.sea.analysis import band_edge_gains, gain_check
 from ...synthesis.models.sea.design import (
     DEFAULT_DECAY,
-    METHODS,
     PASSIVE_BANDS,
-    TABLE1_GAMMA,
-    design,
     sea_problem,
 )
-from ...synthesis.models.sea.model import BAND_HZ, SAMPLE_RATE_HZ, check_gain
-from ...synthesis.sof.verify import movable_poles, verify_gain
-from ...synthesis.systems.norms import peak_gain
-from ...synthesis.systems.plant import lft_lower
+from ...synthesis.models.sea.model import BAND_HZ, SAMPLE_RATE_HZ
+from ...synthesis.models.sea.paper import TABLE1_GAMMA
+from ...synthesis.sof.methods import METHODS, sof_design
 from . import sea_lab
 from .sea_simulate import parse_gain
 
 
 def pairs(values) -> list[list[float]]:
     return [[float(np.real(v)), float(np.imag(v))] for v in values]
-
-
-def band_edge_gains(closed, band_hz: float) -> dict:
-    """:math:`|T_{w\\tilde e}|, |T_{we}|, |T_{wu}|` at :math:`\\omega_l` (Table 1's rows)."""
-    response = closed.system.evaluate(2j * np.pi * band_hz)
-    w = closed.input_slice("w")
-    return {name: float(abs(response[closed.output_slice(signal), w][0, 0]))
-            for name, signal in (("e_tilde", "e_tilde"), ("e", "e_out"), ("u", "u_out"))}
 
 
 def chirp_summary(gain, ratio: float) -> dict:
@@ -71,17 +59,18 @@ def result_summary(result, ratio: float, band_hz: float, simulate: bool) -> dict
         "band_hz": band_hz,
         "decay": result.decay_margin,
         "gain": [float(k) for k in result.gain[0]],
-        "claimed_bound": result.claimed_bound,
-        "band_peak": result.band_peak,
+        "claimed_bound": result.design_level,
+        "band_peak": result.verified_value,
         "certified": bool(result.certified),
         "stable": bool(result.stable),
         "poles": pairs(result.poles),
         "movable_poles": pairs(result.movable_poles),
-        "synthesis_time_s": result.synthesis_time,
+        "synthesis_time_s": result.design_time,
         "at_band_edge": band_edge_gains(result.closed_loop, band_hz),
         "constraints": [{"name": c.name, "claimed": c.claimed, "peak": c.peak}
                         for c in result.checks[1:]],
-        "solver": result.stats,
+        "solver": result.solver_stats.summary(),
+        "perturbation_margin": result.margins.summary(),
         "chirp": chirp_summary(result.gain[0], ratio) if simulate else None,
     }
 
@@ -107,7 +96,7 @@ def run_design(args) -> dict:
             "paper" if args.method == "paper" else "refined", gamma, **options)
         result = robust_result.robust.design_results[0]
     else:
-        result = design(sea_problem(args.stiffness_ratio, **options), args.method, gamma)
+        result = sof_design(sea_problem(args.stiffness_ratio, **options), args.method, gamma)
     summary = result_summary(result, args.stiffness_ratio, args.band_hz, not args.no_simulate)
     summary["robust"] = robust
     # A nominal passive design already certified its range (a robust one: on its own plants).
@@ -123,34 +112,16 @@ def run_design(args) -> dict:
 
 
 def run_check(args) -> dict:
-    gain = check_gain(parse_gain(args.gain))
-    problem = sea_problem(args.stiffness_ratio, band_hz=args.band_hz, decay=args.decay)
-    closed = lft_lower(problem.plant, gain.reshape(1, 2))
-    poles = closed.system.poles()
-    loop, _ = problem.decay_loop()
-    moved = movable_poles(loop, gain.reshape(1, 2))
-    try:
-        peak = peak_gain(closed.subsystem(["e_tilde"], ["w"]), problem.objective.range.band).value
-    except ValueError:
-        peak = float("inf")
-    try:
-        verify_gain(problem, gain.reshape(1, 2), [None])
-        certified, reason = True, ""
-    except VerificationError as error:
-        certified, reason = False, str(error)
+    gain = parse_gain(args.gain)
+    check = gain_check(gain, args.stiffness_ratio, args.band_hz, args.decay)
     return {
-        "gain": gain.tolist(),
+        "gain": gain,
         "stiffness_ratio": args.stiffness_ratio,
         "band_hz": args.band_hz,
         "decay": args.decay,
-        "stable": bool(closed.system.is_stable()),
-        "poles": pairs(poles),
-        "movable_poles": pairs(moved),
-        "decay_ok": bool(moved.real.max() <= -args.decay) if moved.size else True,
-        "band_peak": peak,
-        "certified": certified,
-        "reason": reason,
-        "at_band_edge": band_edge_gains(closed, args.band_hz),
+        **check,
+        "poles": pairs(check["poles"]),
+        "movable_poles": pairs(check["movable_poles"]),
     }
 
 
@@ -217,25 +188,8 @@ def _common(parser):
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def register(groups) -> None:
-    parser = groups["sea"].add_parser(
-        "design", help="finite-frequency static output-feedback design (generalized KYP)",
-        description="Design u = K y for |T_we~(jw)| <= gamma_e on the band (eq. 3), verify it "
-                    "(stability, level-set peak, GKYP certificate) and simulate the chirp.",
-    )
-    _common(parser)
-    parser.add_argument("--gamma", type=float, default=None,
-                        help="starting gamma_e (default: the paper's Table 1 value for that "
-                             "ratio, else the full-information level)")
-    parser.add_argument("--method", choices=METHODS, default="refined",
-                        help="paper heuristic, paper + local refinement (default), or the "
-                             "full-frequency H-infinity baseline (32)")
-    parser.add_argument("--effort-bound", type=float, default=None,
-                        help="impose |T_wu| <= this on the band (eq. 4; the paper's 44)")
-    parser.add_argument("--waterbed-bound", type=float, default=None,
-                        help="impose |T_we| <= this above --waterbed-hz (caps the water-bed peak)")
-    parser.add_argument("--waterbed-hz", type=float, default=None)
-    parser.add_argument("--no-simulate", action="store_true", help="skip the chirp simulation")
+def _add_lab_options(parser) -> None:
+    """The options of the robust, passive and sampled-data designs."""
     robust = parser.add_argument_group(
         "robust design", "one gain for a set of plants: certified on the vertices of the "
         "tolerance box (or on each listed plant), checked on a random sample of it")
@@ -262,6 +216,28 @@ def register(groups) -> None:
     lab.add_argument("--rate", type=float, default=None,
                      help="also design on the zero-order-hold plant at this controller rate "
                           "in Hz (discrete GKYP; e.g. 2000) and run the design sampled")
+
+
+def register(groups) -> None:
+    parser = groups["sea"].add_parser(
+        "design", help="finite-frequency static output-feedback design (generalized KYP)",
+        description="Design u = K y for |T_we~(jw)| <= gamma_e on the band (eq. 3), verify it "
+                    "(stability, level-set peak, GKYP certificate) and simulate the chirp.",
+    )
+    _common(parser)
+    parser.add_argument("--gamma", type=float, default=None,
+                        help="starting gamma_e (default: the paper's Table 1 value for that "
+                             "ratio, else the full-information level)")
+    parser.add_argument("--method", choices=METHODS, default="refined",
+                        help="paper heuristic, paper + local refinement (default), or the "
+                             "full-frequency H-infinity baseline (32)")
+    parser.add_argument("--effort-bound", type=float, default=None,
+                        help="impose |T_wu| <= this on the band (eq. 4; the paper's 44)")
+    parser.add_argument("--waterbed-bound", type=float, default=None,
+                        help="impose |T_we| <= this above --waterbed-hz (caps the water-bed peak)")
+    parser.add_argument("--waterbed-hz", type=float, default=None)
+    parser.add_argument("--no-simulate", action="store_true", help="skip the chirp simulation")
+    _add_lab_options(parser)
     parser.set_defaults(func=run_design, format=format_design)
     check = groups["sea"].add_parser(
         "check", help="verify a given static gain (stability, band peak, certificate)",

@@ -27,48 +27,42 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
-
-from ...synthesis.lmi.gkyp import FrequencyRange, range_grid_peak
-from ...synthesis.lmi.passivity import certify_passivity
+from ...synthesis.models.sea.analysis import port_verdicts, sampled_grid_peak
 from ...synthesis.models.sea.lab import (
     DEFAULT_SAMPLES,
     passivity_crossover,
     robust_sea_design,
     sampled_sea_design,
 )
-from ...synthesis.models.sea.model import BAND_HZ, SeaParameters, interaction_impedance
-from ...synthesis.models.sea.plant_set import SeaPlantSet
+from ...synthesis.models.sea.model import BAND_HZ, SeaParameters
+from ...synthesis.models.sea.plant_set import SeaPlantSet, plants_from_records
 from ...synthesis.sof.sampled import check_rate
 
 __all__ = ["DEFAULT_SAMPLES", "check_rate", "format_sections", "load_plant_list",
-           "passivity_section", "plant_set_from_args", "port_verdicts", "robust_section",
-           "sampled_section"]
+           "passivity_section", "plant_set_from_args", "robust_section", "sampled_section"]
 
 
 def load_plant_list(path: str) -> list[SeaParameters]:
-    """Plants from a JSON list: ``{"spring_factor": k}`` (the nominal actuator with spring k·K_s)
-    or ``{"spring_stiffness": .., "g1_numerator": [..], "g1_denominator": [..]}``."""
-    entries = json.loads(Path(path).read_text())
-    if not isinstance(entries, list):
-        raise ValueError(f"{path}: expected a JSON list of plants; got {type(entries).__name__}")
-    nominal = SeaParameters()
-    plants = []
-    for index, entry in enumerate(entries):
-        if not isinstance(entry, dict):
-            raise ValueError(f"{path}: plant {index} must be an object; got {entry!r}")
-        if set(entry) == {"spring_factor"}:
-            plants.append(nominal.scaled(float(entry["spring_factor"])))
-        elif set(entry) == {"spring_stiffness", "g1_numerator", "g1_denominator"}:
-            plants.append(SeaParameters(float(entry["spring_stiffness"]),
-                                        tuple(entry["g1_numerator"]),
-                                        tuple(entry["g1_denominator"])))
-        else:
-            raise ValueError(
-                f"{path}: plant {index} needs either spring_factor, or spring_stiffness, "
-                f"g1_numerator and g1_denominator; got keys {sorted(entry)}"
-            )
-    return plants
+    """Plants from a JSON list file of ``{"spring_factor": k}`` or ``{"spring_stiffness": ..,
+    "g1_numerator": [..], "g1_denominator": [..]}`` objects (:func:`plants_from_records`).
+
+    Raises
+    ------
+    ValueError
+        The file is not JSON or not a list of such plants (the message starts with the path).
+    OSError
+        The file cannot be read.
+    """
+    try:
+        records = json.loads(Path(path).read_text(encoding="utf-8"))
+        return plants_from_records(records)
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path}: not a UTF-8 text file ({error.reason})") from error
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not JSON ({error.msg} at line {error.lineno}, column "
+                         f"{error.colno})") from error
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from error
 
 
 def plant_set_from_args(args) -> SeaPlantSet | None:
@@ -90,27 +84,6 @@ def robust_section(ratio: float, plant_set: SeaPlantSet, samples: int, seed: int
     return result.summary(), result
 
 
-def port_verdicts(gain, ratio: float, band_hz: float, known=()) -> dict:
-    """Passivity of the nominal port of ``gain`` on the band (``"band"``) and at all frequencies.
-
-    ``known`` are verdicts already certified for this port (a passive design's
-    ``result.passivity``): one whose range matches is reused, the other ranges
-    are certified here. Values are :meth:`PassivityAnalysis.summary` dicts.
-    """
-    params = SeaParameters()
-    impedance = None
-    out = {}
-    for name, rng in (("band", FrequencyRange.low(2 * np.pi * band_hz)),
-                      ("all", FrequencyRange.full())):
-        verdict = next((v for v in known if v.range == rng), None)
-        if verdict is None:
-            if impedance is None:
-                impedance = interaction_impedance(gain, ratio * params.spring_stiffness, params)
-            verdict = certify_passivity(impedance, rng)
-        out[name] = verdict.summary()
-    return out
-
-
 def passivity_section(gain, ratio: float, band_hz: float, known=()) -> dict:
     """The port of ``gain``: certified (or not) on the band and at all frequencies, with grids.
 
@@ -127,10 +100,7 @@ def sampled_section(ratio: float, rate_hz: float, continuous, plant_set=None, sa
     result = sampled_sea_design(ratio, rate_hz, continuous=continuous, plant_set=plant_set,
                                 samples=samples, seed=seed, **problem_options)
     summary = result.summary()
-    objective = result.discrete.checks[0]
-    band = FrequencyRange.low(objective.band[1]).sampled(1.0 / rate_hz)
-    system = result.discrete.closed_loop.subsystem(["e_tilde"], ["w"])
-    summary["discrete_grid_peak"] = range_grid_peak(system, band)
+    summary["discrete_grid_peak"] = sampled_grid_peak(result.discrete, rate_hz)
     summary["discrete_passivity"] = passivity_section(
         result.discrete.gain[0], ratio, problem_options.get("band_hz", BAND_HZ))
     return summary, result

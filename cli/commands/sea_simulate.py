@@ -1,20 +1,24 @@
 """``hinfblocks sea simulate``: the chirp simulation of the SEA stiffness-rendering loop.
 
 JSON keys (public): ``max_abs_error`` (N·m), ``sum_sq_error`` ((N·m)², over the
-samples), ``sample_time`` (s), ``max_abs_speed`` (rad/s), ``stable`` (bool),
-``poles`` ([re, im] pairs, 1/s, continuous loop), plus ``continuous_stable``,
-``sampled_poles`` ([re, im] of z with ``--rate``, else null), ``gain``,
-``desired_stiffness``, ``model``, ``rate_hz``, ``duration`` and, with
-``--plot``, ``plot``. ``stable`` is the verdict on the loop simulated (the
-sampled-data loop with ``--rate``).
+samples), ``sample_time`` (s), ``max_abs_speed`` (rad/s, after the speed
+limit), ``stable`` (bool), ``poles`` ([re, im] pairs, 1/s, continuous loop),
+plus ``continuous_stable``, ``sampled_poles`` ([re, im] of z with ``--rate``,
+else null), ``gain``, ``desired_stiffness``, ``model``, ``rate_hz``,
+``duration`` (s, as asked), ``max_abs_commanded_speed`` (rad/s, before the
+limit), ``speed_limit``, ``saturated_time_s``, ``run_verdict`` (``"diverged"``
+when the divergence guard stopped the run, else ``"bounded"``),
+``time_reached`` (s), ``divergence_threshold`` (N·m), ``samples``,
+``log_decimation`` and, with ``--plot``, ``plot`` (the file written). ``stable``
+is the linearized verdict on the loop simulated (the sampled-data loop with
+``--rate``); ``run_verdict`` the verdict of the run itself.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from ...diagrams.sea_loop import INTEGRATORS, SEA_MODELS, ChirpResult, simulate_chirp
-from ..plots import plot_chirp
+from ..output import OutputFiles
+from ..plots import chirp_figure
 
 
 def parse_gain(text: str) -> list[float]:
@@ -28,14 +32,33 @@ def parse_gain(text: str) -> list[float]:
 
 
 def run(args) -> dict:
+    plot = OutputFiles.for_file(args.plot, ".png") if args.plot else None  # checked first
     result: ChirpResult = simulate_chirp(
         parse_gain(args.gain), args.stiffness_ratio, model=args.model, rate_hz=args.rate,
         duration=args.duration, speed_limit=args.speed_limit, integrator=args.integrator,
     )
     summary = result.summary()
-    if args.plot:
-        summary["plot"] = str(plot_chirp(result, Path(args.plot)))
+    if plot is not None:
+        with plot:
+            summary["plot"] = str(plot.save_figure(plot.target.name, chirp_figure(result)))
     return summary
+
+
+def _run_lines(summary: dict) -> list[str]:
+    lines = []
+    if summary["speed_limit"] is not None:
+        lines.append(f"  saturation     |omega_d| beyond {summary['speed_limit']:g} rad/s for "
+                     f"{summary['saturated_time_s']:.4g} s (largest command "
+                     f"{summary['max_abs_commanded_speed']:.6g} rad/s)")
+    if summary["run_verdict"] == "diverged":
+        lines.append(f"  run            DIVERGED: |e| passed {summary['divergence_threshold']:.3g} "
+                     f"N·m at t = {summary['time_reached']:.4g} s; stopped there")
+    else:
+        lines.append(f"  run            bounded over {summary['time_reached']:g} s")
+    if summary["log_decimation"] > 1:
+        lines.append(f"  log            every {summary['log_decimation']}th of "
+                     f"{summary['samples']} samples kept (figures over all of them)")
+    return lines
 
 
 def format_summary(summary: dict) -> str:
@@ -47,17 +70,20 @@ def format_summary(summary: dict) -> str:
         f"  max |e|        {summary['max_abs_error']:.6g} N·m",
         f"  sum e^2        {summary['sum_sq_error']:.6g} (N·m)^2 over samples every "
         f"{summary['sample_time']:g} s",
-        f"  max |omega_d|  {summary['max_abs_speed']:.6g} rad/s",
-        f"  closed loop    {'STABLE' if summary['stable'] else 'UNSTABLE'}",
+        f"  max |omega_d|  {summary['max_abs_speed']:.6g} rad/s"
+        + ("" if summary["speed_limit"] is None else " (after the limit)"),
+        f"  closed loop    {'STABLE' if summary['stable'] else 'UNSTABLE'} (linearized)",
         "  poles          " + ", ".join(f"{re:.4g}{im:+.4g}j" for re, im in summary["poles"])
         + ("" if summary["sampled_poles"] is None else "  (continuous loop)"),
     ]
     if summary["sampled_poles"] is not None:
         radius = max(abs(complex(re, im)) for re, im in summary["sampled_poles"])
         lines.append(f"  sampled loop   max |z| = {radius:.9f} at {summary['rate_hz']:g} Hz")
-    if not summary["stable"]:
-        lines.append("  warning: the loop is unstable; these figures grow without bound "
-                     "with a longer run")
+    lines += _run_lines(summary)
+    if not summary["stable"] and summary["run_verdict"] == "bounded":
+        lines.append("  warning: the linearized loop is unstable; these figures grow without "
+                     "bound with a longer run" + ("" if summary["speed_limit"] is None else
+                                                  " or stay bounded only by the saturation"))
     if "plot" in summary:
         lines.append(f"  plot           {summary['plot']}")
     return "\n".join(lines)
@@ -67,20 +93,24 @@ def register(groups) -> None:
     parser = groups["sea"].add_parser(
         "simulate", help="simulate the hand's chirp through the stiffness-rendering loop",
         description="Simulate the 1 rad linear chirp (0 -> 5 Hz) of section 4.1 through the "
-                    "closed loop of Fig. 2 in Drake and report the paper's figures.",
+                    "closed loop of Fig. 2 in Drake and report the paper's figures. A run whose "
+                    "error diverges is stopped early and says so.",
     )
     parser.add_argument("--gain", required=True, help="static gain K1,K2 on y = [tau_h, e]")
     parser.add_argument("--stiffness-ratio", type=float, required=True,
                         help="desired stiffness as Z_d / K_s (e.g. 0.6)")
     parser.add_argument("--duration", type=float, default=10.0, help="seconds (default 10)")
     parser.add_argument("--rate", type=float, default=None,
-                        help="controller sample rate in Hz (zero-order hold); default continuous, "
-                             "which is what reproduces the paper's simulation figures")
+                        help="controller sample rate in Hz (zero-order hold, above 10 Hz: twice "
+                             "the chirp's 5 Hz); default continuous, which is what reproduces "
+                             "the paper's simulation figures")
     parser.add_argument("--model", choices=SEA_MODELS, default="identified",
                         help="identified G1 (default) or the physical cable chain")
     parser.add_argument("--speed-limit", type=float, default=None,
                         help="saturate the commanded speed at +/- this many rad/s (e.g. 44)")
     parser.add_argument("--integrator", choices=INTEGRATORS, default=INTEGRATORS[0])
-    parser.add_argument("--plot", metavar="FILE.png", help="draw the Fig. 3 panels to this file")
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="draw the Fig. 3 panels to this PNG file (.png added when the name "
+                             "has no extension)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(func=run, format=format_summary)

@@ -1,10 +1,10 @@
 """Dynamic output-feedback H∞ synthesis by projected LMIs (Gahinet & Apkarian 1994), no Riccati.
 
 Three steps, shared by the LTI designs here and by the LFT gain-scheduled
-design of :mod:`hinfblocks.synthesis.lft_synthesis`:
+design of :mod:`hinfblocks.synthesis.lpv.synthesis`:
 
 1. the projected LMIs in :math:`X, Y` (and the scalings) of
-   :mod:`hinfblocks.synthesis.standard_form`, with the coupling
+   :mod:`hinfblocks.synthesis.hinf.standard_form`, with the coupling
    :math:`\\begin{bmatrix} X & I \\\\ I & Y \\end{bmatrix} \\succ 0`
    (Yu & Chen eq. 14); γ minimized in one SDP;
 2. the closed-loop Lyapunov matrix (Yu & Chen Step 2, eq. 27)
@@ -23,9 +23,10 @@ design of :mod:`hinfblocks.synthesis.lft_synthesis`:
 
 The LTI designs: a nominal H∞ controller, and the same with a fixed constant
 scaling :math:`L` on a pair of scaled channels (the K-step of the robust LTI
-baseline in :mod:`hinfblocks.synthesis.robust_lti`). Every controller returned
+baseline in :mod:`hinfblocks.synthesis.lpv.robust_lti`). Every controller returned
 is verified in NumPy (closed-loop stability and the H∞ bound by
-:func:`hinfblocks.synthesis.norms.hinf_norm`).
+:func:`hinfblocks.synthesis.systems.norms.hinf_norm`) and returned as a
+:class:`HinfDesign`, a :class:`~hinfblocks.synthesis.results.Design`.
 """
 
 from __future__ import annotations
@@ -43,16 +44,38 @@ from ..lmi.sdp import (
     STRICT_MARGIN,
     SdpFailure,
     SolveRecord,
+    SolverStats,
     negative_definite,
     positive_definite,
     solve,
     solve_or_raise,
 )
 from ..lmi.structure import commutant_variable, max_eigenvalue, null_basis, spd_power, sym
+from ..results import Design
 from ..systems.lti import StateSpace
 from ..systems.norms import hinf_norm
 from ..systems.plant import GeneralizedPlant, lft_lower
 from .standard_form import StandardForm, x_lmi, y_lmi
+
+__all__ = [
+    "CENTRAL_MARGIN_FRACTION",
+    "CONTROLLER_MARGIN_FRACTION",
+    "DEFAULT_BACKOFF",
+    "GAMMA_OPT_RTOL",
+    "VERIFY_RTOL",
+    "ControllerLmiSolution",
+    "HinfDesign",
+    "ProjectedLmis",
+    "ProjectedSolution",
+    "controller_lmi_matrix",
+    "design_gamma",
+    "finish_lti_design",
+    "hinf_lmi_synthesis",
+    "reconstruct_lyapunov",
+    "scaled_closed_loop_norm",
+    "solve_controller_lmi",
+    "split_omega",
+]
 
 #: Default back-off of the design γ above the optimum: near the optimum the
 #: LMI variables grow without bound and the reconstruction loses digits.
@@ -86,6 +109,18 @@ MIN_GAMMA_CAPS = (NORM_CAP, 1e4)
 #: margin, on the arm the same t for caps 1e3 and 1e6) and stalls; the larger
 #: cap is the fallback for plants whose Lyapunov matrices are naturally large.
 MARGIN_NORM_CAPS = (1e3, 1e6)
+
+#: Parameter-channel weights of :class:`ProjectedLmis`: 1 or γ (see its docstring).
+WEIGHTS = ("normalized", "paper")
+
+#: Step 2/3: relative tolerance (to the largest eigenvalue) on a negative eigenvalue of
+#: :math:`Y - X^{-1}`: the SDP's solution is accurate to about 1e-8 relative, so a more
+#: negative one means the coupling :math:`[X, I; I, Y] \\succeq 0` does not hold.
+COUPLING_PSD_RTOL = 1e-8
+
+#: Step 4: a row of :math:`P_X` or :math:`Q` counts as dependent when its QR diagonal is below
+#: this fraction of the largest (rounding level of an orthogonal factorization, ~1e-16 x cond).
+ROW_RANK_RTOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -128,73 +163,102 @@ class ProjectedLmis:
         Parameter-channel weight: 1 (certifies :math:`\\|\\Delta\\| \\le 1`) or γ
         (Yu & Chen eqs. 12-13, certifies :math:`\\|\\Delta\\| \\le 1/\\gamma`; only
         feasibility at a given γ, because :math:`\\gamma J_3` is bilinear).
+    stats : SolverStats, optional
+        Accumulator that every SDP solved through this object records into
+        (default: a fresh one, :attr:`stats`).
     """
 
     def __init__(self, form: StandardForm, groups=None, fixed_scaling: bool = False,
-                 weight: str = "normalized"):
-        if weight not in ("normalized", "paper"):
-            raise ValueError(f"weight must be 'normalized' or 'paper'; got {weight!r}")
+                 weight: str = "normalized", stats: SolverStats | None = None):
+        if weight not in WEIGHTS:
+            raise ValueError(f"weight must be one of {WEIGHTS}; got {weight!r}")
         self.form, self.weight = form, weight
-        n, kd = form.n, form.kd
+        self.stats = SolverStats() if stats is None else stats
+        n = form.n
         self.X = cp.Variable((n, n), symmetric=True, name="X")
         self.Y = cp.Variable((n, n), symmetric=True, name="Y")
         self.gamma_value = cp.Parameter(nonneg=True, name="gamma", value=1.0)
-        self.fixed_scaling = fixed_scaling and kd > 0
-        scaling_constraints = []
+        self.fixed_scaling = fixed_scaling and form.kd > 0
+        scaling_constraints = self._declare_scalings(groups)
+        coupling = positive_definite(self._coupling())
+        self.margin = cp.Parameter(nonneg=True, name="margin", value=STRICT_MARGIN)
+        w_central = self.gamma_value if weight == "paper" else 1.0
+        self._max_margin = self._max_margin_problem(w_central)
+        self._central = self._central_problem(w_central)
+        self._min_gamma = (self._min_gamma_problem([coupling] + scaling_constraints)
+                           if weight == "normalized" else None)
+
+    @property
+    def _free_scalings(self) -> bool:
+        """Whether :math:`L, J` are decision variables (scaled channels, not fixed)."""
+        return self.form.kd > 0 and not self.fixed_scaling
+
+    def _declare_scalings(self, groups) -> list:
+        """Set :attr:`L`, :attr:`J`; return the constraint :math:`[L, I; I, J] \\succ 0` if free."""
+        kd = self.form.kd
         if kd == 0:
             self.L = self.J = np.zeros((0, 0))
-        elif self.fixed_scaling:
+            return []
+        if self.fixed_scaling:
             self.L = cp.Parameter((kd, kd), symmetric=True, name="L", value=np.eye(kd))
             self.J = cp.Parameter((kd, kd), symmetric=True, name="J", value=np.eye(kd))
-        else:
-            if groups is None:
-                groups = np.zeros(kd, dtype=int)
-            self.L = commutant_variable(groups, "L")
-            self.J = commutant_variable(groups, "J")
-            scaling_constraints.append(
-                positive_definite(cp.bmat([[self.L, np.eye(kd)], [np.eye(kd), self.J]])))
-        coupling = positive_definite(cp.bmat([[self.X, np.eye(n)], [np.eye(n), self.Y]]))
+            return []
+        groups = np.zeros(kd, dtype=int) if groups is None else groups
+        self.L = commutant_variable(groups, "L")
+        self.J = commutant_variable(groups, "J")
+        return [positive_definite(self._scaling_coupling())]
 
-        base = [coupling] + scaling_constraints
-        self.margin = cp.Parameter(nonneg=True, name="margin", value=STRICT_MARGIN)
+    def _coupling(self):
+        eye = np.eye(self.form.n)
+        return cp.bmat([[self.X, eye], [eye, self.Y]])
+
+    def _scaling_coupling(self):
+        eye = np.eye(self.form.kd)
+        return cp.bmat([[self.L, eye], [eye, self.J]])
+
+    def _norm_caps(self, cap, scalings: bool) -> list:
+        """``X, Y (, L, J) << cap I`` (the scalings only when ``scalings`` and free)."""
+        n, kd = self.form.n, self.form.kd
+        capped = [self.X << cap * np.eye(n), self.Y << cap * np.eye(n)]
+        if scalings and self._free_scalings:
+            capped += [self.L << cap * np.eye(kd), self.J << cap * np.eye(kd)]
+        return capped
+
+    def _max_margin_problem(self, weight) -> cp.Problem:
+        """Largest margin ``t`` at a given γ (norms capped so that the problem is bounded)."""
+        n, kd = self.form.n, self.form.kd
         t = cp.Variable(name="t")
-        w_central = self.gamma_value if weight == "paper" else 1.0
-        # Largest margin at a given γ (norms capped so that the problem is bounded).
         self._t = t
-        margin_lmis = [M << -t * np.eye(M.shape[0])
-                       for M in self._lmis(self.gamma_value, w_central)]
+        margin_lmis = [M << -t * np.eye(M.shape[0]) for M in self._lmis(self.gamma_value, weight)]
         self.cap = cp.Parameter(nonneg=True, name="cap", value=MARGIN_NORM_CAPS[0])
-        cap = [self.X << self.cap * np.eye(n), self.Y << self.cap * np.eye(n)]
-        if kd and not self.fixed_scaling:
-            cap += [self.L << self.cap * np.eye(kd), self.J << self.cap * np.eye(kd),
-                    cp.bmat([[self.L, np.eye(kd)], [np.eye(kd), self.J]]) >> t * np.eye(2 * kd)]
-        cap.append(cp.bmat([[self.X, np.eye(n)], [np.eye(n), self.Y]]) >> t * np.eye(2 * n))
-        self._max_margin = cp.Problem(cp.Maximize(t), margin_lmis + cap)
-        # Central solution: the smallest bounds on X, Y (and L, J) at a given margin.
+        cap = self._norm_caps(self.cap, scalings=True)
+        if self._free_scalings:
+            cap.append(self._scaling_coupling() >> t * np.eye(2 * kd))
+        cap.append(self._coupling() >> t * np.eye(2 * n))
+        return cp.Problem(cp.Maximize(t), margin_lmis + cap)
+
+    def _central_problem(self, weight) -> cp.Problem:
+        """Central solution: the smallest bounds on X, Y (and L, J) at a given margin."""
+        n, kd = self.form.n, self.form.kd
         bounds = cp.Variable(4, name="bounds")
         central = [negative_definite(M, self.margin)
-                   for M in self._lmis(self.gamma_value, w_central)]
-        central.append(positive_definite(cp.bmat([[self.X, np.eye(n)], [np.eye(n), self.Y]]),
-                                         self.margin))
+                   for M in self._lmis(self.gamma_value, weight)]
+        central.append(positive_definite(self._coupling(), self.margin))
         central += [self.X << bounds[0] * np.eye(n), self.Y << bounds[1] * np.eye(n)]
-        if kd and not self.fixed_scaling:
+        if self._free_scalings:
             central += [self.L << bounds[2] * np.eye(kd), self.J << bounds[3] * np.eye(kd),
-                        positive_definite(cp.bmat([[self.L, np.eye(kd)], [np.eye(kd), self.J]]),
-                                          self.margin)]
+                        positive_definite(self._scaling_coupling(), self.margin)]
         else:
             central += [bounds[2:] == 0]
-        self._central = cp.Problem(cp.Minimize(cp.sum(bounds)), central)
-        if weight == "normalized":
-            self.gamma = cp.Variable(nonneg=True, name="gamma_min")
-            strict = [negative_definite(M) for M in self._lmis(self.gamma, 1.0)]
-            self.gamma_cap = cp.Parameter(nonneg=True, name="gamma_cap", value=MIN_GAMMA_CAPS[0])
-            capped = [self.X << self.gamma_cap * np.eye(n), self.Y << self.gamma_cap * np.eye(n)]
-            if kd and not self.fixed_scaling:
-                capped += [self.L << self.gamma_cap * np.eye(kd),
-                           self.J << self.gamma_cap * np.eye(kd)]
-            self._min_gamma = cp.Problem(cp.Minimize(self.gamma), base + strict + capped)
-        else:
-            self._min_gamma = None
+        return cp.Problem(cp.Minimize(cp.sum(bounds)), central)
+
+    def _min_gamma_problem(self, base: list) -> cp.Problem:
+        """γ minimized subject to the strict LMIs, ``base`` and the norm caps."""
+        self.gamma = cp.Variable(nonneg=True, name="gamma_min")
+        strict = [negative_definite(M) for M in self._lmis(self.gamma, 1.0)]
+        self.gamma_cap = cp.Parameter(nonneg=True, name="gamma_cap", value=MIN_GAMMA_CAPS[0])
+        capped = self._norm_caps(self.gamma_cap, scalings=True)
+        return cp.Problem(cp.Minimize(self.gamma), base + strict + capped)
 
     def _lmis(self, gamma, weight):
         out = []
@@ -229,7 +293,7 @@ class ProjectedLmis:
             self.gamma_cap.value = cap
             try:
                 stats = solve_or_raise(self._min_gamma, what if cap == MIN_GAMMA_CAPS[0]
-                                       else f"{what} (norms ≤ {cap:g})")
+                                       else f"{what} (norms ≤ {cap:g})", self.stats)
             except SdpFailure as error:
                 if error.infeasible:  # a tighter cap cannot make it feasible
                     raise
@@ -248,7 +312,7 @@ class ProjectedLmis:
         """
         self.set_scaling(L)
         self.gamma_cap.value = MIN_GAMMA_CAPS[0]
-        if solve(self._min_gamma, fallback=False) != SOLVED or self.gamma.value is None:
+        if solve(self._min_gamma, self.stats, fallback=False) != SOLVED or self.gamma.value is None:
             return np.inf
         return float(self.gamma.value)
 
@@ -256,13 +320,14 @@ class ProjectedLmis:
         """The largest :math:`t` with both LMIs :math:`\\preceq -tI` and the couplings
         :math:`\\succeq tI` at ``gamma``, norms capped by :data:`MARGIN_NORM_CAPS` in turn
         (the first cap at which the margin exceeds the strictness margin
-        :data:`~hinfblocks.synthesis.sdp.STRICT_MARGIN`)."""
+        :data:`~hinfblocks.synthesis.lmi.sdp.STRICT_MARGIN`)."""
         self.gamma_value.value = float(gamma)
         t_max, failure = -np.inf, None
         for cap in MARGIN_NORM_CAPS:
             self.cap.value = cap
             try:
-                solve_or_raise(self._max_margin, f"{what} at γ = {gamma:.6g} (norms ≤ {cap:g})")
+                solve_or_raise(self._max_margin, f"{what} at γ = {gamma:.6g} (norms ≤ {cap:g})",
+                               self.stats)
             except SdpFailure as error:
                 failure = error
                 continue
@@ -285,7 +350,7 @@ class ProjectedLmis:
         ------
         SynthesisError
             When the LMIs are infeasible at ``gamma``
-            (:math:`t^* \\le` :data:`~hinfblocks.synthesis.sdp.STRICT_MARGIN`).
+            (:math:`t^* \\le` :data:`~hinfblocks.synthesis.lmi.sdp.STRICT_MARGIN`).
         """
         t_max = self.max_margin(gamma, what)
         if not t_max > STRICT_MARGIN:
@@ -294,7 +359,7 @@ class ProjectedLmis:
                 "raise γ"
             )
         self.margin.value = CENTRAL_MARGIN_FRACTION * t_max
-        stats = solve_or_raise(self._central, f"{what} at γ = {gamma:.6g}")
+        stats = solve_or_raise(self._central, f"{what} at γ = {gamma:.6g}", self.stats)
         return self._result(gamma, stats)
 
     def feasible(self, gamma: float) -> bool:
@@ -329,7 +394,7 @@ def reconstruct_lyapunov(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     G = 0.5 * (G + G.T)
     eigvals, eigvecs = np.linalg.eigh(G)
     scale = max(1.0, float(np.abs(eigvals).max()))
-    if eigvals.min() < -1e-8 * scale:
+    if eigvals.min() < -COUPLING_PSD_RTOL * scale:
         raise SynthesisError(
             f"Step 2/3: the coupling [X I; I Y] is not positive semidefinite "
             f"(smallest eigenvalue of Y - X^-1 is {eigvals.min():.3g}); the LMI solution is not "
@@ -395,35 +460,22 @@ def _row_basis(M: np.ndarray, what: str):
     """``(U, R)`` with ``M = R U^T``, ``U`` orthonormal (QR of ``M^T``); ``M`` of full row rank."""
     U, R = np.linalg.qr(M.T)
     diag = np.abs(np.diag(R))
-    if diag.size and diag.min() <= 1e-12 * max(1.0, diag.max()):
+    if diag.size and diag.min() <= ROW_RANK_RTOL * max(1.0, diag.max()):
         raise SynthesisError(f"Step 4: {what} does not have full row rank; the plant's control "
                              "or measurement matrices are rank deficient")
     return U, R.T
 
 
-def solve_controller_lmi(form: StandardForm, P: np.ndarray, S_d: np.ndarray, T_d: np.ndarray,
-                         gamma: float) -> ControllerLmiSolution:
-    """Step 4: the controller Ω of LMI (20) for the closed-loop Lyapunov matrix ``P``.
-
-    LMI (20) is first equilibrated by the congruence
-    :math:`\\operatorname{diag}(P^{-1/2}, S^{-1/2}, T^{-1/2})`, which preserves its
-    sign but not its eigenvalues: without it an ill-conditioned :math:`P` or
-    scaling shrinks the attainable margin towards rounding level (by about
-    :math:`\\lambda_{\\max}(P)^2`). The projection lemma gives
-    the best attainable largest eigenvalue of the equilibrated matrix,
-    :math:`t^* = \\max(\\lambda_{\\max}(W_P^T \\Psi W_P), \\lambda_{\\max}(W_Q^T \\Psi W_Q))`
-    (orthonormal null-space bases :math:`W_P, W_Q` of :math:`P_X, Q`); the
-    returned Ω is the one reaching :math:`t^*/2` with the smallest spectral
-    norm of :math:`R_P^T \\Omega R_Q`, where :math:`P_X = R_P U_P^T`,
-    :math:`Q = R_Q U_Q^T` with orthonormal :math:`U` (the SDP then sees Ω only
-    through orthonormal matrices).
+def _equilibrated_lmi(form: StandardForm, P: np.ndarray, S_d: np.ndarray, T_d: np.ndarray,
+                      gamma: float):
+    """``(Psi_e, PX_e, Q_e, t*)``: LMI (20)'s data after the congruence
+    :math:`\\operatorname{diag}(P^{-1/2}, S^{-1/2}, T^{-1/2})`, and the best attainable
+    largest eigenvalue :math:`t^*` (projection lemma).
 
     Raises
     ------
     SynthesisError
-        When :math:`t^* \\ge 0` (the reconstructed ``P`` or scalings are wrong).
-    VerificationError
-        When Ω fails LMI (20) when evaluated in NumPy.
+        When :math:`t^* \\ge -` :data:`~hinfblocks.synthesis.lmi.sdp.STRICT_MARGIN`.
     """
     n_rows, n_cols = form.n + form.mu, form.n + form.py
     _, Psi, PX, Q = controller_lmi_matrix(form, P, S_d, T_d, gamma, np.zeros((n_rows, n_cols)))
@@ -440,28 +492,67 @@ def solve_controller_lmi(form: StandardForm, P: np.ndarray, S_d: np.ndarray, T_d
             f"(best attainable largest eigenvalue {best:.3g} is not below -{STRICT_MARGIN:g}); "
             "increase the back-off"
         )
-    # Orthonormal row bases: P_X = R_P U_P^T, Q = R_Q U_Q^T, and the variable
-    # Ω̃ = R_P^T Ω R_Q enters through orthonormal matrices only.
+    return Psi_e, PX_e, Q_e, best
+
+
+def _smallest_norm_omega(Psi_e: np.ndarray, PX_e: np.ndarray, Q_e: np.ndarray, target: float,
+                         what: str, stats: SolverStats | None):
+    """``(Ω, SolveRecord)``: the Ω with equilibrated LMI (20) ``<< target I`` and the smallest
+    spectral norm of :math:`R_P^T \\Omega R_Q`.
+
+    With orthonormal row bases :math:`P_X = R_P U_P^T`, :math:`Q = R_Q U_Q^T`, the
+    variable :math:`\\tilde\\Omega = R_P^T \\Omega R_Q` enters through orthonormal matrices only.
+    """
     U_P, R_P = _row_basis(PX_e, "P_X (the control channel)")
     U_Q, R_Q = _row_basis(Q_e, "Q (the measurement channel)")
+    n_rows, n_cols = PX_e.shape[0], Q_e.shape[0]
     Omega_t = cp.Variable((n_rows, n_cols), name="Omega_tilde")
     tau = cp.Variable(nonneg=True, name="tau")
     E = U_P @ Omega_t @ U_Q.T
     M = sym(Psi_e + E + E.T)
-    target = CONTROLLER_MARGIN_FRACTION * best
     norm_bound = cp.bmat([[tau * np.eye(n_rows), Omega_t], [Omega_t.T, tau * np.eye(n_cols)]])
     problem = cp.Problem(cp.Minimize(tau),
                          [M << target * np.eye(M.shape[0]), norm_bound >> 0])
-    stats = solve_or_raise(problem, f"Step 4 (LMI 20 for the controller) at γ = {gamma:.6g}")
+    record = solve_or_raise(problem, what, stats)
     left = np.linalg.solve(R_P.T, np.asarray(Omega_t.value))
-    Omega_value = np.linalg.solve(R_Q.T, left.T).T
-    worst = max_eigenvalue(controller_lmi_matrix(form, P, S_d, T_d, gamma, Omega_value)[0])
+    return np.linalg.solve(R_Q.T, left.T).T, record
+
+
+def solve_controller_lmi(form: StandardForm, P: np.ndarray, S_d: np.ndarray, T_d: np.ndarray,
+                         gamma: float, stats: SolverStats | None = None) -> ControllerLmiSolution:
+    """Step 4: the controller Ω of LMI (20) for the closed-loop Lyapunov matrix ``P``.
+
+    LMI (20) is first equilibrated by the congruence
+    :math:`\\operatorname{diag}(P^{-1/2}, S^{-1/2}, T^{-1/2})`, which preserves its
+    sign but not its eigenvalues: without it an ill-conditioned :math:`P` or
+    scaling shrinks the attainable margin towards rounding level (by about
+    :math:`\\lambda_{\\max}(P)^2`). The projection lemma gives
+    the best attainable largest eigenvalue of the equilibrated matrix,
+    :math:`t^* = \\max(\\lambda_{\\max}(W_P^T \\Psi W_P), \\lambda_{\\max}(W_Q^T \\Psi W_Q))`
+    (orthonormal null-space bases :math:`W_P, W_Q` of :math:`P_X, Q`); the
+    returned Ω is the one reaching :math:`t^*/2` with the smallest spectral
+    norm of :math:`R_P^T \\Omega R_Q`, where :math:`P_X = R_P U_P^T`,
+    :math:`Q = R_Q U_Q^T` with orthonormal :math:`U` (the SDP then sees Ω only
+    through orthonormal matrices). ``stats``, if given, records the SDP.
+
+    Raises
+    ------
+    SynthesisError
+        When :math:`t^* \\ge 0` (the reconstructed ``P`` or scalings are wrong).
+    VerificationError
+        When Ω fails LMI (20) when evaluated in NumPy.
+    """
+    Psi_e, PX_e, Q_e, best = _equilibrated_lmi(form, P, S_d, T_d, gamma)
+    Omega, record = _smallest_norm_omega(
+        Psi_e, PX_e, Q_e, CONTROLLER_MARGIN_FRACTION * best,
+        f"Step 4 (LMI 20 for the controller) at γ = {gamma:.6g}", stats)
+    worst = max_eigenvalue(controller_lmi_matrix(form, P, S_d, T_d, gamma, Omega)[0])
     if not worst < 0:
         raise VerificationError(
             f"Step 4: the controller returned by the solver violates LMI (20) "
             f"(largest eigenvalue {worst:.3g} >= 0); increase the back-off"
         )
-    return ControllerLmiSolution(Omega_value, best, worst, stats)
+    return ControllerLmiSolution(Omega, best, worst, record)
 
 
 def split_omega(form: StandardForm, Omega: np.ndarray) -> StateSpace:
@@ -470,45 +561,44 @@ def split_omega(form: StandardForm, Omega: np.ndarray) -> StateSpace:
     return StateSpace(Omega[:n, :n], Omega[:n, n:], Omega[n:, :n], Omega[n:, n:])
 
 
-@dataclass(frozen=True)
-class HinfDesign:
+#: :attr:`Design.method` of a plain and of a constant-scaled LTI design.
+METHOD_PLAIN = "full-order H∞ (projected LMIs)"
+METHOD_SCALED = "full-order H∞ with a constant scaling (projected LMIs)"
+
+
+@dataclass(frozen=True, kw_only=True, repr=False)
+class HinfDesign(Design):
     """A verified LTI H∞ (or constant-scaled H∞) design.
+
+    The common fields are those of :class:`~hinfblocks.synthesis.results.Design`:
+    ``controller`` (a :class:`StateSpace` from the measurement to the control),
+    ``design_level`` (the γ the controller was built for, ``backoff *
+    gamma_optimal``), ``verified_value`` (the independent check by
+    :func:`scaled_closed_loop_norm`, the plain H∞ norm of the closed loop when
+    there is no scaled channel; at most ``design_level``), ``poles`` and
+    ``closed_loop`` (:math:`F_l(P, K)` as a :class:`StateSpace` from ``[w_d, w_p]``
+    to ``[z_d, z_p]``), ``solver_stats`` (every SDP of the design) and
+    ``design_time`` (wall time, verification included, s).
 
     Attributes
     ----------
-    controller : StateSpace
-        From the measurement to the control signal.
     gamma_optimal : float
         Smallest γ of the projected LMIs (to solver accuracy).
-    gamma_design : float
-        The γ the controller was built for (``backoff * gamma_optimal``).
-    closed_loop : StateSpace
-        :math:`F_l(P, K)` from ``[w_d, w_p]`` to ``[z_d, z_p]``.
-    verified_norm : float
-        Independent check by :func:`scaled_closed_loop_norm` (the plain H∞
-        norm of the closed loop when there is no scaled channel); at most
-        ``gamma_design``.
     controller_lmi_max_eigenvalue : float
         Largest eigenvalue of LMI (20) at the controller (negative).
     lyapunov_condition : float
         Condition number of :math:`X_{cl}`.
     scaling : ndarray
         The fixed scaling :math:`L` (``0 x 0`` for a plain design).
-    solver_stats : tuple of SolveRecord
-    design_time_s : float
-        Wall time of the whole design including verification (s).
     """
 
-    controller: StateSpace
     gamma_optimal: float
-    gamma_design: float
-    closed_loop: StateSpace
-    verified_norm: float
     controller_lmi_max_eigenvalue: float
     lyapunov_condition: float
     scaling: np.ndarray
-    solver_stats: tuple
-    design_time_s: float
+
+    extra_summary_fields = ("gamma_optimal", "controller_lmi_max_eigenvalue",
+                            "lyapunov_condition")
 
 
 def scaled_closed_loop_norm(closed_loop: StateSpace, L: np.ndarray, gamma: float) -> float:
@@ -517,7 +607,7 @@ def scaled_closed_loop_norm(closed_loop: StateSpace, L: np.ndarray, gamma: float
 
     The scaled bounded-real inequality (weight 1 on the ``k`` scaled channels,
     γ on the others) holds iff this is below γ; for ``k = 0`` it is the
-    plain H∞ norm. Computed by :func:`hinfblocks.synthesis.norms.hinf_norm`.
+    plain H∞ norm. Computed by :func:`hinfblocks.synthesis.systems.norms.hinf_norm`.
     """
     kd = L.shape[0]
     half = spd_power(L, 0.5, "the scaling") if kd else L
@@ -530,24 +620,26 @@ def scaled_closed_loop_norm(closed_loop: StateSpace, L: np.ndarray, gamma: float
     return gamma * hinf_norm(scaled).upper
 
 
+def _checked_scaling(form: StandardForm, scaled: tuple[str, str] | None, scaling) -> np.ndarray:
+    """The scaling :math:`L` as a ``kd x kd`` array (``0 x 0`` without scaled channels)."""
+    if (scaled is None) != (scaling is None):
+        raise ValueError("give both scaled=(z_d, w_d) and scaling=L, or neither")
+    L = np.zeros((0, 0)) if scaling is None else np.atleast_2d(np.asarray(scaling, dtype=float))
+    if L.shape != (form.kd, form.kd):
+        raise ValueError(f"scaling must be {form.kd} x {form.kd} (size of {scaled[1]!r}); "
+                         f"got {L.shape}")
+    return L
+
+
 def hinf_lmi_synthesis(plant: GeneralizedPlant, performance: tuple[str, str] = ("z", "w"),
                        measurement: str = "y", control: str = "u",
                        scaled: tuple[str, str] | None = None, scaling=None,
                        backoff: float = DEFAULT_BACKOFF, gamma: float | None = None) -> HinfDesign:
     """LTI H∞ output-feedback synthesis by projected LMIs, optionally with a fixed scaling.
 
-    Minimizes γ in
-
-    .. math::
-
-        \\left\\| \\begin{bmatrix} L^{1/2} & 0 \\\\ 0 & \\gamma^{-1/2} I \\end{bmatrix}
-        F_l(P, K)
-        \\begin{bmatrix} L^{-1/2} & 0 \\\\ 0 & \\gamma^{-1/2} I \\end{bmatrix}
-        \\right\\|_\\infty < 1
-
-    (plain :math:`\\|F_l(P, K)\\|_\\infty < \\gamma` without scaled channels),
-    then builds a controller at ``gamma`` (default ``backoff * γ_opt``) and
-    verifies it.
+    Minimizes γ such that the scaled closed loop of :func:`scaled_closed_loop_norm` is
+    below γ (plain :math:`\\|F_l(P, K)\\|_\\infty < \\gamma` without scaled channels), then
+    builds a controller at ``gamma`` (default ``backoff * γ_opt``) and verifies it.
 
     Parameters
     ----------
@@ -571,17 +663,27 @@ def hinf_lmi_synthesis(plant: GeneralizedPlant, performance: tuple[str, str] = (
         ``gamma`` below the optimum (the message gives it), solver failure.
     VerificationError
         The rebuilt controller fails the independent check.
+
+    Examples
+    --------
+    :math:`\\dot x = x + w_1 + u`, :math:`z = [x; u]`, :math:`y = x + w_2`, whose optimal
+    γ is :math:`1 + \\sqrt 3` (the Riccati solution):
+
+    >>> plant = GeneralizedPlant.from_blocks(
+    ...     [[1.0]], B={"w": [[1.0, 0.0]], "u": [[1.0]]}, C={"z": [[1.0], [0.0]], "y": [[1.0]]},
+    ...     D={("z", "u"): [[0.0], [1.0]], ("y", "w"): [[0.0, 1.0]]},
+    ...     inputs=[("w", 2), ("u", 1)], outputs=[("z", 2), ("y", 1)])
+    >>> design = hinf_lmi_synthesis(plant, backoff=1.1)
+    >>> round(design.gamma_optimal, 3), design.certified, design.stable
+    (2.732, True, True)
+    >>> design.verified_value <= design.design_level
+    True
     """
     start = time.perf_counter()
     if backoff < 1:
         raise ValueError(f"backoff must be >= 1; got {backoff}")
-    if (scaled is None) != (scaling is None):
-        raise ValueError("give both scaled=(z_d, w_d) and scaling=L, or neither")
     form = StandardForm.from_plant(plant, scaled, performance, measurement, control)
-    L = np.zeros((0, 0)) if scaling is None else np.atleast_2d(np.asarray(scaling, dtype=float))
-    if L.shape != (form.kd, form.kd):
-        raise ValueError(f"scaling must be {form.kd} x {form.kd} (size of {scaled[1]!r}); "
-                         f"got {L.shape}")
+    L = _checked_scaling(form, scaled, scaling)
     lmis = ProjectedLmis(form, fixed_scaling=scaling is not None)
     if scaling is not None:
         lmis.set_scaling(L)
@@ -614,24 +716,17 @@ def design_gamma(gamma_opt: float, backoff: float, gamma: float | None, what: st
     return gamma_design
 
 
-def finish_lti_design(lmis: ProjectedLmis, form: StandardForm, L: np.ndarray,
-                      optimum: ProjectedSolution, backoff: float, gamma: float | None,
-                      start: float, plant: GeneralizedPlant, scaled: tuple[str, str] | None,
-                      performance: tuple[str, str], measurement: str,
-                      control: str) -> HinfDesign:
-    """Steps 2-4 and verification after ``minimize_gamma`` (shared with the robust LTI design).
+def _verified_closed_loop(plant: GeneralizedPlant, K: StateSpace, L: np.ndarray,
+                          gamma_design: float, scaled: tuple[str, str] | None,
+                          performance: tuple[str, str], measurement: str,
+                          control: str) -> tuple[StateSpace, float]:
+    """``(closed loop, scaled norm)`` of ``K`` on ``plant``, closed by signal names.
 
-    The verification closes the loop with :func:`~hinfblocks.synthesis.plant.lft_lower` on
-    ``plant`` itself (by signal names), not through the partition of ``form`` that produced
-    Ω, so a partition or sign error in :class:`StandardForm` cannot certify itself.
+    Raises
+    ------
+    VerificationError
+        When the loop is unstable or its scaled norm exceeds ``gamma_design``.
     """
-    gamma_opt = optimum.gamma
-    gamma_design = design_gamma(gamma_opt, backoff, gamma, "the projected LMIs")
-    solution = lmis.central(max(gamma_design, gamma_opt), "H∞ synthesis: central solution")
-    P = reconstruct_lyapunov(solution.X, solution.Y)
-    J = np.linalg.inv(L) if L.size else L
-    step4 = solve_controller_lmi(form, P, L, J, gamma_design)
-    K = split_omega(form, step4.Omega)
     z_names = ([scaled[0]] if scaled else []) + [performance[0]]
     w_names = ([scaled[1]] if scaled else []) + [performance[1]]
     closed = lft_lower(plant, K, measurement, control).subsystem(z_names, w_names)
@@ -646,7 +741,35 @@ def finish_lti_design(lmis: ProjectedLmis, form: StandardForm, L: np.ndarray,
             f"H∞ synthesis: the rebuilt controller gives a (scaled) closed-loop norm {norm:.6g} "
             f"> design γ = {gamma_design:.6g}; increase the back-off"
         )
-    return HinfDesign(K, gamma_opt, gamma_design, closed, norm, step4.max_eigenvalue,
-                      float(np.linalg.cond(P)), L,
-                      (optimum.stats, solution.stats, step4.stats),
-                      time.perf_counter() - start)
+    return closed, norm
+
+
+def finish_lti_design(lmis: ProjectedLmis, form: StandardForm, L: np.ndarray,
+                      optimum: ProjectedSolution, backoff: float, gamma: float | None,
+                      start: float, plant: GeneralizedPlant, scaled: tuple[str, str] | None,
+                      performance: tuple[str, str], measurement: str,
+                      control: str) -> HinfDesign:
+    """Steps 2-4 and verification after ``minimize_gamma`` (shared with the robust LTI design).
+
+    The verification closes the loop with :func:`~hinfblocks.synthesis.systems.plant.lft_lower`
+    on ``plant`` itself (by signal names), not through the partition of ``form`` that produced
+    Ω, so a partition or sign error in :class:`StandardForm` cannot certify itself. The
+    design's ``solver_stats`` are ``lmis.stats`` (every SDP solved through ``lmis``) plus
+    the controller LMI; ``design_time`` counts from ``start`` (a ``time.perf_counter()``).
+    """
+    gamma_opt = optimum.gamma
+    gamma_design = design_gamma(gamma_opt, backoff, gamma, "the projected LMIs")
+    solution = lmis.central(max(gamma_design, gamma_opt), "H∞ synthesis: central solution")
+    P = reconstruct_lyapunov(solution.X, solution.Y)
+    J = np.linalg.inv(L) if L.size else L
+    step4 = solve_controller_lmi(form, P, L, J, gamma_design, lmis.stats)
+    K = split_omega(form, step4.Omega)
+    closed, norm = _verified_closed_loop(plant, K, L, gamma_design, scaled, performance,
+                                         measurement, control)
+    return HinfDesign(
+        controller=K, method=METHOD_SCALED if L.size else METHOD_PLAIN,
+        design_level=gamma_design, verified_value=norm, certified=True, stable=True,
+        poles=closed.poles(), solver_stats=lmis.stats,
+        design_time=time.perf_counter() - start, closed_loop=closed,
+        gamma_optimal=gamma_opt, controller_lmi_max_eigenvalue=step4.max_eigenvalue,
+        lyapunov_condition=float(np.linalg.cond(P)), scaling=L)

@@ -38,11 +38,18 @@ from ..lmi.structure import commutant_variable, spd_power
 from ..systems.lti import StateSpace, balanced_coordinates
 from .standard_form import scaled_bounded_real_matrix
 
+__all__ = [
+    "ANALYSIS_NORM_CAPS",
+    "ScaledAnalysis",
+    "ScaledAnalysisResult",
+    "scaled_analysis_gamma",
+]
+
 #: Caps on the norms of P and L, tried in turn (in balanced, preconditioned
 #: coordinates both are of order γ). A loose cap lets the interior-point method
 #: drift towards huge P and stall; the larger one is the fallback, and it also
 #: keeps the SDP bounded near its infimum (see
-#: :data:`hinfblocks.synthesis.hinf_lmi.NORM_CAP`).
+#: :data:`hinfblocks.synthesis.hinf.projected.NORM_CAP`).
 ANALYSIS_NORM_CAPS = (1e3, 1e6)
 
 

@@ -69,6 +69,13 @@ from ..lmi.structure import null_basis, sym
 from ..systems.lti import StateSpace
 from ..systems.plant import GeneralizedPlant
 
+__all__ = [
+    "StandardForm",
+    "scaled_bounded_real_matrix",
+    "x_lmi",
+    "y_lmi",
+]
+
 
 @dataclass(frozen=True)
 class StandardForm:

@@ -38,14 +38,17 @@ realness) the strict LMI is infeasible whatever :math:`G`; there the
 :math:`w`-row is imposed as an equality (:func:`certify_inequality`).
 
 The finite-frequency LMI does not imply stability; certificates here are of
-the frequency-domain inequality only. Every analysis is cross-checked against
+the frequency-domain inequality only, and :class:`GkypAnalysis` says beside
+``certified`` whether the system is ``stable`` (a bound certified for an
+unstable system bounds no signal gain). The domain is the system's: a system
+with a sample time ``dt`` is analysed on the unit circle
+(:func:`in_range_domain`). Every analysis is cross-checked against
 the level-set peak (:func:`range_peak`) and a dense grid (:func:`range_grid_peak`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -54,14 +57,23 @@ import numpy as np
 from ..errors import VerificationError
 from ..systems.fixed_modes import movable_part
 from ..systems.frequency_range import RANGE_KINDS, FrequencyRange, RangeParameters
-from ..systems.lti import STABILITY_MARGIN, StateSpace, balanced_coordinates
-from ..systems.norms import PeakGain, bilinear_equivalent, discrete_peak_gain, grid_peak, peak_gain
-from .sdp import FAILED, STRICT_MARGIN, SolverStats, negative_definite, solve
+from ..systems.lti import StateSpace, balanced_coordinates
+from ..systems.norms import PeakGain, grid_peak, peak_gain
+from .blocks import add_terms, embed, hermitian_value, hermitian_variable, kyp_form, q_positive
+from .sdp import (
+    FAILED,
+    STRICT_MARGIN,
+    CompiledCache,
+    SolverFault,
+    SolverStats,
+    negative_definite,
+    solve,
+)
 
 __all__ = [
     "RANGE_KINDS", "FrequencyRange", "RangeParameters", "GkypAnalysis", "GkypCertificate",
     "certify", "certify_inequality", "smallest_bound", "gkyp_matrix", "positive_real_supply",
-    "gain_supply", "range_peak", "range_grid_peak", "is_stable_in", "reciprocal_system",
+    "gain_supply", "range_peak", "range_grid_peak", "in_range_domain", "reciprocal_system",
     "reciprocal_scale", "well_conditioned",
 ]
 
@@ -78,144 +90,28 @@ CONSISTENCY_RTOL = 1e-6
 #: ``[D; I]^* Π [D; I]`` counts as zero (the full-axis LMI then needs the
 #: equality form) below this, relative to ``max(1, ||Π||)``: it is exactly zero
 #: in the cases it is meant for (D = 0 with a positive-real Π), rounding aside.
-LOSSLESS_RTOL = 1e-12
+#: (Not :data:`~hinfblocks.synthesis.lmi.passivity.LOSSLESS_PORT_RTOL`, which
+#: judges a whole frequency response, not one matrix.)
+SUPPLY_AT_INFINITY_RTOL = 1e-12
 
+#: The equality ``PB + M_xw = 0`` of the full-axis equality form counts as met
+#: after the least-norm repair below this, relative to the data's size: the
+#: repair is exact up to rounding (~1e-15).
+EQUALITY_RESIDUAL_RTOL = 1e-12
 
-# --------------------------------------------------------------------------------------
-# cvxpy building blocks shared with the synthesis LMIs
-# --------------------------------------------------------------------------------------
-def hermitian_variable(n: int, complex_: bool, name: str):
-    """``(re, im)``: a symmetric variable and, if complex, a skew-symmetric one (else None)."""
-    re = cp.Variable((n, n), symmetric=True, name=f"{name}_re")
-    if not complex_ or n < 2:
-        return re, (cp.Constant(np.zeros((n, n))) if complex_ else None)
-    rows, cols = np.triu_indices(n, 1)
-    v = cp.Variable(rows.size, name=f"{name}_im")
-    basis = np.zeros((n * n, rows.size))
-    for k, (i, j) in enumerate(zip(rows, cols, strict=True)):
-        basis[i * n + j, k] = 1.0
-        basis[j * n + i, k] = -1.0
-    return re, cp.reshape(basis @ v, (n, n), order="C")
+#: A balancing transformation with a condition number above this is not used
+#: (the LMI is solved in the given coordinates): its inverse would lose the
+#: digits the balancing was meant to save.
+BALANCING_CONDITION_LIMIT = 1e12
 
+#: The certificate of :func:`smallest_bound` is re-checked at this relative
+#: distance above the minimized γ: the minimizer sits on the boundary of the
+#: LMI set, so its own level is feasible only to solver accuracy.
+SMALLEST_BOUND_SLACK = 1e-9
 
-def embed(re, im):
-    """The real form ``[re -im; im re]`` of the Hermitian matrix ``re + j im`` (``im`` None: re)."""
-    if im is None:
-        return re
-    return cp.bmat([[re, -im], [im, re]])
-
-
-def _add(a, b):
-    if a is None:
-        return b
-    return a if b is None else a + b
-
-
-def _quadratic_form(AB, E, X, c11, alpha_AB, beta_AB, c22, constraints):
-    """``(re, im)`` of :math:`F^*(C\\otimes X)F` for a Hermitian 2 x 2 :math:`C`.
-
-    :math:`C = [c_{11}\\ c_{12}; \\bar c_{12}\\ c_{22}]`, :math:`c_{12} = \\alpha + j\\beta`.
-
-    :math:`F = [AB; E]`, ``X = (Xr, Xi)`` Hermitian, ``alpha_AB``/``beta_AB`` the
-    expressions :math:`\\alpha AB`, :math:`\\beta AB` (None when zero). With
-    real ``AB, E``:
-
-    .. math::
-
-        \\Re = c_{11}AB^TX_rAB + \\alpha(AB^TX_rE + E^TX_rAB) - \\beta(AB^TX_iE - E^TX_iAB)
-               + c_{22}E^TX_rE,
-
-        \\Im = c_{11}AB^TX_iAB + \\beta(AB^TX_rE - E^TX_rAB) + \\alpha(AB^TX_iE + E^TX_iAB)
-               + c_{22}E^TX_iE.
-
-    :math:`AB^TXAB` goes through an auxiliary ``V = X AB`` (an equality in
-    ``constraints``) so that the problem stays DPP.
-    """
-    Xr, Xi = X
-    n, k = AB.shape
-    re = im = None
-    if c11:
-        Vr = cp.Variable((n, k))
-        constraints.append(Vr == Xr @ AB)
-        re = c11 * (AB.T @ Vr)
-        if Xi is not None:
-            Vi = cp.Variable((n, k))
-            constraints.append(Vi == Xi @ AB)
-            im = c11 * (AB.T @ Vi)
-    if alpha_AB is not None:
-        re = _add(re, alpha_AB.T @ Xr @ E + E.T @ Xr @ alpha_AB)
-        if Xi is not None:
-            im = _add(im, alpha_AB.T @ Xi @ E + E.T @ Xi @ alpha_AB)
-    if beta_AB is not None:
-        im = _add(im, beta_AB.T @ Xr @ E - E.T @ Xr @ beta_AB)
-        if Xi is not None:
-            re = _add(re, -(beta_AB.T @ Xi @ E - E.T @ Xi @ beta_AB))
-    if not (isinstance(c22, (int, float)) and c22 == 0):
-        re = _add(re, c22 * (E.T @ Xr @ E))
-        if Xi is not None:
-            im = _add(im, c22 * (E.T @ Xi @ E))
-    if im is None and Xi is not None:
-        im = 0 * (E.T @ Xi @ E)
-    return re, im
-
-
-def kyp_form(AB, E, P, Q, rp: RangeParameters, constraints: list):
-    """``(re, im)`` of :math:`F^*(\\Phi\\otimes P + \\Psi\\otimes Q)F` with :math:`F = [AB; E]`.
-
-    ``AB`` is a Parameter (``[A B]``), ``E = [I 0]`` a constant; Φ and Ψ come
-    from ``rp`` (call ``rp.refresh()`` after setting ``AB``). ``im`` is None
-    for a real LMI.
-    """
-    phi_AB = AB if rp.phi12 else None
-    re, im = _quadratic_form(AB, E, P, rp.phi11, phi_AB, None, rp.phi22, constraints)
-    if Q is None:
-        return re, im
-    q_re, q_im = _quadratic_form(AB, E, Q, rp.psi11, rp.scaled(AB, "alpha"),
-                                 rp.scaled(AB, "beta"), rp.psi22, constraints)
-    return re + q_re, _add(im, q_im)
-
-
-def _kron_block(X, c11, alpha, beta, c22):
-    """``(re, im)`` of :math:`C \\otimes X`, :math:`C = [c_{11}\\ c_{12}; \\bar c_{12}\\ c_{22}]`.
-    """
-    Xr, Xi = X
-    n = Xr.shape[0]
-    zero = np.zeros((n, n))
-
-    def term(c, M):
-        if isinstance(c, (int, float)) and c == 0:
-            return zero
-        return c * M
-
-    re = cp.bmat([[term(c11, Xr), term(alpha, Xr) - (term(beta, Xi) if Xi is not None else 0)],
-                  [term(alpha, Xr) + (term(beta, Xi) if Xi is not None else 0), term(c22, Xr)]])
-    im = None
-    if Xi is not None or not (isinstance(beta, (int, float)) and beta == 0):
-        Xi_ = Xi if Xi is not None else cp.Constant(zero)
-        im = cp.bmat([[term(c11, Xi_), term(alpha, Xi_) + term(beta, Xr)],
-                      [term(alpha, Xi_) - term(beta, Xr), term(c22, Xi_)]])
-    return re, im
-
-
-def xi_form(P, Q, rp: RangeParameters):
-    """``(re, im)`` of :math:`\\Phi\\otimes P + \\Psi\\otimes Q` (2n x 2n), for the FI LMI."""
-    re, im = _kron_block(P, rp.phi11, rp.phi12, 0.0, rp.phi22)
-    if Q is None:
-        return re, im
-    q_re, q_im = _kron_block(Q, rp.psi11, rp.alpha, rp.beta, rp.psi22)
-    return re + q_re, _add(im, q_im)
-
-
-def q_positive(Q, margin: float = STRICT_MARGIN):
-    """``Q > 0`` for a Hermitian ``(Qr, Qi)``."""
-    Qr, Qi = Q
-    M = embed(Qr, Qi)
-    return (M + M.T) / 2 >> margin * np.eye(M.shape[0])
-
-
-def hermitian_value(pair) -> np.ndarray:
-    re, im = pair
-    return re.value + (0 if im is None else 1j * np.asarray(im.value))
+#: Compiled problems kept per cache: one per (range kind, domain, sizes) in use.
+INEQUALITY_CACHE_SIZE = 64
+EQUALITY_CACHE_SIZE = 16
 
 
 # --------------------------------------------------------------------------------------
@@ -232,44 +128,40 @@ def positive_real_supply(m: int) -> np.ndarray:
     return np.block([[np.zeros((m, m)), -np.eye(m)], [-np.eye(m), np.zeros((m, m))]])
 
 
-def is_stable_in(system: StateSpace, rng: FrequencyRange) -> bool:
-    """Stability in the range's domain: Re λ < -margin, or |λ| < 1 - margin (discrete)."""
-    if not rng.discrete:
-        return system.is_stable()
-    poles = system.poles()
-    return bool(np.all(np.abs(poles) < 1.0 - STABILITY_MARGIN))
+def in_range_domain(system: StateSpace, rng: FrequencyRange) -> tuple[StateSpace, FrequencyRange]:
+    """``(system, rng)`` in one domain; the system's sample time is the source of truth.
+
+    A discrete system (``dt`` set) with a continuous range gets the range
+    sampled at its ``dt`` (the band stays in rad/s); a system without ``dt``
+    given with a discrete range is read as that discrete system (its matrices
+    are :math:`x_{k+1} = Ax_k + Bu_k`).
+
+    Raises
+    ------
+    ValueError
+        When both carry a sample time and they differ.
+    """
+    if system.discrete and not rng.discrete:
+        return system, rng.sampled(system.dt)
+    if rng.discrete and not system.discrete:
+        return system.with_sample_time(rng.sample_time), rng
+    if system.discrete and system.dt != rng.sample_time:
+        raise ValueError(f"the system's sample time {system.dt} s differs from the range's "
+                         f"{rng.sample_time} s")
+    return system, rng
 
 
 def range_peak(system: StateSpace, rng: FrequencyRange) -> PeakGain:
     """The level-set peak of :math:`\\sigma_{\\max}(G(\\lambda))` on the range (frequency in rad/s).
     """
-    if not rng.discrete:
-        return peak_gain(system, rng.band)
-    peak = discrete_peak_gain(system.A, system.B, system.C, system.D, rng.normalized_band)
-    return PeakGain(peak.value, peak.upper, peak.frequency / rng.sample_time)
-
-
-def discrete_frequency_response(system: StateSpace, omega, sample_time: float) -> np.ndarray:
-    """:math:`G(e^{j\\omega T})` for each ω (rad/s); shape ``(len(omega), p, m)``."""
-    omega = np.atleast_1d(np.asarray(omega, float))
-    if not system.n_states:
-        return np.broadcast_to(system.D.astype(complex), (omega.size, *system.D.shape)).copy()
-    z = np.exp(1j * omega * sample_time)
-    eye = np.eye(system.n_states)
-    M = z[:, None, None] * eye - system.A
-    X = np.linalg.solve(M, np.broadcast_to(system.B, (omega.size, *system.B.shape)))
-    return system.C @ X + system.D
+    system, rng = in_range_domain(system, rng)
+    return peak_gain(system, rng.band)
 
 
 def range_grid_peak(system: StateSpace, rng: FrequencyRange, points: int = 4000) -> float:
     """The largest :math:`\\sigma_{\\max}` on a dense grid over the range (an independent check)."""
-    if not rng.discrete:
-        return grid_peak(system, rng.band, points)
-    lo, hi = rng.band
-    omega = np.unique(np.concatenate([np.linspace(lo, hi, points // 2),
-                                      np.geomspace(max(lo, 1e-4), hi, points // 2)]))
-    response = discrete_frequency_response(system, omega, rng.sample_time)
-    return float(np.linalg.svd(response, compute_uv=False)[:, 0].max())
+    system, rng = in_range_domain(system, rng)
+    return grid_peak(system, rng.band, points)
 
 
 # --------------------------------------------------------------------------------------
@@ -349,7 +241,8 @@ class GkypCertificate:
         if self.realization is not None:
             T = self.realization
             T_left = np.linalg.pinv(T)
-            system = StateSpace(T_left @ system.A @ T, T_left @ system.B, system.C @ T, system.D)
+            system = StateSpace(T_left @ system.A @ T, T_left @ system.B, system.C @ T, system.D,
+                                system.dt)
         return system, rng
 
 
@@ -406,45 +299,32 @@ def reciprocal_scale(system: StateSpace, rng: FrequencyRange) -> float:
     return float(moduli.max() * moduli.min())
 
 
-def _balancing(system: StateSpace, discrete: bool) -> np.ndarray:
-    """Balancing coordinates; a discrete system is balanced through its bilinear equivalent.
-
-    The map of :func:`~hinfblocks.synthesis.norms.bilinear_equivalent` (with its
-    :math:`\\sqrt 2` scaling) keeps both Gramians and commutes with state
-    transformations, so a ``T`` balancing the equivalent balances the discrete system.
-    """
-    if discrete:
-        return balanced_coordinates(bilinear_equivalent(system.A, system.B, system.C, system.D))
-    return balanced_coordinates(system)
-
-
-def well_conditioned(system: StateSpace, discrete: bool = False
-                     ) -> tuple[StateSpace, np.ndarray | None]:
+def well_conditioned(system: StateSpace) -> tuple[StateSpace, np.ndarray | None]:
     """The system in balanced coordinates when it is stable and minimal, else as given.
 
     Returns ``(system, T)`` with ``x = T x_balanced`` (``T`` None when unchanged;
     ``n x r`` when only the minimal part, of order r, is kept).
     The LMI of a lightly damped or widely spread closed loop is far better
-    conditioned in these coordinates (the same input-output map).
+    conditioned in these coordinates (the same input-output map); a discrete
+    system is balanced through its bilinear equivalent
+    (:func:`~hinfblocks.synthesis.systems.lti.balanced_coordinates`).
     """
-    stable = (bool(np.all(np.abs(system.poles()) < 1 - STABILITY_MARGIN)) if discrete
-              else system.is_stable())
-    if not stable:
+    if not system.is_stable():
         return system, None
     basis = np.eye(system.n_states)
     try:
-        T = _balancing(system, discrete)
+        T = balanced_coordinates(system)
     except (np.linalg.LinAlgError, ValueError):
         # Not minimal: balance the minimal part (the same input-output map).
         minimal, basis, _ = movable_part(system.A, system.B, system.C)
         if minimal.n_states == 0:
             return system, None
-        system = StateSpace(minimal.A, minimal.B, minimal.C, system.D)
+        system = StateSpace(minimal.A, minimal.B, minimal.C, system.D, system.dt)
         try:
-            T = _balancing(system, discrete)
+            T = balanced_coordinates(system)
         except (np.linalg.LinAlgError, ValueError):
             return system, basis
-    if not np.all(np.isfinite(T)) or np.linalg.cond(T) > 1e12:
+    if not np.all(np.isfinite(T)) or np.linalg.cond(T) > BALANCING_CONDITION_LIMIT:
         return system, basis
     return system.similarity(T), basis @ T
 
@@ -504,7 +384,7 @@ class _InequalityProblem:
         constraints = []
         re, im = kyp_form(self.AB, E, self.P, self.Q, self.rp, constraints)
         re = re + self.M_re
-        im = _add(im, self.M_im)
+        im = add_terms(im, self.M_im)
         self.t = cp.Variable(nonneg=True, name="t") if minimize else 1.0
         if r:
             re = cp.bmat([[re, self.L.T], [self.L, -self.t * np.eye(r)]])
@@ -527,10 +407,9 @@ class _InequalityProblem:
         self.rp.set(rng)
 
 
-@functools.lru_cache(maxsize=64)
-def _inequality_problem(key: tuple, n: int, m: int, r: int, complex_supply: bool,
-                        minimize: bool) -> _InequalityProblem:
-    return _InequalityProblem(key, n, m, r, complex_supply, minimize)
+#: ``_inequality_problem(key, n, m, r, complex_supply, minimize)``: compiled once per shape,
+#: rebuilt after a solver fault.
+_inequality_problem = CompiledCache(_InequalityProblem, INEQUALITY_CACHE_SIZE)
 
 
 class _EqualityFormProblem:
@@ -557,9 +436,8 @@ class _EqualityFormProblem:
         ])
 
 
-@functools.lru_cache(maxsize=16)
-def _equality_form_problem(n: int, m: int) -> _EqualityFormProblem:
-    return _EqualityFormProblem(n, m)
+#: ``_equality_form_problem(n, m)``: compiled once per shape, rebuilt after a solver fault.
+_equality_form_problem = CompiledCache(_EqualityFormProblem, EQUALITY_CACHE_SIZE)
 
 
 def _symmetric_solution(B: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -585,7 +463,8 @@ def _equality_form_certificate(system: StateSpace, rng: FrequencyRange, supply: 
     problem = _equality_form_problem(n, m)
     problem.A.value, problem.B.value = A, B
     problem.M_xx.value, problem.M_xw.value = (M_xx + M_xx.T) / 2, M_xw
-    status = solve(problem.problem, stats)
+    status = solve(problem.problem, stats,
+                   what=f"the KYP equality-form LMI on the {rng.describe()}")
     if status == FAILED or problem.P.value is None:
         return status, None
     P = problem.P.value
@@ -596,7 +475,7 @@ def _equality_form_certificate(system: StateSpace, rng: FrequencyRange, supply: 
     scale = max(1.0, float(np.abs(M_xw).max()), float(np.abs(P).max()) * float(np.abs(B).max()))
     block = A.T @ P + P @ A + M_xx
     lmi_max = float(np.linalg.eigvalsh((block + block.T) / 2).max())
-    if residual > 1e-12 * scale or not lmi_max < -CERTIFICATE_MARGIN:
+    if residual > EQUALITY_RESIDUAL_RTOL * scale or not lmi_max < -CERTIFICATE_MARGIN:
         return status, None
     return status, GkypCertificate(rng, np.nan, P, None, lmi_max, np.inf, realization, None,
                                    np.asarray(supply))
@@ -616,13 +495,14 @@ def _lossless_at_infinity(system: StateSpace, supply: np.ndarray) -> bool:
     m = D.shape[1]
     G = np.vstack([D, np.eye(m)])
     block = G.conj().T @ supply @ G
-    return bool(np.abs(block).max() <= LOSSLESS_RTOL * max(1.0, float(np.abs(supply).max())))
+    scale = max(1.0, float(np.abs(supply).max()))
+    return bool(np.abs(block).max() <= SUPPLY_AT_INFINITY_RTOL * scale)
 
 
 def _solve(system: StateSpace, rng: FrequencyRange, supply: np.ndarray | None, bound,
            stats: SolverStats | None) -> tuple[str, GkypCertificate | None]:
     """One GKYP feasibility SDP in balanced coordinates, re-checked in NumPy."""
-    balanced, T = well_conditioned(system, rng.discrete)
+    balanced, T = well_conditioned(system)
     rho = supply if supply is not None else gain_supply(bound, system.n_outputs, system.n_inputs)
     if (supply is not None and rng.kind == "full" and not rng.discrete
             and _lossless_at_infinity(balanced, rho)):
@@ -632,7 +512,9 @@ def _solve(system: StateSpace, rng: FrequencyRange, supply: np.ndarray | None, b
     problem = _inequality_problem((rng.kind, rng.discrete), balanced.n_states, system.n_inputs,
                                   L.shape[0], complex_supply, False)
     problem.set(balanced, rng, L, M)
-    status = solve(problem.problem, stats)
+    what = (f"the GKYP LMI for the gain bound {bound:.9g}" if supply is None
+            else "the GKYP LMI for a supply rate") + f" on the {rng.describe()}"
+    status = solve(problem.problem, stats, what=what)
     if status == FAILED or problem.P[0].value is None:
         return status, None
     P = hermitian_value(problem.P)
@@ -695,11 +577,18 @@ def certify_inequality(system: StateSpace, rng: FrequencyRange, supply: np.ndarr
     :class:`_EqualityFormProblem` (the certificate then proves the inequality
     at every finite frequency, with equality at infinity). The caller
     cross-checks the verdict against the frequency response (e.g.
-    :func:`~hinfblocks.synthesis.passivity.certify_passivity`).
+    :func:`~hinfblocks.synthesis.passivity.certify_passivity`). The domain is
+    the system's (:func:`in_range_domain`).
 
     Returns ``(certificate or None, solver status)``.
+
+    Raises
+    ------
+    SolverFault
+        When every solver raised on an LMI (see :func:`~hinfblocks.synthesis.lmi.sdp.solve`).
     """
     _check_system(system, rng)
+    system, rng = in_range_domain(system, rng)
     supply = np.asarray(supply)
     split_supply(system, supply)  # validates the shape and symmetry
     return _solve_with_retry(system, rng, supply, None, stats)[::-1]
@@ -708,6 +597,13 @@ def certify_inequality(system: StateSpace, rng: FrequencyRange, supply: np.ndarr
 @dataclass(frozen=True)
 class GkypAnalysis:
     """The outcome of a GKYP gain analysis, with its independent cross-checks.
+
+    ``certified`` is a statement about the frequency response on the range
+    only: the finite-frequency LMI does not imply stability. ``stable`` says
+    whether the system is stable (:func:`~hinfblocks.synthesis.systems.lti.is_stable`);
+    for an unstable system a certified bound is **not** a bound on any
+    signal gain (e.g. ``certify(1/(s - 1), full, 10)`` certifies
+    :math:`|G(j\\omega)| < 10` and reports ``stable`` False).
 
     Attributes
     ----------
@@ -723,6 +619,8 @@ class GkypAnalysis:
         The solver classification (see :mod:`hinfblocks.synthesis.sdp`).
     reason : str
         Why certification failed ("" when certified).
+    stable : bool
+        Every pole inside the stability region (continuous: Re < 0; discrete: abs < 1).
     """
 
     certified: bool
@@ -732,58 +630,77 @@ class GkypAnalysis:
     grid_peak: float
     status: str
     reason: str
+    stable: bool = True
+
+
+def _failure_reason(peak: PeakGain, bound: float, status: str) -> str:
+    if peak.value >= bound:
+        return f"the band peak {peak.value:.6g} is not below the bound {bound:.6g}"
+    return (f"the LMI solver found no certificate ({status}) although the band peak "
+            f"{peak.value:.6g} is below the bound {bound:.6g}: the bound is within the "
+            "strictness margin of the peak or the realization is ill-conditioned")
 
 
 def certify(system: StateSpace, rng: FrequencyRange, bound: float,
             stats: SolverStats | None = None) -> GkypAnalysis:
     """Certify :math:`\\sigma_{\\max}(G(\\lambda)) < \\gamma` on ``rng`` by the GKYP LMI.
 
-    ``rng`` may be discrete (``system`` is then the discrete-time
-    :math:`x_{k+1} = Ax_k + Bu_k`). The LMI is solved in balanced coordinates
-    when the system is stable and minimal (:func:`well_conditioned`; the
-    certificate records ``T``). When that finds no certificate although the
+    A discrete system (``dt`` set, or a discrete ``rng``) is analysed on the
+    unit circle (:func:`in_range_domain`). The LMI is solved in balanced
+    coordinates when the system is stable and minimal (:func:`well_conditioned`;
+    the certificate records ``T``). When that finds no certificate although the
     peak is below the bound, and a continuous system is stable, the LMI is
     solved once more for :math:`G(c/s)` on the mapped range
-    (:func:`reciprocal_system`; the certificate records ``c``): the same
-    frequency-domain inequality, in variables that stay well scaled when the
-    loop has modes far faster than a low band (a refined SOF loop can have a
-    pole 300x faster than the band it shapes). The answer is cross-checked:
+    (:func:`reciprocal_system`; the certificate records ``c``), in variables
+    that stay well scaled for modes far faster than a low band. The answer is cross-checked:
     a NumPy certificate for a bound below the level-set peak is a
     contradiction and raises :class:`VerificationError`. A peak below the
     bound without a certificate is reported (``certified`` False, ``reason``
-    says so), never hidden.
+    says so), never hidden; so is a solver that raised (a panic included).
+    The result's ``stable`` says whether the bound concerns a stable system.
 
     Raises
     ------
     ValueError
         For a non-positive or non-finite ``bound``.
+
+    Examples
+    --------
+    >>> from hinfblocks.synthesis.systems.lti import transfer_function_to_state_space
+    >>> lag = transfer_function_to_state_space([1.0], [1.0, 1.0])  # peak 1 at DC
+    >>> certify(lag, FrequencyRange.low(1.0), 1.01).certified
+    True
+    >>> unstable = certify(transfer_function_to_state_space([1.0], [1.0, -1.0]),
+    ...                    FrequencyRange.full(), 10.0)
+    >>> unstable.certified, unstable.stable
+    (True, False)
     """
     _check_system(system, rng)
+    system, rng = in_range_domain(system, rng)
     bound = float(bound)
     if not (np.isfinite(bound) and bound > 0):
         raise ValueError(f"bound must be a positive finite gain; got {bound}")
+    stable = system.is_stable()
     try:
         peak = range_peak(system, rng)
     except ValueError as error:
         infinite = PeakGain(np.inf, np.inf, np.nan)
-        return GkypAnalysis(False, bound, None, infinite, np.inf, FAILED, str(error))
+        return GkypAnalysis(False, bound, None, infinite, np.inf, FAILED, str(error), stable)
     grid = range_grid_peak(system, rng)
     attempt = _solve_with_retry if peak.value < bound else _solve
-    status, certificate = attempt(system, rng, None, bound, stats)
+    try:
+        status, certificate = attempt(system, rng, None, bound, stats)
+    except SolverFault as fault:
+        return GkypAnalysis(False, bound, None, peak, grid, FAILED, str(fault), stable)
     if certificate is not None and peak.value > bound * (1 + CONSISTENCY_RTOL):
         raise VerificationError(
             f"GKYP certificate for gain {bound:.6g} on the {rng.describe()} contradicts the "
             f"level-set peak {peak.value:.6g} at {peak.frequency:.6g} rad/s"
         )
     if certificate is not None:
-        return GkypAnalysis(True, bound, certificate, peak, grid, status, "")
-    if peak.value >= bound:
-        reason = f"the band peak {peak.value:.6g} is not below the bound {bound:.6g}"
-    else:
-        reason = (f"the LMI solver found no certificate ({status}) although the band peak "
-                  f"{peak.value:.6g} is below the bound {bound:.6g}: the bound is within the "
-                  "strictness margin of the peak or the realization is ill-conditioned")
-    return GkypAnalysis(False, bound, None, peak, grid, status, reason)
+        return GkypAnalysis(True, bound, certificate, peak, grid, status, "", stable)
+    return GkypAnalysis(False, bound, None, peak, grid, status,
+                        _failure_reason(peak, bound, status), stable)
 
 
 def smallest_bound(system: StateSpace, rng: FrequencyRange,
@@ -792,16 +709,18 @@ def smallest_bound(system: StateSpace, rng: FrequencyRange,
 
     Returns ``(gamma, certificate)``; for an exact solver ``gamma`` equals the
     band peak (the lemma is lossless). Raises :class:`VerificationError` if the
-    solver fails.
+    solver fails (:class:`~hinfblocks.synthesis.lmi.sdp.SolverFault` if it raised).
     """
     _check_system(system, rng)
+    system, rng = in_range_domain(system, rng)
     reference = range_peak(system, rng).value
     reference = reference if reference > 0 else 1.0
     L, M = split_supply(system, gain_supply(reference, system.n_outputs, system.n_inputs))
     problem = _inequality_problem((rng.kind, rng.discrete), system.n_states, system.n_inputs,
                                   L.shape[0], False, True)
     problem.set(system, rng, L, M.real)
-    status = solve(problem.problem, stats)
+    status = solve(problem.problem, stats,
+                   what=f"the GKYP bound minimization on the {rng.describe()}")
     if status == FAILED or problem.t.value is None:
         raise VerificationError(
             f"the GKYP bound minimization on the {rng.describe()} failed ({problem.problem.status})"
@@ -809,4 +728,5 @@ def smallest_bound(system: StateSpace, rng: FrequencyRange,
     gamma = reference * float(np.sqrt(problem.t.value))
     P = hermitian_value(problem.P)
     Q = hermitian_value(problem.Q) if problem.Q is not None else None
-    return gamma, check_certificate(system, rng, gamma * (1 + 1e-9), P, Q, margin=0.0)
+    return gamma, check_certificate(system, rng, gamma * (1 + SMALLEST_BOUND_SLACK), P, Q,
+                                    margin=0.0)

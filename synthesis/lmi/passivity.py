@@ -26,8 +26,26 @@ import numpy as np
 
 from ..errors import VerificationError
 from ..systems.lti import StateSpace
+from ..systems.norms import frequency_grid
 from .gkyp import FrequencyRange, certify_inequality, positive_real_supply
 from .sdp import FAILED
+
+__all__ = [
+    "PassivityCheck", "PassivityAnalysis", "velocity_impedance_remainder", "check_passivity",
+    "certify_passivity", "LOSSLESS_PORT_RTOL", "GRID_CONSISTENCY_RTOL", "PASSIVITY_GRID_ATOL",
+]
+
+#: Re Ẑ(jω) counts as non-negative on the grid above minus this (N·m·s/rad):
+#: it is exactly zero for a perfect spring, rounding leaves ~1e-16 x |Z|/ω.
+PASSIVITY_GRID_ATOL = 1e-12
+
+#: Points of the grid of :func:`check_passivity` (log-spaced over the band).
+PASSIVITY_GRID_POINTS = 6000
+
+#: The lossless test looks at Ẑ0 over this many decades on either side of the
+#: fastest pole modulus, on :data:`LOSSLESS_GRID_POINTS` points.
+LOSSLESS_GRID_DECADES = 4
+LOSSLESS_GRID_POINTS = 2000
 
 
 @dataclass(frozen=True)
@@ -69,7 +87,8 @@ def velocity_impedance_remainder(impedance: StateSpace) -> tuple[float, StateSpa
 
 
 def check_passivity(impedance: StateSpace, band: tuple[float, float] = (0.0, np.inf),
-                    points: int = 6000, tolerance: float = 1e-12) -> PassivityCheck:
+                    points: int = PASSIVITY_GRID_POINTS,
+                    tolerance: float = PASSIVITY_GRID_ATOL) -> PassivityCheck:
     """Dense-grid check that :math:`\\hat Z = Z/s` is positive real on ``band`` (rad/s).
 
     ``tolerance`` (N·m·s/rad) absorbs rounding in Re Ẑ, which is exactly zero
@@ -81,8 +100,7 @@ def check_passivity(impedance: StateSpace, band: tuple[float, float] = (0.0, np.
     if not impedance.is_stable():
         return PassivityCheck(False, -np.inf, np.nan, np.nan, (lo, hi))
     dc, remainder = velocity_impedance_remainder(impedance)
-    top = hi if np.isfinite(hi) else 1e6
-    omega = np.concatenate([[lo], np.geomspace(max(lo, 1e-4), top, points)])
+    omega = frequency_grid((lo, hi), points)
     real = remainder.frequency_response(omega)[:, 0, 0].real
     k = int(np.argmin(real))
     passive = dc >= -tolerance and real[k] >= -tolerance
@@ -93,8 +111,11 @@ def check_passivity(impedance: StateSpace, band: tuple[float, float] = (0.0, np.
 #: :math:`\hat Z = Z(0)/s`) when its peak on a dense grid is below this
 #: fraction of :math:`|Z(0)|/\omega_n` (``ω_n`` the fastest pole modulus):
 #: rounding of a closed loop whose gain cancels the port's dynamics exactly
-#: leaves ~1e-16 relative; any physical damping is orders of magnitude larger.
-LOSSLESS_RTOL = 1e-9
+#: leaves ~1e-16 relative, amplified by the grid's ~1e6 spread of |Ẑ0|; any
+#: physical damping is orders of magnitude larger. (Not
+#: :data:`~hinfblocks.synthesis.lmi.gkyp.SUPPLY_AT_INFINITY_RTOL`, which judges
+#: one exactly computed matrix.)
+LOSSLESS_PORT_RTOL = 1e-9
 
 #: The grid verdict and the certificate disagree when the grid finds
 #: Re Ẑ0 below -GRID_CONSISTENCY_RTOL x max|Ẑ0| on a certified range.
@@ -112,7 +133,7 @@ class PassivityAnalysis:
         on the range proved by a KYP/GKYP certificate re-checked in NumPy, or
         :math:`\\hat Z_0 \\equiv 0` (``lossless``).
     lossless : bool
-        :math:`\\hat Z_0` vanishes (to :data:`LOSSLESS_RTOL`): the port is a pure spring.
+        :math:`\\hat Z_0` vanishes (to :data:`LOSSLESS_PORT_RTOL`): the port is a pure spring.
     dc_stiffness : float
         :math:`Z(0)` in N·m/rad.
     certificate : GkypCertificate or None
@@ -165,10 +186,11 @@ def certify_passivity(impedance: StateSpace, rng=None, stats=None) -> PassivityA
         return PassivityAnalysis(False, False, np.nan, None, grid, rng, FAILED,
                                  "the port's impedance is unstable")
     dc, remainder = velocity_impedance_remainder(impedance)
-    scale_frequency = max(float(np.abs(impedance.poles()).max()), 1e-12)
-    omega = np.geomspace(1e-4 * scale_frequency, 1e4 * scale_frequency, 2000)
+    scale_frequency = max(float(np.abs(impedance.poles()).max()), np.finfo(float).tiny)
+    spread = 10.0**LOSSLESS_GRID_DECADES
+    omega = np.geomspace(scale_frequency / spread, scale_frequency * spread, LOSSLESS_GRID_POINTS)
     size = float(np.abs(remainder.frequency_response(omega)).max())
-    lossless = size <= LOSSLESS_RTOL * max(abs(dc), 1e-300) / scale_frequency
+    lossless = size <= LOSSLESS_PORT_RTOL * max(abs(dc), np.finfo(float).tiny) / scale_frequency
     if dc < 0:
         return PassivityAnalysis(False, lossless, dc, None, grid, rng, FAILED,
                                  f"Z(0) = {dc:.6g} N·m/rad < 0: the port pushes away at rest")

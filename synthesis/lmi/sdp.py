@@ -18,18 +18,40 @@ the solve that succeeded, and :class:`SdpFailure` (a
 :class:`~hinfblocks.synthesis.errors.SynthesisError`) saying what was tried
 when none did. Its classification is that of :func:`solve`; its results too
 are used only after the caller's check.
+
+Every solver call is contained: an exception from a solve is a
+:data:`FAILED` attempt and the next solver of the policy is tried. cvxpy's
+``SolverError`` is the solver's own report of a numerical failure; anything
+else (another ``Exception``, or a Rust panic of Clarabel,
+``pyo3_runtime.PanicException``, which derives from ``BaseException`` only) is
+a *fault*: the problem is marked (:func:`faulted`; a :class:`CompiledCache`
+rebuilds it on its next use), and when every solver tried faulted,
+:class:`SolverFault` (a :class:`~hinfblocks.synthesis.errors.SynthesisError`)
+names the problem and what was tried. ``KeyboardInterrupt`` and
+``SystemExit`` are never caught. A solver object a panic left behind is never
+reused (the next solve of that problem starts cold; see :data:`WARM_START`).
 """
 
 from __future__ import annotations
 
 import time
 import warnings
+import weakref
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np
 
-from ..errors import SynthesisError
+from ..errors import SolverFault, SynthesisError
+
+__all__ = [
+    "SOLVER_TOLERANCE", "STRICT_MARGIN", "SOLVER_MAX_ITERATIONS", "SCS_TOLERANCE",
+    "SCS_MAX_ITERATIONS", "TOLERANCE_LADDER", "SOLVED", "INACCURATE", "FAILED",
+    "SolverStats", "SolveRecord", "SdpFailure", "SolverFault", "CompiledCache",
+    "negative_definite", "positive_definite", "clarabel_options", "faulted", "describe",
+    "solve", "solve_or_raise",
+]
 
 #: Clarabel's primal/dual feasibility and duality-gap tolerances (absolute and
 #: relative). The LMIs are scaled so that their fixed blocks are O(1) (Π
@@ -38,8 +60,8 @@ SOLVER_TOLERANCE = 1e-8
 #: Strictness margin of every LMI ``M < 0`` (as ``M << -STRICT_MARGIN I``):
 #: 100 x the feasibility tolerance, so solver residuals cannot flip a sign.
 STRICT_MARGIN = 100 * SOLVER_TOLERANCE
-#: Interior-point iteration limit; problems here converge in 10-40 iterations.
-MAX_ITERATIONS = 200
+#: Clarabel's interior-point iteration limit; problems here converge in 10-40 iterations.
+SOLVER_MAX_ITERATIONS = 200
 #: SCS (fall-back) tolerance: first-order, so looser; its answers are only ever
 #: accepted after the caller's a-posteriori check.
 SCS_TOLERANCE = 1e-7
@@ -120,30 +142,99 @@ def positive_definite(M, margin: float = STRICT_MARGIN):
 def clarabel_options(tolerance: float = SOLVER_TOLERANCE) -> dict:
     """Clarabel's settings for ``problem.solve``: feasibility and gap tolerances, max_iter."""
     return dict(tol_feas=tolerance, tol_gap_abs=tolerance, tol_gap_rel=tolerance,
-                max_iter=MAX_ITERATIONS)
+                max_iter=SOLVER_MAX_ITERATIONS)
 
 
-def _run(problem: cp.Problem, solver: str, **options) -> tuple[str, float, float, str | None]:
-    """One solve: ``(classification, solver time, wall time, cvxpy status or None on an error)``."""
+#: Whether a re-solve of a compiled problem reuses the solver object of its previous solve
+#: (cvxpy's ``warm_start``; Clarabel then updates its data in place). Never after a fault:
+#: the object a panic left behind panics again ("Option::unwrap() on None"). Reuse makes an
+#: answer depend on what the same problem solved before (measured: 1.4e-10 relative on a
+#: GKYP bound; the two-step heuristic, which iterates, amplifies it: its SEA gains of
+#: ``hinfblocks reproduce`` move by up to 80 % with cold solves). Kept True so that the
+#: published reproduction numbers stay as they are; False gives "same problem, same
+#: process, same answer" (tests/synthesis/lmi/test_solver_faults.py shows both).
+WARM_START = True
+
+#: Exceptions a solve never swallows: the user's interrupt and an explicit exit.
+_NOT_CONTAINED = (KeyboardInterrupt, SystemExit)
+
+#: The solvers whose last solve of a problem raised (weakly keyed: a dropped problem leaves).
+_FAULTED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def faulted(problem: cp.Problem) -> bool:
+    """True when a solver's last solve of ``problem`` raised (a :class:`CompiledCache` rebuilds
+    it; that solver's next solve of it starts cold)."""
+    return bool(_FAULTED.get(problem))
+
+
+def describe(problem: cp.Problem) -> str:
+    """A default name for a problem in messages: its size."""
+    size = sum(int(np.prod(v.shape)) for v in problem.variables())
+    return f"an SDP with {size} scalar variables and {len(problem.constraints)} constraints"
+
+
+@dataclass(frozen=True)
+class _Attempt:
+    """One solve: classification, times (s), cvxpy status, and the error if it raised.
+
+    ``fault`` is True when the solve raised something other than cvxpy's
+    ``SolverError`` (the solver's own report of a numerical failure).
+    """
+
+    status: str
+    solver_time: float
+    wall_time: float
+    raw_status: str | None
+    error: str | None = None
+    fault: bool = False
+
+
+def _error_text(solver: str, error: BaseException) -> str:
+    lines = str(error).strip().splitlines()
+    return f"{solver}: {type(error).__name__}: {lines[0] if lines else '(no message)'}"
+
+
+def _run(problem: cp.Problem, solver: str, cold: bool = False, **options) -> _Attempt:
+    """One solve, contained: an exception (a panic too) is a :data:`FAILED` attempt.
+
+    ``cold``: build a new solver object even when :data:`WARM_START` would reuse one.
+    """
     start = time.perf_counter()
     try:
         with warnings.catch_warnings():
             # cvxpy warns about inaccurate solutions; the status is classified below instead.
             warnings.simplefilter("ignore", UserWarning)
-            problem.solve(solver=solver, **options)
-    except cp.error.SolverError:
-        return FAILED, 0.0, time.perf_counter() - start, None
+            warm = WARM_START and not cold and solver not in _FAULTED.get(problem, ())
+            problem.solve(solver=solver, warm_start=warm, **options)
+    except _NOT_CONTAINED:
+        raise
+    except cp.error.SolverError as error:
+        return _Attempt(FAILED, 0.0, time.perf_counter() - start, None,
+                        _error_text(solver, error))
+    except BaseException as error:  # noqa: B036 - Clarabel's panics derive from BaseException
+        _FAULTED.setdefault(problem, set()).add(solver)
+        return _Attempt(FAILED, 0.0, time.perf_counter() - start, None,
+                        _error_text(solver, error), fault=True)
     wall = time.perf_counter() - start
-    stats = problem.solver_stats
-    solver_time = float(stats.solve_time) if stats is not None and stats.solve_time else 0.0
-    if problem.status == cp.OPTIMAL:
-        return SOLVED, solver_time, wall, problem.status
-    if problem.status == cp.OPTIMAL_INACCURATE:
-        return INACCURATE, solver_time, wall, problem.status
-    return FAILED, solver_time, wall, problem.status
+    _FAULTED.get(problem, set()).discard(solver)
+    info = problem.solver_stats
+    solver_time = float(info.solve_time) if info is not None and info.solve_time else 0.0
+    status = problem.status
+    if status == cp.OPTIMAL:
+        return _Attempt(SOLVED, solver_time, wall, status)
+    if status == cp.OPTIMAL_INACCURATE:
+        return _Attempt(INACCURATE, solver_time, wall, status)
+    return _Attempt(FAILED, solver_time, wall, status if isinstance(status, str) else None)
 
 
-def solve(problem: cp.Problem, stats: SolverStats | None = None, fallback: bool = True) -> str:
+def _record(stats: SolverStats | None, attempt: _Attempt):
+    if stats is not None:
+        stats.record(attempt.status, attempt.solver_time, attempt.wall_time)
+
+
+def solve(problem: cp.Problem, stats: SolverStats | None = None, fallback: bool = True,
+          what: str | None = None, cold: bool = False) -> str:
     """Solve ``problem`` (Clarabel, then SCS if Clarabel errors); return the classification.
 
     Returns one of :data:`SOLVED`, :data:`INACCURATE`, :data:`FAILED`.
@@ -153,25 +244,68 @@ def solve(problem: cp.Problem, stats: SolverStats | None = None, fallback: bool 
     SCS, whose answer is at best :data:`INACCURATE`. ``fallback=False``
     skips SCS: for the heuristic's steps, where a failed step just moves on
     (relaxes γ) and a 5000-iteration SCS run would cost 100x the Clarabel solve.
+    ``cold=True`` starts Clarabel from a new solver object (no reuse of the one an
+    earlier solve of ``problem`` left, whatever :data:`WARM_START`): a sequence of
+    solves whose first is cold gives answers that depend on that sequence alone.
+
+    Raises
+    ------
+    SolverFault
+        When every solver tried raised an exception other than cvxpy's
+        ``SolverError`` (a panic, a crash of the interface); the message
+        names ``what`` (default: the problem's size) and each error.
     """
-    status, solver_time, wall, raw_status = _run(problem, cp.CLARABEL, **clarabel_options())
-    if stats is not None:
-        stats.record(status, solver_time, wall)
+    attempt = _run(problem, cp.CLARABEL, cold, **clarabel_options())
+    _record(stats, attempt)
+    attempts = [attempt]
     # raw_status is None after a solver error: problem.status would still hold the previous
     # solve's status, so only this solve's own status may skip the fall-back.
-    if not fallback or status != FAILED or raw_status in _CERTIFIED_FAILURES:
-        return status
-    retry, solver_time, wall, _ = _run(problem, cp.SCS, eps=SCS_TOLERANCE,
-                                    max_iters=SCS_MAX_ITERATIONS)
-    if stats is not None:
-        stats.fallbacks += 1
-        stats.record(retry, solver_time, wall)
-    return FAILED if retry == FAILED else INACCURATE
+    if fallback and attempt.status == FAILED and attempt.raw_status not in _CERTIFIED_FAILURES:
+        retry = _run(problem, cp.SCS, eps=SCS_TOLERANCE, max_iters=SCS_MAX_ITERATIONS)
+        if stats is not None:
+            stats.fallbacks += 1
+        _record(stats, retry)
+        attempts.append(retry)
+        attempt = _Attempt(FAILED if retry.status == FAILED else INACCURATE, retry.solver_time,
+                           retry.wall_time, retry.raw_status, retry.error)
+    errors = tuple(a.error for a in attempts if a.fault)
+    if len(errors) == len(attempts):
+        raise SolverFault(
+            f"{what or describe(problem)}: every solver failed with an exception "
+            f"({'; '.join(errors)}); tried Clarabel (tol {SOLVER_TOLERANCE:g}, max_iter "
+            f"{SOLVER_MAX_ITERATIONS})" + (f" and SCS (eps {SCS_TOLERANCE:g})" if fallback else ""),
+            errors)
+    return attempt.status
 
 
 #: Statuses that are a solver's certificate, not a breakdown: no fall-back.
 _CERTIFIED_FAILURES = (cp.INFEASIBLE, cp.UNBOUNDED, cp.INFEASIBLE_INACCURATE,
                        cp.UNBOUNDED_INACCURATE)
+
+
+class CompiledCache:
+    """Compiled (DPP) problems by key, least recently used dropped beyond ``maxsize``.
+
+    ``build(*key)`` returns an object whose ``problem`` attribute is the
+    :class:`cvxpy.Problem`; an entry whose last solve raised (:func:`faulted`)
+    is dropped and rebuilt on its next use, so a panic never poisons later calls.
+    """
+
+    def __init__(self, build, maxsize: int):
+        self._build, self._maxsize = build, int(maxsize)
+        self._entries: OrderedDict = OrderedDict()
+
+    def __call__(self, *key):
+        entry = self._entries.pop(key, None)
+        if entry is None or faulted(entry.problem):
+            entry = self._build(*key)
+        self._entries[key] = entry
+        while len(self._entries) > self._maxsize:
+            self._entries.popitem(last=False)
+        return entry
+
+    def __len__(self) -> int:
+        return len(self._entries)
 
 
 @dataclass(frozen=True)
@@ -235,15 +369,15 @@ def solve_or_raise(problem: cp.Problem, what: str, stats: SolverStats | None = N
     """
     outcomes, infeasible = [], False
     for tol in tolerances:
-        status, solver_time, wall, raw = _run(problem, cp.CLARABEL, **clarabel_options(tol))
-        if stats is not None:
-            stats.record(status, solver_time, wall)
-        if status != FAILED:
+        attempt = _run(problem, cp.CLARABEL, **clarabel_options(tol))
+        _record(stats, attempt)
+        if attempt.status != FAILED:
             info = problem.solver_stats
-            return SolveRecord(status, float(problem.value), solver_time, wall,
-                               int(info.num_iters or 0), tol)
+            return SolveRecord(attempt.status, float(problem.value), attempt.solver_time,
+                               attempt.wall_time, int(info.num_iters or 0), tol)
+        raw = attempt.raw_status
         if raw is None:
-            outcomes.append(f"tol {tol:g}: solver failure (numerical error)")
+            outcomes.append(f"tol {tol:g}: solver failure ({attempt.error or 'numerical error'})")
             continue
         outcomes.append(f"tol {tol:g}: status {raw!r}")
         infeasible = infeasible or raw in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
@@ -251,5 +385,5 @@ def solve_or_raise(problem: cp.Problem, what: str, stats: SolverStats | None = N
             break
     raise SdpFailure(
         f"{what}: Clarabel did not solve it ({'; '.join(outcomes)}); tried tol_feas = tol_gap "
-        f"in {list(tolerances)}, max_iter = {MAX_ITERATIONS}, strictness margin {STRICT_MARGIN:g}",
-        infeasible)
+        f"in {list(tolerances)}, max_iter = {SOLVER_MAX_ITERATIONS}, strictness margin "
+        f"{STRICT_MARGIN:g}", infeasible)

@@ -12,6 +12,11 @@ import cvxpy as cp
 import numpy as np
 from scipy.linalg import null_space
 
+__all__ = [
+    "NULL_SPACE_RCOND", "sym", "null_basis", "commutant_mask", "commutant_variable",
+    "spd_power", "max_eigenvalue",
+]
+
 #: A singular value below this fraction of the largest counts as zero when
 #: forming a null-space basis of the plant's control/measurement matrices
 #: (their entries are O(1) after balancing; rounding leaves ~1e-16 relative).

@@ -49,6 +49,23 @@ import scipy.linalg
 from ..systems.lti import as_matrix
 from .linearize import LPVModel, SchedulingParameter, check_parameter_values
 
+__all__ = [
+    "EVALUATION_RTOL",
+    "RANK_RTOL",
+    "ParameterLFT",
+    "affine_coefficients",
+    "affine_lft",
+    "check_lft",
+    "column_factorization",
+    "descriptor_lft",
+    "lft_embed",
+    "lft_inverse",
+    "lft_sum",
+    "lpv_to_lft",
+    "normalize_lft",
+    "reduce_lft",
+]
+
 #: Singular values below this fraction of the largest one count as zero when
 #: ranks are taken (coefficient blocks and reachable subspaces): inputs are
 #: exact up to a few roundings (~1e-15 relative), far below this.

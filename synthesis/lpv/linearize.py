@@ -30,6 +30,15 @@ import numpy as np
 
 from ..systems.lti import StateSpace
 
+__all__ = [
+    "EQUILIBRIUM_TOLERANCE",
+    "LPVModel",
+    "SchedulingParameter",
+    "SymbolicModel",
+    "check_parameter_values",
+    "linearize_family",
+]
+
 #: An equilibrium family must satisfy |f(x_e(p), u_e(p), p)| below this at the
 #: sampled parameter values: exact equilibria give rounding-level residuals
 #: (~1e-15 for states of size ~1); anything above 1e-9 is a wrong family.

@@ -13,7 +13,7 @@ constant scaling :math:`L = \\operatorname{diag}(L_i)`, :math:`L_i \\succ 0` of 
     \\begin{bmatrix} L^{-1/2} & 0 \\\\ 0 & \\gamma^{-1/2} I \\end{bmatrix} \\right\\|_\\infty < 1 .
 
 For a fixed :math:`L`, :math:`\\gamma(L)` is a convex problem: the projected
-LMIs of :mod:`hinfblocks.synthesis.hinf_lmi` in :math:`X, Y, \\gamma` with
+LMIs of :mod:`hinfblocks.synthesis.hinf.projected` in :math:`X, Y, \\gamma` with
 :math:`L` and :math:`J = L^{-1}` fixed (compiled once, :math:`L, J` DPP
 Parameters, each re-solve about 10 ms on the arm). Over :math:`L` it is not
 convex (:math:`L` and :math:`L^{-1}` both appear), so :math:`L` is searched:
@@ -54,10 +54,22 @@ from scipy.optimize import minimize
 from ..errors import SynthesisError, VerificationError
 from ..hinf.projected import DEFAULT_BACKOFF, HinfDesign, ProjectedLmis, finish_lti_design
 from ..hinf.standard_form import StandardForm
-from ..systems.plant import GeneralizedPlant
+from ..results import Design
+from ..systems.plant import GeneralizedPlant, lft_lower
 from .scheduled import ParameterBlocks
 from .synthesis import check_parameter_blocks
 from .verify import FrozenGridCheck, frozen_grid_check
+
+__all__ = [
+    "GRID_ANGLES",
+    "GRID_ANISOTROPIES",
+    "GRID_LOG_SCALES",
+    "RobustLtiDesign",
+    "ScalingSearch",
+    "robust_lti_synthesis",
+    "scaling_from_coordinates",
+    "search_scaling",
+]
 
 #: Log-scales σ of the coarse grid (:math:`L_i = e^{\\sigma} \\cdot` shape):
 #: :math:`10^{-3} \\dots 10^{3}`, one per decade. The plants are balanced, so
@@ -117,9 +129,23 @@ class ScalingSearch:
     time_s: float
 
 
-@dataclass(frozen=True)
-class RobustLtiDesign:
+#: :attr:`Design.method` of a robust LTI design.
+METHOD = "robust LTI H∞ with constant scalings (projected LMIs, search over L)"
+
+
+@dataclass(frozen=True, kw_only=True, repr=False)
+class RobustLtiDesign(Design):
     """A verified robust LTI H∞ design.
+
+    The common fields are those of :class:`~hinfblocks.synthesis.results.Design`:
+    ``controller`` (the LTI :class:`StateSpace` from ``y`` to ``u``, r not used),
+    ``design_level`` (the γ it was built for), ``verified_value`` (the worst
+    frozen-parameter H∞ norm of :attr:`frozen`; the scaled-norm check that certifies
+    the whole range is ``design.verified_value``), ``poles`` (the closed loop's at the
+    **nominal** parameter :math:`p = 0`), ``closed_loop`` (:math:`F_l(P, K)` as a
+    :class:`GeneralizedPlant` that keeps the parameter channel ``(z_r, w_r)``),
+    ``solver_stats`` (every SDP: the whole search over L and the final design) and
+    ``design_time`` (search, final design and verification, s).
 
     Attributes
     ----------
@@ -128,29 +154,22 @@ class RobustLtiDesign:
     gamma_optimal : float
         :math:`\\gamma(L)` at the best scaling found: an upper bound on the
         constant-scaling robust LTI optimum.
-    gamma_design : float
     scaling : ndarray
         The best :math:`L` found on the parameter channel.
     search : ScalingSearch
     frozen : FrozenGridCheck
         Frozen-parameter check of the LTI controller over the range.
     blocks : ParameterBlocks
-    design_time_s : float
-        Search, final design and verification, s.
     """
 
     design: HinfDesign
     gamma_optimal: float
-    gamma_design: float
     scaling: np.ndarray
     search: ScalingSearch
     frozen: FrozenGridCheck
     blocks: ParameterBlocks
-    design_time_s: float
 
-    @property
-    def controller(self):
-        return self.design.controller
+    extra_summary_fields = ("gamma_optimal", "scaling")
 
     def bound_statement(self) -> str:
         """What :attr:`gamma_optimal` is, in one sentence (for reports)."""
@@ -254,12 +273,12 @@ def robust_lti_synthesis(plant: GeneralizedPlant, blocks,
     Parameters
     ----------
     plant, blocks, parameter, performance, measurement, control
-        As for :func:`hinfblocks.synthesis.lft_synthesis.lft_synthesis`.
+        As for :func:`hinfblocks.synthesis.lpv.synthesis.lft_synthesis`.
     backoff : float
         Design γ over :math:`\\gamma(L)` at the best scaling.
     points : int, optional
         Frozen-grid points per parameter (default as in
-        :func:`~hinfblocks.synthesis.lft_verify.frozen_grid_check`).
+        :func:`~hinfblocks.synthesis.lpv.verify.frozen_grid_check`).
     progress : callable, optional
         Receives progress lines of the search (see :func:`search_scaling`).
 
@@ -281,11 +300,17 @@ def robust_lti_synthesis(plant: GeneralizedPlant, blocks,
     optimum = lmis.minimize_gamma("robust LTI: γ at the best scaling found")
     design = finish_lti_design(lmis, form, search.scaling, optimum, backoff, None, start, plant,
                                parameter, performance, measurement, control)
-    frozen = frozen_grid_check(plant, design.controller, design.gamma_design, blocks, points, 1.0,
-                               parameter, performance, measurement, control)
+    frozen = frozen_grid_check(plant, design.controller, design.design_level, blocks, points,
+                               1.0, parameter, performance, measurement, control)
     if not frozen.passed:
         raise VerificationError(
             f"the robust LTI controller fails the frozen-parameter check: {frozen.describe()}"
         )
-    return RobustLtiDesign(design, optimum.gamma, design.gamma_design, search.scaling, search,
-                           frozen, blocks, time.perf_counter() - start)
+    closed = lft_lower(plant, design.controller, measurement, control)
+    return RobustLtiDesign(
+        controller=design.controller, method=METHOD, design_level=design.design_level,
+        verified_value=frozen.worst_norm, certified=True, stable=True, poles=closed.system.poles(),
+        solver_stats=lmis.stats, design_time=time.perf_counter() - start, closed_loop=closed,
+        notes=("gamma_optimal is an upper bound: the search over L is local (nonconvex)",),
+        design=design, gamma_optimal=optimum.gamma, scaling=search.scaling, search=search,
+        frozen=frozen, blocks=blocks)

@@ -39,6 +39,14 @@ import numpy as np
 
 from ..systems.lti import StateSpace, as_matrix
 
+__all__ = [
+    "WELL_POSEDNESS_TOL",
+    "ParameterBlocks",
+    "ScheduledController",
+    "WellPosedness",
+    "well_posedness",
+]
+
 #: ``I - D Δ`` counts as singular below this smallest singular value: the
 #: frozen matrices would then carry errors of order 1e-10 / this.
 WELL_POSEDNESS_TOL = 1e-8

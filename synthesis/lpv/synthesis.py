@@ -5,7 +5,7 @@ After Apkarian & Gahinet (1995) and Packard (1994).
 The plant closes a repeated scalar parameter block :math:`w_r = \\Delta(p) z_r`,
 :math:`\\Delta(p) = \\operatorname{diag}(p_i I_{k_i})`, :math:`p_i \\in [-1, 1]`; the
 controller :math:`u = F_l(K, \\Delta(p))\\, y` shares it (see
-:mod:`hinfblocks.synthesis.scheduled`). With :math:`K` seen as an LTI controller
+:mod:`hinfblocks.synthesis.lpv.scheduled`). With :math:`K` seen as an LTI controller
 of the augmented plant :math:`P_a` (Yu & Chen eq. 16-17, Fig. 3; our channel
 order ``[w_r, w_Kr]``)
 
@@ -37,8 +37,8 @@ Two forms of the parameter-channel weight :math:`w`:
   \\operatorname{diag}(\\bar L^{-1/2}, I)\\|_\\infty < \\gamma` is the small-gain
   condition for :math:`\\|\\Delta\\| \\le 1/\\gamma`.
 
-Theorem 1 (12)-(15) are :func:`hinfblocks.synthesis.standard_form.x_lmi`,
-:func:`~hinfblocks.synthesis.standard_form.y_lmi` on the plant with the scaled
+Theorem 1 (12)-(15) are :func:`hinfblocks.synthesis.hinf.standard_form.x_lmi`,
+:func:`~hinfblocks.synthesis.hinf.standard_form.y_lmi` on the plant with the scaled
 channel ``(z_r, w_r)`` and scalings :math:`L_3, J_3` in the commutant of
 :math:`\\Delta`, plus :math:`[X, I; I, Y] \\succ 0` and :math:`[L_3, I; I, J_3] \\succ 0`.
 Steps 2-5: :math:`X_{cl}` from :math:`(X, Y)` (eq. 27), :math:`\\bar L` from
@@ -49,49 +49,77 @@ Steps 2-5: :math:`X_{cl}` from :math:`(X, Y)` (eq. 27), :math:`\\bar L` from
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import SynthesisError, VerificationError
 from ..hinf.projected import (
     DEFAULT_BACKOFF,
+    ControllerLmiSolution,
     ProjectedLmis,
+    ProjectedSolution,
     design_gamma,
     reconstruct_lyapunov,
     solve_controller_lmi,
 )
 from ..hinf.standard_form import StandardForm
-from ..lmi.sdp import SolveRecord
+from ..lmi.sdp import SolverStats
+from ..results import Design
 from ..systems.lti import StateSpace
-from ..systems.plant import GeneralizedPlant
+from ..systems.plant import GeneralizedPlant, lft_lower
 from .scheduled import ParameterBlocks, ScheduledController, WellPosedness, well_posedness
 from .verify import FrozenGridCheck, frozen_grid_check
+
+__all__ = [
+    "BISECTION_RTOL",
+    "FORMS",
+    "LftDesign",
+    "augmented_closed_loop",
+    "augmented_groups",
+    "augmented_plant",
+    "check_parameter_blocks",
+    "lft_synthesis",
+    "scheduled_closed_loop",
+]
 
 #: Relative width at which the bisection of the paper's form stops.
 BISECTION_RTOL = 1e-4
 
+#: Upper end of the bracket searched by the bisection of the paper's form: γ beyond this
+#: means the plant, not γ, is the problem (the normalized optimum brackets it from below).
+BISECTION_MAX_GAMMA = 1e8
+
 FORMS = ("normalized", "paper")
 
 
-@dataclass(frozen=True)
-class LftDesign:
+@dataclass(frozen=True, kw_only=True, repr=False)
+class LftDesign(Design):
     """A verified LFT gain-scheduled H∞ design.
+
+    The common fields are those of :class:`~hinfblocks.synthesis.results.Design`:
+    ``controller`` (a :class:`ScheduledController`), ``design_level`` (the γ the
+    controller was built for), ``verified_value`` (the worst frozen-parameter H∞
+    norm of :attr:`frozen`; ``nan`` when the check was skipped), ``certified``
+    (the frozen-parameter check ran and passed), ``stable`` (every frozen closed loop
+    of the grid is stable; without the check, the nominal one), ``poles`` (the
+    closed-loop poles at the **nominal** parameter :math:`p = 0`), ``closed_loop``
+    (:func:`scheduled_closed_loop`: the LFT closed loop with its scheduling channel
+    ``w_d = diag(Δ, Δ) z_d``), ``solver_stats`` (every SDP, the bisection of the
+    paper's form included) and ``design_time`` (Steps 1-5 and the check, s).
 
     Attributes
     ----------
-    controller : ScheduledController
     gamma_optimal : float
         Smallest γ of Theorem 1 in the chosen form.
-    gamma_design : float
-        The γ the controller was built for.
     form : str
         ``"normalized"`` or ``"paper"``.
     certified_radius : float
         The parameter range certified: :math:`|p_i| \\le` this (1 for the
         normalized form, :math:`1/\\gamma_{design}` for the paper's).
-    frozen : FrozenGridCheck
-        The solver-independent frozen-parameter check over the certified range.
+    frozen : FrozenGridCheck or None
+        The solver-independent frozen-parameter check over the certified range
+        (``None`` with ``verify=False``).
     controller_lmi_max_eigenvalue : float
         Largest eigenvalue of LMI (20) at the returned Ω (negative).
     controller_well_posedness, plant_well_posedness : WellPosedness
@@ -102,28 +130,28 @@ class LftDesign:
         :math:`X_{cl}`.
     scaling : ndarray
         :math:`\\bar L` on ``[z_r, z_Kr]``.
-    solver_stats : tuple of SolveRecord
-    design_time_s : float
-        Synthesis wall time (Steps 1-5), s.
-    verify_time_s : float
-        Wall time of the frozen-grid check, s.
+    verify_time : float
+        Wall time of the frozen-grid check, s (part of ``design_time``).
     """
 
-    controller: ScheduledController
     gamma_optimal: float
-    gamma_design: float
     form: str
     certified_radius: float
-    frozen: FrozenGridCheck
+    frozen: FrozenGridCheck | None
     controller_lmi_max_eigenvalue: float
     controller_well_posedness: WellPosedness
     plant_well_posedness: WellPosedness
     condition_numbers: dict
     lyapunov: np.ndarray
     scaling: np.ndarray
-    solver_stats: tuple[SolveRecord, ...] = field(repr=False)
-    design_time_s: float = 0.0
-    verify_time_s: float = 0.0
+    verify_time: float
+
+    extra_summary_fields = ("gamma_optimal", "form", "certified_radius", "verify_time")
+
+    @property
+    def synthesis_time(self) -> float:
+        """Wall time of Steps 1-5 alone (``design_time`` without the frozen check), s."""
+        return self.design_time - self.verify_time
 
 
 def check_parameter_blocks(plant: GeneralizedPlant, blocks, parameter: tuple[str, str]
@@ -180,13 +208,97 @@ def _bisect_paper_form(lmis: ProjectedLmis, upper: float) -> float:
     lo, hi = 0.0, upper
     while not lmis.feasible(hi):
         lo, hi = hi, 2 * hi
-        if hi > 1e8:
-            raise SynthesisError("the paper's form (12)-(15) is infeasible for every γ ≤ 1e8 "
-                                 "(bisection upper bracket); check the plant")
+        if hi > BISECTION_MAX_GAMMA:
+            raise SynthesisError(f"the paper's form (12)-(15) is infeasible for every γ ≤ "
+                                 f"{BISECTION_MAX_GAMMA:g} (bisection upper bracket); "
+                                 "check the plant")
     while hi - lo > BISECTION_RTOL * hi:
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if lmis.feasible(mid) else (mid, hi)
     return hi
+
+
+def _plant_well_posedness(form: StandardForm, blocks: ParameterBlocks) -> WellPosedness:
+    """:math:`I - D_{rr}\\Delta(p)` on :math:`[-1, 1]^q`; raises ``ValueError`` if singular."""
+    plant_wp = well_posedness(form.Ddd, blocks)
+    if not plant_wp.well_posed:
+        raise ValueError(
+            f"the plant's LFT is not well posed on the parameter range [-1, 1]: I - D_rr Δ(p) is "
+            f"singular at p = {np.round(plant_wp.worst_parameter, 6).tolist()}"
+        )
+    return plant_wp
+
+
+def _optimal_gamma(lmis: ProjectedLmis, form: StandardForm, blocks: ParameterBlocks) -> float:
+    """Theorem 1's smallest γ: one SDP (normalized form) or a bisection (the paper's form,
+    bracketed by the normalized optimum). Every SDP is recorded in ``lmis.stats``."""
+    if lmis.weight == "normalized":
+        return lmis.minimize_gamma("Theorem 1 (normalized form): minimizing γ").gamma
+    normalized = ProjectedLmis(form, groups=blocks.groups, stats=lmis.stats).minimize_gamma(
+        "Theorem 1 (normalized form, to bracket the paper's form)")
+    return _bisect_paper_form(lmis, normalized.gamma * (1 + 10 * BISECTION_RTOL))
+
+
+def _scheduled_controller(lmis: ProjectedLmis, solution: ProjectedSolution,
+                          aug: GeneralizedPlant, gamma_design: float,
+                          performance: tuple[str, str], blocks: ParameterBlocks):
+    """Steps 2-5: ``(controller, Step-4 solution, X_cl, L_bar)`` from the central solution.
+
+    Step 2: the closed-loop Lyapunov matrix; Step 3: the scalings (the same
+    construction, eq. 28); Step 4: LMI (20) on the augmented plant ``aug``;
+    Step 5: the scheduled controller.
+    """
+    f = lmis.form
+    X_cl = reconstruct_lyapunov(solution.X, solution.Y)
+    L_bar = reconstruct_lyapunov(solution.J, solution.L)
+    J_bar = np.linalg.inv(L_bar)
+    J_bar = 0.5 * (J_bar + J_bar.T)
+    weight = gamma_design if lmis.weight == "paper" else 1.0
+    form_aug = StandardForm.from_plant(aug, ("z_d", "w_d"), performance, "y_a", "u_a")
+    step4 = solve_controller_lmi(form_aug, X_cl, weight * L_bar, weight * J_bar, gamma_design,
+                                 lmis.stats)
+    n, Omega = f.n, step4.Omega
+    controller = ScheduledController(Omega[:n, :n], Omega[:n, n:], Omega[n:, :n], Omega[n:, n:],
+                                     f.py, f.mu, blocks)
+    return controller, step4, X_cl, L_bar
+
+
+def _controller_well_posedness(controller: ScheduledController, radius: float) -> WellPosedness:
+    """:math:`I - D_{Krr}\\Delta(p)` on the certified range; raises if singular."""
+    controller_wp = controller.well_posedness(radius)
+    if not controller_wp.well_posed:
+        raise VerificationError(
+            f"the scheduled controller is not well posed on |p| <= {radius:.4g}: I - D_Krr Δ(p) "
+            f"is singular at p = {np.round(controller_wp.worst_parameter, 6).tolist()}; "
+            "increase the back-off"
+        )
+    return controller_wp
+
+
+def _condition_numbers(solution: ProjectedSolution, X_cl: np.ndarray, L_bar: np.ndarray) -> dict:
+    matrices = {"X": solution.X, "Y": solution.Y, "X_cl": X_cl, "L3": solution.L,
+                "J3": solution.J, "L_bar": L_bar}
+    return {name: float(np.linalg.cond(M)) for name, M in matrices.items()}
+
+
+def _check_options(form: str, backoff: float) -> None:
+    if form not in FORMS:
+        raise ValueError(f"form must be one of {FORMS}; got {form!r}")
+    if not backoff >= 1:
+        raise ValueError(f"backoff must be >= 1; got {backoff}")
+
+
+def _frozen_check(plant: GeneralizedPlant, controller: ScheduledController, gamma: float,
+                  blocks: ParameterBlocks, points: int | None, radius: float,
+                  *channels) -> FrozenGridCheck:
+    """:func:`frozen_grid_check` over the certified range; raises if it fails."""
+    frozen = frozen_grid_check(plant, controller, gamma, blocks, points, radius, *channels)
+    if not frozen.passed:
+        raise VerificationError(
+            f"the rebuilt scheduled controller fails the frozen-parameter check: "
+            f"{frozen.describe()}; increase the back-off"
+        )
+    return frozen
 
 
 def lft_synthesis(plant: GeneralizedPlant, blocks, parameter: tuple[str, str] = ("z_r", "w_r"),
@@ -199,18 +311,16 @@ def lft_synthesis(plant: GeneralizedPlant, blocks, parameter: tuple[str, str] = 
     Parameters
     ----------
     plant : GeneralizedPlant
-        With parameter channel ``parameter = (z_r, w_r)`` (``w_r = Δ z_r``),
-        performance channel ``(z, w)``, measurement ``y`` and control ``u``
-        (:math:`D_{yu} = 0`). Parameters normalized to :math:`[-1, 1]`.
+        With parameter channel ``parameter = (z_r, w_r)`` (``w_r = Δ z_r``), performance
+        channel ``(z, w)``, measurement ``y`` and control ``u`` (:math:`D_{yu} = 0`).
+        Parameters normalized to :math:`[-1, 1]`.
     blocks : ParameterBlocks or sequence of int
         Repetition counts :math:`k_i` (summing to the size of ``w_r``).
     form : {"normalized", "paper"}
         See the module docstring.
-    backoff : float
-        ``gamma_design = backoff * gamma_optimal`` (≥ 1; 1.05-1.1 gives a
-        well-conditioned reconstruction).
-    gamma : float, optional
-        Explicit design γ, overriding ``backoff``.
+    backoff, gamma : float
+        ``design_level = backoff * gamma_optimal`` (≥ 1; 1.05-1.1 gives a well-conditioned
+        reconstruction), or the explicit design γ ``gamma``.
     points : int, optional
         Frozen-grid points per parameter (default 41 for one parameter, 9 otherwise).
     verify : bool
@@ -219,81 +329,93 @@ def lft_synthesis(plant: GeneralizedPlant, blocks, parameter: tuple[str, str] = 
     Raises
     ------
     ValueError
-        Parameter blocks that do not match the plant; a plant LFT not well
-        posed on the range; a bad ``form`` or ``backoff``.
+        Blocks that do not match the plant, a plant LFT not well posed on the range, a bad
+        ``form`` or ``backoff``.
     SynthesisError
-        ``gamma`` below the feasible optimum (the message gives the optimum);
-        solver failure (the message says what was tried).
+        ``gamma`` below the optimum (the message gives it); solver failure.
     VerificationError
         The rebuilt controller fails LMI (20) or the frozen-parameter check.
+
+    Examples
+    --------
+    :math:`\\dot x = (1 + p) x + w_1 + u`, :math:`z = [x; u]`, :math:`y = x + w_2`, |p| ≤ 1:
+
+    >>> plant = GeneralizedPlant.from_blocks(
+    ...     [[1.0]], B={"w_r": [[1.0]], "w": [[1.0, 0.0]], "u": [[1.0]]},
+    ...     C={"z_r": [[1.0]], "z": [[1.0], [0.0]], "y": [[1.0]]},
+    ...     D={("z", "u"): [[0.0], [1.0]], ("y", "w"): [[0.0, 1.0]]},
+    ...     inputs=[("w_r", 1), ("w", 2), ("u", 1)], outputs=[("z_r", 1), ("z", 2), ("y", 1)])
+    >>> design = lft_synthesis(plant, (1,), backoff=1.1)
+    >>> design.certified, design.verified_value <= design.design_level
+    (True, True)
     """
     start = time.perf_counter()
-    if form not in FORMS:
-        raise ValueError(f"form must be one of {FORMS}; got {form!r}")
-    if not backoff >= 1:
-        raise ValueError(f"backoff must be >= 1; got {backoff}")
+    _check_options(form, backoff)
     blocks = check_parameter_blocks(plant, blocks, parameter)
     f = StandardForm.from_plant(plant, parameter, performance, measurement, control)
-    plant_wp = well_posedness(f.Ddd, blocks)
-    if not plant_wp.well_posed:
-        raise ValueError(
-            f"the plant's LFT is not well posed on the parameter range [-1, 1]: I - D_rr Δ(p) is "
-            f"singular at p = {np.round(plant_wp.worst_parameter, 6).tolist()}"
-        )
+    plant_wp = _plant_well_posedness(f, blocks)
     lmis = ProjectedLmis(f, groups=blocks.groups, weight=form)
-    stats = []
-    if form == "normalized":
-        optimum = lmis.minimize_gamma("Theorem 1 (normalized form): minimizing γ")
-        gamma_opt = optimum.gamma
-        stats.append(optimum.stats)
-    else:
-        normalized = ProjectedLmis(f, groups=blocks.groups).minimize_gamma(
-            "Theorem 1 (normalized form, to bracket the paper's form)")
-        gamma_opt = _bisect_paper_form(lmis, normalized.gamma * (1 + 10 * BISECTION_RTOL))
+    gamma_opt = _optimal_gamma(lmis, f, blocks)
     gamma_design = design_gamma(gamma_opt, backoff, gamma, f"Theorem 1 ({form} form)")
     solution = lmis.central(max(gamma_design, gamma_opt), "Theorem 1: central solution")
-    stats.append(solution.stats)
-    # Step 2: closed-loop Lyapunov matrix; Step 3: scalings (same construction, eq. 28).
-    X_cl = reconstruct_lyapunov(solution.X, solution.Y)
-    L_bar = reconstruct_lyapunov(solution.J, solution.L)
-    J_bar = np.linalg.inv(L_bar)
-    J_bar = 0.5 * (J_bar + J_bar.T)
-    weight = gamma_design if form == "paper" else 1.0
-    # Step 4: LMI (20) on the augmented plant.
     aug = augmented_plant(plant, blocks, parameter, performance, measurement, control)
-    form_aug = StandardForm.from_plant(aug, ("z_d", "w_d"), (performance[0], performance[1]),
-                                       "y_a", "u_a")
-    step4 = solve_controller_lmi(form_aug, X_cl, weight * L_bar, weight * J_bar, gamma_design)
-    stats.append(step4.stats)
-    # Step 5: the scheduled controller.
-    n, ny, nu = f.n, f.py, f.mu
-    Omega = step4.Omega
-    controller = ScheduledController(Omega[:n, :n], Omega[:n, n:], Omega[n:, :n], Omega[n:, n:],
-                                     ny, nu, blocks)
-    design_time = time.perf_counter() - start
+    controller, step4, X_cl, L_bar = _scheduled_controller(lmis, solution, aug, gamma_design,
+                                                           performance, blocks)
     radius = 1.0 if form == "normalized" else 1.0 / gamma_design
-    controller_wp = controller.well_posedness(radius)
-    if not controller_wp.well_posed:
-        raise VerificationError(
-            f"the scheduled controller is not well posed on |p| <= {radius:.4g}: I - D_Krr Δ(p) "
-            f"is singular at p = {np.round(controller_wp.worst_parameter, 6).tolist()}; "
-            "increase the back-off"
-        )
-    conditions = {"X": np.linalg.cond(solution.X), "Y": np.linalg.cond(solution.Y),
-                  "X_cl": np.linalg.cond(X_cl), "L3": np.linalg.cond(solution.L),
-                  "J3": np.linalg.cond(solution.J), "L_bar": np.linalg.cond(L_bar)}
+    controller_wp = _controller_well_posedness(controller, radius)
     verify_start = time.perf_counter()
-    frozen = frozen_grid_check(plant, controller, gamma_design, blocks, points, radius,
-                               parameter, performance, measurement, control) if verify else None
-    if frozen is not None and not frozen.passed:
-        raise VerificationError(
-            f"the rebuilt scheduled controller fails the frozen-parameter check: "
-            f"{frozen.describe()}; increase the back-off"
-        )
-    return LftDesign(controller, gamma_opt, gamma_design, form, radius, frozen,
-                     step4.max_eigenvalue, controller_wp, plant_wp,
-                     {k: float(v) for k, v in conditions.items()}, X_cl, L_bar, tuple(stats),
-                     design_time, time.perf_counter() - verify_start)
+    frozen = _frozen_check(plant, controller, gamma_design, blocks, points, radius, parameter,
+                           performance, measurement, control) if verify else None
+    end = time.perf_counter()
+    closed = scheduled_closed_loop(plant, controller, parameter, performance, measurement,
+                                   control)
+    return _lft_design(controller, closed, frozen, lmis.stats, step4, end - start,
+                       end - verify_start, gamma_opt=gamma_opt, gamma_design=gamma_design,
+                       form=form, radius=radius, controller_wp=controller_wp, plant_wp=plant_wp,
+                       conditions=_condition_numbers(solution, X_cl, L_bar), X_cl=X_cl,
+                       L_bar=L_bar)
+
+
+def _lft_design(controller: ScheduledController, closed: GeneralizedPlant,
+                frozen: FrozenGridCheck | None, stats: SolverStats, step4: ControllerLmiSolution,
+                design_time: float, verify_time: float, *, gamma_opt: float, gamma_design: float,
+                form: str, radius: float, controller_wp: WellPosedness,
+                plant_wp: WellPosedness, conditions: dict, X_cl: np.ndarray,
+                L_bar: np.ndarray) -> LftDesign:
+    """Assemble the :class:`LftDesign` (verdicts, nominal poles and notes)."""
+    nominal = closed.system  # w_d = 0: the loop at p = 0
+    notes = []
+    if frozen is None:
+        notes.append("frozen-parameter check skipped (verify=False): not certified")
+    if form == "paper":
+        notes.append(f"the paper's form certifies |p| <= 1/γ = {radius:.4g} only")
+    stable = bool(np.all(np.isfinite(frozen.norms))) if frozen is not None \
+        else nominal.is_stable()
+    return LftDesign(
+        controller=controller, method=f"LFT gain scheduling ({form} form, projected LMIs)",
+        design_level=gamma_design,
+        verified_value=frozen.worst_norm if frozen is not None else float("nan"),
+        certified=frozen is not None, stable=stable, poles=nominal.poles(), solver_stats=stats,
+        design_time=design_time, closed_loop=closed, notes=tuple(notes), gamma_optimal=gamma_opt,
+        form=form, certified_radius=radius, frozen=frozen,
+        controller_lmi_max_eigenvalue=step4.max_eigenvalue,
+        controller_well_posedness=controller_wp, plant_well_posedness=plant_wp,
+        condition_numbers=conditions, lyapunov=X_cl, scaling=L_bar, verify_time=verify_time)
+
+
+def scheduled_closed_loop(plant: GeneralizedPlant, controller: ScheduledController,
+                          parameter: tuple[str, str] = ("z_r", "w_r"),
+                          performance: tuple[str, str] = ("z", "w"), measurement: str = "y",
+                          control: str = "u") -> GeneralizedPlant:
+    """The LFT closed loop :math:`F_l(P_a, K)` with its scheduling channel, by signal names.
+
+    Inputs ``[("w_d", 2k), ("w", m)]``, outputs ``[("z_d", 2k), ("z", p)]`` with
+    ``w_d = [w_r; w_Kr]``, ``z_d = [z_r; z_Kr]``: closing
+    ``lft_upper(loop, block_diag(Δ(p), Δ(p)), "z_d", "w_d")`` gives the frozen
+    closed loop at ``p``, and its state matrix is the nominal (:math:`p = 0`) loop's.
+    """
+    aug = augmented_plant(plant, controller.blocks, parameter, performance, measurement, control)
+    return lft_lower(aug, controller.lti, "y_a", "u_a")
 
 
 def augmented_closed_loop(plant: GeneralizedPlant, controller: ScheduledController,

@@ -9,7 +9,7 @@ loop :math:`F_l(P(p), K(p))` from ``w`` to ``z`` must be stable with
 
     \\|F_l(P(p), K(p))\\|_\\infty \\le \\gamma,
 
-the H∞ norm computed by :func:`hinfblocks.synthesis.norms.hinf_norm`
+the H∞ norm computed by :func:`hinfblocks.synthesis.systems.norms.hinf_norm`
 (Hamiltonian level sets, no LMI solver). Frozen-parameter norms are a
 necessary condition only: the LMIs certify arbitrarily fast parameter
 variation, which no finite grid can.
@@ -26,10 +26,20 @@ from ..systems.norms import hinf_norm
 from ..systems.plant import GeneralizedPlant, lft_lower, lft_upper
 from .scheduled import ParameterBlocks, ScheduledController
 
+__all__ = [
+    "DEFAULT_POINTS",
+    "FROZEN_RTOL",
+    "MULTI_PARAMETER_POINTS",
+    "FrozenGridCheck",
+    "frozen_closed_loop",
+    "frozen_grid_check",
+]
+
 #: Relative slack between a frozen H∞ norm and γ (norm accuracy 1e-7).
 FROZEN_RTOL = 1e-6
 
-#: Default number of grid points for one parameter (the issue asks for ≥ 41 on [-1, 1]).
+#: Default number of grid points for one parameter: 0.05 apart on [-1, 1], with r = 0 and
+#: both ends on the grid.
 DEFAULT_POINTS = 41
 
 #: Default points per parameter with several parameters: the tensor grid has

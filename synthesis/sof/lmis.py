@@ -46,7 +46,7 @@ structured gains). The :math:`\\Pi` part enters by a Schur complement.
 
 **Discrete time** (plant sampled with period :math:`T`): the same LMIs with
 :math:`\\Phi = [1\\ 0; 0\\ -1]` and the discrete :math:`\\Psi`
-(:class:`~hinfblocks.synthesis.frequency_range.FrequencyRange`); the decay
+(:class:`~hinfblocks.synthesis.systems.frequency_range.FrequencyRange`); the decay
 margin becomes the disk :math:`|\\lambda| \\le \\rho = e^{-\\sigma T}`,
 :math:`\\Phi_\\rho = [1\\ 0; 0\\ -\\rho^2]`, and the plant-stability
 multiplier of (24b) is :math:`\\Phi`.
@@ -63,13 +63,23 @@ and re-solved.
 
 from __future__ import annotations
 
-import functools
-
 import cvxpy as cp
 import numpy as np
 
-from ..lmi.gkyp import RangeParameters, embed, hermitian_variable, kyp_form, q_positive, xi_form
-from ..lmi.sdp import STRICT_MARGIN, negative_definite, positive_definite
+from ..lmi.blocks import embed, hermitian_variable, kyp_form, q_positive, xi_form
+from ..lmi.sdp import (
+    STRICT_MARGIN,
+    CompiledCache,
+    SolverStats,
+    negative_definite,
+    positive_definite,
+    solve,
+)
+from ..systems.frequency_range import RangeParameters
+
+__all__ = ["FullInformationLmi", "IterationLmi", "BoundParameters", "SolveSession",
+           "full_information_lmi", "iteration_lmi", "structure", "decay_parameter",
+           "EPSILON_FLOOR", "FI_VARIABLE_BOUND"]
 
 #: Lower bound on ε in the iteration: once ε <= 0 the iteration stops, and the
 #: floor keeps the SDP bounded (its LMIs are homogeneous in X, Y, P, Q otherwise).
@@ -355,11 +365,43 @@ def structure(problem, loop) -> tuple:
     return n, m, ny, loop.n_states, nw, bounds, problem.sample_time is not None
 
 
-@functools.lru_cache(maxsize=32)
+class SolveSession:
+    """The SDP solves of one synthesis: the first solve of each compiled problem is cold.
+
+    The compiled problems are cached across syntheses, and a warm re-solve
+    (:data:`~hinfblocks.synthesis.lmi.sdp.WARM_START`) keeps the equilibration of
+    the solve that built the solver object: its answer then depends on what was
+    solved before, in another synthesis too (the same problem solved twice in one
+    process gave gains 0.035 apart, issue 10). Starting each problem cold once per
+    synthesis makes every synthesis depend on its own data alone, and gives what a
+    fresh process gives (the published SEA numbers were computed that way).
+
+    Parameters
+    ----------
+    stats : SolverStats or None
+        Where the solves are recorded.
+    """
+
+    def __init__(self, stats: SolverStats | None = None):
+        self.stats = stats
+        self._started: set[int] = set()
+
+    def solve(self, problem: cp.Problem) -> str:
+        """:func:`~hinfblocks.synthesis.lmi.sdp.solve` without the SCS fall-back."""
+        cold = id(problem) not in self._started
+        self._started.add(id(problem))
+        return solve(problem, self.stats, fallback=False, cold=cold)
+
+
+_full_information_lmis = CompiledCache(lambda key: FullInformationLmi(*key), 32)
+_iteration_lmis = CompiledCache(lambda key, n_plants: IterationLmi(*key, n_plants=n_plants), 32)
+
+
 def full_information_lmi(key: tuple) -> FullInformationLmi:
-    return FullInformationLmi(*key)
+    """The compiled step-1 LMI of a problem structure (rebuilt after a solver fault)."""
+    return _full_information_lmis(key)
 
 
-@functools.lru_cache(maxsize=32)
 def iteration_lmi(key: tuple, n_plants: int = 1) -> IterationLmi:
-    return IterationLmi(*key, n_plants=n_plants)
+    """The compiled step-2 LMI of a problem structure (rebuilt after a solver fault)."""
+    return _iteration_lmis(key, n_plants)

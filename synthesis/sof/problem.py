@@ -12,6 +12,7 @@ margin on the closed-loop poles the gain can move.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,8 +20,11 @@ import numpy as np
 from ..errors import SynthesisError
 from ..lmi.gkyp import FrequencyRange
 from ..systems.fixed_modes import movable_part
-from ..systems.lti import STABILITY_MARGIN, StateSpace
+from ..systems.lti import StateSpace, is_stable
 from ..systems.plant import GeneralizedPlant
+
+__all__ = ["GainBound", "DecayMargin", "PassivityBound", "Channel", "SofProblem",
+           "DEFAULT_DECAY_RTOL", "DEFAULT_MIN_MARGIN"]
 
 
 def _names(value) -> tuple[str, ...]:
@@ -84,26 +88,52 @@ class GainBound:
         return f"{self.name} <= {level} on the {self.range.describe()}"
 
 
+#: The decay margin of a problem that states none, as a fraction of the plant's
+#: fastest mode (:meth:`SofProblem.natural_frequency`): every pole the gain moves
+#: then decays at least 1/1000 as fast as the plant's fastest mode. With no margin
+#: at all the refinement pushes poles to the stability floor (issue 10: spectral
+#: abscissas of -8e-7 on O(1) plants, destabilized by rounding the gain); 1e-3 is
+#: mild enough that it rarely costs peak level (the SEA designs' stated 0.5 rad/s is
+#: 6e-3 of their fastest mode) and keeps every moved pole visibly off the axis.
+DEFAULT_DECAY_RTOL = 1e-3
+#: The smallest relative perturbation margin
+#: (:attr:`~hinfblocks.synthesis.sof.margins.PerturbationMargin.joint`) a design
+#: must keep when the problem states none: the loop then stays stable when the gain
+#: and the loop's state matrix are both perturbed by up to 1e-6 of their norms. That
+#: is 200 times the rounding of a gain printed to 8 significant digits, and far below
+#: what a usable design keeps (the SEA design at 0.6 K_s: 2.8e-4); it rejects gains
+#: like those of issue 10 that a 1e-12 relative perturbation destabilized.
+DEFAULT_MIN_MARGIN = 1e-6
+
+
 @dataclass(frozen=True)
 class DecayMargin:
     """Every closed-loop pole the gain can move has real part <= -sigma (rad/s).
 
     Attributes
     ----------
-    sigma : float
+    sigma : float or None
         The margin in rad/s (>= 0; 0 asks for stability only, with the
-        strictness margin of the LMIs).
+        strictness margin of the LMIs). ``None``: not stated; the problem
+        then uses :data:`DEFAULT_DECAY_RTOL` times its plant's fastest mode
+        (and ``stated`` becomes False).
     plant : GeneralizedPlant or None
         The loop ``u -> y`` the margin applies to (signals named like the
         synthesis plant's control and measurement). ``None``: the minimal
         part of the synthesis plant's ``u -> y`` (its fixed modes, which no
         static gain moves, are excluded and only required to be stable).
+    stated : bool
+        Whether ``sigma`` was asked for (False: the problem's default).
     """
 
-    sigma: float = 0.0
+    sigma: float | None = None
     plant: GeneralizedPlant | None = None
+    stated: bool = True
 
     def __post_init__(self):
+        if self.sigma is None:
+            object.__setattr__(self, "stated", False)
+            return
         sigma = float(self.sigma)
         if not (np.isfinite(sigma) and sigma >= 0):
             raise ValueError(f"decay margin sigma must be finite and >= 0 rad/s; got {self.sigma}")
@@ -125,7 +155,7 @@ class PassivityBound:
 
     so :math:`\\hat Z` is positive real on the range when :math:`T(0) \\ge 0` and
     :math:`\\operatorname{Re}\\hat Z_0(j\\omega) > 0` there (see
-    :mod:`~hinfblocks.synthesis.passivity`). SISO ports, continuous time.
+    :mod:`~hinfblocks.synthesis.lmi.passivity`). SISO ports, continuous time.
 
     Attributes
     ----------
@@ -193,8 +223,20 @@ class SofProblem:
         Signal names of ``y`` and ``u``.
     passivity : tuple of PassivityBound
         Ports that must be passive; enforced by the refinement
-        (:func:`~hinfblocks.synthesis.sof_refine.refined_synthesis`) and
-        certified by :func:`~hinfblocks.synthesis.passivity.certify_passivity`.
+        (:func:`~hinfblocks.synthesis.sof.refine.refined_synthesis`) and
+        certified by :func:`~hinfblocks.synthesis.lmi.passivity.certify_passivity`.
+    min_margin : float or None
+        The smallest relative perturbation margin
+        (:attr:`~hinfblocks.synthesis.sof.margins.PerturbationMargin.joint`)
+        a returned gain must keep: a gain below it fails verification (the
+        heuristic then relaxes on, the refinement rejects the step). ``None``:
+        not stated, :data:`DEFAULT_MIN_MARGIN`; ``0`` asks for none.
+    max_gain : float or None
+        Cap on :math:`\\|K\\|_2` (the largest singular value, in the units of
+        ``u`` per unit of ``y``): a constraint of the refinement and a check
+        of the verification. ``None`` (default): no cap; the units of a gain
+        differ from problem to problem, so no default fits all (the
+        refinement's spectral cap already bounds how fast the loop may get).
 
     A problem whose bounds have discrete ranges (all with one sample time
     :math:`T`) is a discrete-time problem: ``plant`` is then the sampled plant
@@ -208,10 +250,13 @@ class SofProblem:
     measured: str = "y"
     control: str = "u"
     passivity: tuple[PassivityBound, ...] = ()
+    min_margin: float | None = None
+    max_gain: float | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "constraints", tuple(self.constraints))
         object.__setattr__(self, "passivity", tuple(self.passivity))
+        self._check_options()
         for bound in self.constraints:
             if bound.bound is None:
                 raise ValueError(f"constraint {bound.name} needs a bound; got None")
@@ -221,9 +266,23 @@ class SofProblem:
                 "every bound of a problem must be in one domain (all continuous, or all discrete "
                 f"with one sample time); got sample times {sorted(times, key=str)}"
             )
+        if self.plant.system.discrete and times != {self.plant.system.dt}:
+            raise ValueError(
+                f"the plant is sampled every {self.plant.system.dt} s but the bounds' ranges have "
+                f"sample times {sorted(times, key=str)}: state them with range.sampled(dt)"
+            )
         if self.passivity and self.sample_time is not None:
             raise ValueError("passivity bounds are stated for continuous-time problems; "
                              f"this one is sampled every {self.sample_time} s")
+        self._check_signals()
+        decay = self.decay if self.decay is not None else DecayMargin()
+        if decay.sigma is None:
+            decay = DecayMargin(DEFAULT_DECAY_RTOL * self.natural_frequency(), decay.plant,
+                                stated=False)
+        object.__setattr__(self, "decay", decay)
+
+    def _check_signals(self):
+        """Standard form (8), and every bound's signals present and not ``y`` or ``u``."""
         plant = self.plant
         plant.size(self.measured)
         plant.size(self.control)
@@ -250,10 +309,30 @@ class SofProblem:
             if self.measured in port.output or self.control in port.input:
                 raise ValueError(f"passivity bound {port.name} uses the measurement or control")
 
+    def _check_options(self):
+        for name in ("min_margin", "max_gain"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            value = float(value)
+            if not (np.isfinite(value) and value >= 0) or (name == "max_gain" and value == 0):
+                raise ValueError(f"{name} must be a finite number >= 0 (max_gain > 0) or None; "
+                                 f"got {getattr(self, name)!r}")
+            object.__setattr__(self, name, value)
+
+    @property
+    def required_margin(self) -> float:
+        """:attr:`min_margin`, or :data:`DEFAULT_MIN_MARGIN` when the problem states none."""
+        return DEFAULT_MIN_MARGIN if self.min_margin is None else self.min_margin
+
     @property
     def sample_time(self) -> float | None:
-        """The sample time of a discrete-time problem in s (``None``: continuous time)."""
-        return self.objective.range.sample_time
+        """The sample time of a discrete-time problem in s (``None``: continuous time).
+
+        The plant's ``dt``; for a plant given by its discrete matrices without
+        one, the bounds' (a plant with ``dt`` must agree with them).
+        """
+        return self.plant.system.dt or self.objective.range.sample_time
 
     @property
     def discrete(self) -> bool:
@@ -261,12 +340,11 @@ class SofProblem:
 
     def without_passivity(self) -> SofProblem:
         """The same problem without its passivity bounds (the heuristic's LMIs have none)."""
-        return SofProblem(self.plant, self.objective, self.constraints, self.decay,
-                          self.measured, self.control)
+        return dataclasses.replace(self, passivity=())
 
     def with_passivity(self, ports) -> SofProblem:
-        return SofProblem(self.plant, self.objective, self.constraints, self.decay,
-                          self.measured, self.control, tuple(ports))
+        """The same problem with the passivity bounds ``ports`` instead of its own."""
+        return dataclasses.replace(self, passivity=tuple(ports))
 
     @property
     def bounds(self) -> tuple[GainBound, ...]:
@@ -274,8 +352,8 @@ class SofProblem:
         return (self.objective, *self.constraints)
 
     def with_objective_bound(self, gamma: float) -> SofProblem:
-        return SofProblem(self.plant, self.objective.with_bound(gamma), self.constraints,
-                          self.decay, self.measured, self.control, self.passivity)
+        """The same problem with the objective's level set to ``gamma``."""
+        return dataclasses.replace(self, objective=self.objective.with_bound(gamma))
 
     def time_scaled(self, omega0: float) -> SofProblem:
         """The same problem in the time unit ``1/omega0`` s; static gains are unchanged.
@@ -300,10 +378,12 @@ class SofProblem:
         decay_plant = None if self.decay.plant is None else scale(self.decay.plant)
         passivity = tuple(PassivityBound(p.output, p.input, p.range.time_scaled(omega0), p.label)
                           for p in self.passivity)
-        return SofProblem(scale(self.plant), self.objective.time_scaled(omega0),
-                          tuple(c.time_scaled(omega0) for c in self.constraints),
-                          DecayMargin(self.decay.sigma / omega0, decay_plant),
-                          self.measured, self.control, passivity)
+        decay = dataclasses.replace(self.decay, sigma=self.decay.sigma / omega0,
+                                    plant=decay_plant)
+        return dataclasses.replace(
+            self, plant=scale(self.plant), objective=self.objective.time_scaled(omega0),
+            constraints=tuple(c.time_scaled(omega0) for c in self.constraints), decay=decay,
+            passivity=passivity)
 
     def input_scaled(self, c: float) -> SofProblem:
         """The same problem with the exogenous inputs ``w = c w̃``: every level scales by ``c``.
@@ -328,8 +408,8 @@ class SofProblem:
         def level(bound):
             return bound if bound.bound is None else bound.with_bound(bound.bound * c)
 
-        return SofProblem(plant, level(self.objective), tuple(level(b) for b in self.constraints),
-                          self.decay, self.measured, self.control, self.passivity)
+        return dataclasses.replace(self, plant=plant, objective=level(self.objective),
+                                   constraints=tuple(level(b) for b in self.constraints))
 
     def exogenous_scale(self) -> float:
         """``||[B_w; D_zw; D_yw]||_2`` of the exogenous inputs the bounds use."""
@@ -431,10 +511,10 @@ class SofProblem:
             _, _, fixed = self._movable_part()
         else:
             loop, _, fixed = self._movable_part()
-        growth = np.abs(fixed) - 1.0 if self.discrete else fixed.real
-        if fixed.size and growth.max() >= -STABILITY_MARGIN:
+        if not is_stable(fixed, self.sample_time):
+            unstable = [f for f in fixed if not is_stable([f], self.sample_time)]
             raise SynthesisError(
-                f"the plant has fixed modes {np.round(fixed[growth >= -STABILITY_MARGIN], 6)} "
+                f"the plant has fixed modes {np.round(unstable, 6)} "
                 f"that no static gain {self.measured!r} -> {self.control!r} moves, and they are "
                 "not stable: measure or actuate more signals"
             )

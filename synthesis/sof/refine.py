@@ -15,7 +15,7 @@ The problem, for one gain shared by a set of plants :math:`p = 1 \\dots N`,
 (:math:`\\lambda = j\\omega`, or :math:`e^{j\\omega T}` for a sampled plant with
 :math:`\\alpha` the continuous-equivalent growth :math:`\\log|z|/T`; the last
 two lines are the passivity bounds of
-:class:`~hinfblocks.synthesis.sof_problem.PassivityBound`) is a nonsmooth
+:class:`~hinfblocks.synthesis.sof.problem.PassivityBound`) is a nonsmooth
 semi-infinite program. It is solved by the classical discretize-and-exchange
 scheme: at the current gain, each band is sampled on a grid refined around the
 local extrema; the epigraph problem with one smooth constraint per sample (and
@@ -39,25 +39,34 @@ over all plants, scaled by its singular values (directions of :math:`K` the
 closed loops do not see are dropped; for the SEA these are the two parameters
 :math:`a = K_1 - K_2`, :math:`b = aK_s + K_2K_d`). The final gain is verified
 and certified by GKYP on every plant
-(:func:`~hinfblocks.synthesis.sof_verify.verify_gain`).
+(:func:`~hinfblocks.synthesis.sof.verify.verify_gain`). The scheme is
+:class:`GainRefinement`: a feasibility phase, a descent of exchange rounds, and a
+projection onto lossless ports.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 
-from ..errors import SynthesisError
+from ..errors import SynthesisError, VerificationError
 from ..lmi.gkyp import range_peak
 from ..lmi.passivity import check_passivity
 from ..lmi.sdp import SolverStats
 from ..systems.lti import StateSpace
 from ..systems.plant import lft_lower
+from .margins import perturbation_margin
 from .problem import SofProblem
-from .two_step import _result, check_plant_set, two_step_synthesis
-from .verify import DECAY_SLACK, SofResult, channel_system, movable_poles
+from .two_step import check_plant_set, two_step_synthesis
+from .verify import DECAY_SLACK, SofResult, channel_system, movable_poles, sof_result
+
+__all__ = [
+    "GainRefinement", "RefinedGain", "refine_gain", "refined_synthesis", "effective_parameters",
+    "objective_floor", "MAX_ROUNDS",
+]
 
 #: Singular values of the gain-to-closed-loop map below this fraction of the
 #: largest are treated as zero (directions of K the loop does not see).
@@ -87,8 +96,8 @@ REFINE_FLOOR = 1e-8
 #: stiff to certify or to implement. (Continuous time; a sampled loop's poles
 #: are inside the unit disk anyway.)
 SPECTRAL_CAP = 1e3
-#: Stability floor when no decay margin is asked (fraction of the plant's
-#: fastest mode, rad/s): the spectral abscissa must stay this far left of 0.
+#: Stability floor when the problem asks a decay margin of 0 (fraction of the
+#: plant's fastest mode, rad/s): the spectral abscissa must stay this far left of 0.
 STABILITY_FLOOR = 1e-6
 #: Strict-passivity margin of the refinement: Re Ẑ0 (times the high-frequency
 #: weight) must stay above this fraction of its size at the start, so that the
@@ -105,19 +114,49 @@ LOSSLESS_POINTS = 40
 LOSSLESS_STEPS = 8
 
 
+@dataclass(frozen=True)
 class _Channel:
-    """Closed-loop frequency responses of one bound and their gradients in K."""
+    """Closed-loop frequency responses of one channel ``w -> z`` and their gradients in K.
 
-    def __init__(self, problem: SofProblem, channel):
+    The plant data of the channel: state matrix, control and measurement
+    matrices, and the channel's input, output and feedthrough matrices;
+    ``bound`` is the gain bound it belongs to (None for a passivity port).
+    """
+
+    A: np.ndarray
+    Bu: np.ndarray
+    Cy: np.ndarray
+    Bw: np.ndarray
+    Cz: np.ndarray
+    Dzw: np.ndarray
+    Dzu: np.ndarray
+    Dyw: np.ndarray
+    bound: object = None
+
+    @classmethod
+    def of_bound(cls, problem: SofProblem, channel) -> _Channel:
+        """The channel of one gain bound (a :class:`~hinfblocks.synthesis.sof.problem.Channel`)."""
+        return cls(problem.plant.A, problem.Bu, problem.Cy, channel.Bw, channel.Cz,
+                   channel.Dzw, channel.Dzu, channel.Dyw, channel.bound)
+
+    @classmethod
+    def of_port(cls, problem: SofProblem, port) -> _Channel:
+        """The channel ``input -> output`` of a passivity bound."""
         plant = problem.plant
-        self.A, self.Bu, self.Cy = plant.A, problem.Bu, problem.Cy
-        self.Bw, self.Cz, self.Dzw, self.Dzu, self.Dyw = (
-            channel.Bw, channel.Cz, channel.Dzw, channel.Dzu, channel.Dyw)
-        self.bound = channel.bound
+        return cls(plant.A, problem.Bu, problem.Cy, plant.B(*port.input), plant.C(*port.output),
+                   plant.D(list(port.output), list(port.input)),
+                   plant.D(list(port.output), problem.control),
+                   plant.D(problem.measured, list(port.input)))
+
+    def closed_matrices(self, K):
+        """The closed-loop :math:`(A + B_uKC_y,\\ B_w + B_uKD_{yw},\\ C_z + D_{zu}KC_y,\\
+        D_{zw} + D_{zu}KD_{yw})`."""
+        return (self.A + self.Bu @ K @ self.Cy, self.Bw + self.Bu @ K @ self.Dyw,
+                self.Cz + self.Dzu @ K @ self.Cy, self.Dzw + self.Dzu @ K @ self.Dyw)
 
     def transfer(self, K, points, gradient: bool):
         """``T(λ)`` at the complex ``points`` and, optionally, ``(L, R)`` with dT/dK = L ⊗ R."""
-        A_cl, B_cl, C_cl, D_cl = _closed_matrices(self, K)
+        A_cl, B_cl, C_cl, D_cl = self.closed_matrices(K)
         n = A_cl.shape[0]
         M = points[:, None, None] * np.eye(n) - A_cl
         rhs = np.concatenate([B_cl, self.Bu], axis=1)
@@ -191,15 +230,8 @@ class _Port:
     """
 
     def __init__(self, problem: SofProblem, port, K0, scale: float):
-        plant = problem.plant
         self.port = port
-        self.channel = _Channel.__new__(_Channel)
-        self.channel.A, self.channel.Bu, self.channel.Cy = plant.A, problem.Bu, problem.Cy
-        self.channel.Bw = plant.B(*port.input)
-        self.channel.Cz = plant.C(*port.output)
-        self.channel.Dzw = plant.D(list(port.output), list(port.input))
-        self.channel.Dzu = plant.D(list(port.output), problem.control)
-        self.channel.Dyw = plant.D(problem.measured, list(port.input))
+        self.channel = _Channel.of_port(problem, port)
         self.scale = scale
         lo, hi = port.range.band
         self.top = hi if np.isfinite(hi) else 1e4 * scale
@@ -212,7 +244,7 @@ class _Port:
         self.dc_size = max(abs(t0), 1e-300)
 
     def _decay_order(self, K) -> int:
-        A_cl, B_cl, C_cl, _ = _closed_matrices(self.channel, K)
+        A_cl, B_cl, C_cl, _ = self.channel.closed_matrices(K)
         n = A_cl.shape[0]
         norm = max(float(np.linalg.norm(A_cl, 2)), 1e-300)
         size = float(np.linalg.norm(C_cl) * np.linalg.norm(B_cl))
@@ -226,11 +258,13 @@ class _Port:
         return 2
 
     def weight(self, omega):
+        """The high-frequency weight :math:`(1 + (\\omega/\\omega_n)^2)^{d/2}` (1 in a band)."""
         if not self.order:
             return np.ones_like(omega)
         return (1.0 + (omega / self.scale) ** 2) ** (self.order / 2)
 
     def dc(self, K, gradient: bool):
+        """:math:`T(0)` and (optionally) its gradient in K."""
         T, L, R = self.channel.transfer(K, np.zeros(1, complex), gradient)
         value = float(T[0, 0, 0].real)
         if not gradient:
@@ -251,6 +285,7 @@ class _Port:
         return real, np.real(dz0) * w[:, None, None]
 
     def samples(self, K) -> np.ndarray:
+        """Frequencies sampling the port's range, refined around the minima of Re Ẑ0."""
         grid = np.geomspace(self.bottom, self.top, GRID_POINTS)
         if np.isfinite(self.port.range.band[1]):
             grid = np.unique(np.concatenate([grid, np.linspace(self.bottom, self.top,
@@ -259,8 +294,16 @@ class _Port:
                              self.top, maximum=False)
 
     def feasible(self, K) -> bool:
-        closed = StateSpace(*_closed_matrices(self.channel, K))
+        """Whether the port is passive at ``K`` (:func:`check_passivity`, :math:`T(0) \\ge 0`)."""
+        closed = StateSpace(*self.channel.closed_matrices(K))
         return self.dc(K, False)[0] >= 0 and check_passivity(closed, self.port.range.band).passive
+
+    def near_lossless(self, K) -> bool:
+        """Whether :math:`|T(j\\omega) - T(0)|` is below :data:`NEAR_LOSSLESS_RTOL` of its size."""
+        omega = np.geomspace(self.bottom, self.top, LOSSLESS_POINTS)
+        T, _, _ = self.channel.transfer(K, np.concatenate([[0.0], 1j * omega]), False)
+        size = np.abs(T[1:, 0, 0] - T[0, 0, 0]).max()
+        return size <= NEAR_LOSSLESS_RTOL * self.size * self.scale
 
     def dynamic_residual(self, K, gradient: bool):
         """``T(jω) - T(0)`` on a log grid (real and imaginary parts) and its Jacobian in vec(K)."""
@@ -273,11 +316,6 @@ class _Port:
         dT = L[:, 0, :][:, :, None] * R[:, :, 0][:, None, :]
         J = (dT[1:] - dT[0]).reshape(omega.size, -1)
         return residual, np.vstack([J.real, J.imag]) / self.dc_size
-
-
-def _closed_matrices(c, K):
-    return (c.A + c.Bu @ K @ c.Cy, c.Bw + c.Bu @ K @ c.Dyw, c.Cz + c.Dzu @ K @ c.Cy,
-            c.Dzw + c.Dzu @ K @ c.Dyw)
 
 
 def effective_parameters(problems) -> np.ndarray:
@@ -346,233 +384,58 @@ class _Plant:
     def __init__(self, problem: SofProblem, K0, scale: float):
         self.problem = problem
         self.loop, _ = problem.decay_loop()
-        self.channels = [_Channel(problem, c) for c in problem.channels()]
+        self.channels = [_Channel.of_bound(problem, c) for c in problem.channels()]
         self.ports = [_Port(problem, port, K0, scale) for port in problem.passivity]
         self.T = problem.sample_time
 
     def exact_peak(self, K) -> float:
+        """The objective's level-set band peak at ``K``."""
         bound = self.problem.objective
         return range_peak(_system(self.problem, K, bound), bound.range).value
 
 
-def refine_gain(problem, K0, *, max_rounds: int = MAX_ROUNDS) -> tuple[np.ndarray, list[float]]:
-    """Locally minimize the objective's worst band peak over the plants from ``K0``.
+@dataclass(frozen=True)
+class _Term:
+    """One block of smooth constraints ``fun(φ) >= 0`` (normalized) and its Jacobian in φ."""
 
-    ``problem`` is a :class:`SofProblem` or a sequence of them (a plant set:
-    one gain for all, see :func:`~hinfblocks.synthesis.sof.check_plant_set`).
-    Returns ``(K, history)``: the gain and the worst exact peak after each
-    round. A ``K0`` that misses the decay margin, a constraint bound or a
-    passivity bound on some plant is first moved into the feasible set;
-    :class:`SynthesisError` if that fails (the message names what is missed).
+    fun: object
+    jac: object
+
+
+def _slsqp(x0, minimize_t: bool, terms) -> np.ndarray:
+    """SLSQP over ``x = (φ, t)``: minimize ``t`` or maximize it, subject to ``terms``.
+
+    ``terms`` are ``(term, a)`` pairs, each the constraints
+    :math:`f(\\varphi) - a\\,t \\ge 0`: ``a = 1`` makes ``t`` the smallest
+    slack (phase 1 maximizes it), ``a = -1`` with :math:`f = -\\text{peak}` an
+    epigraph of the peak (the descent minimizes it), ``a = 0`` a plain constraint.
     """
-    problems = check_plant_set(problem)
-    K0 = np.atleast_2d(np.asarray(K0, float))
-    nominal = problems[0]
-    scale = nominal.natural_frequency()
-    discrete = nominal.discrete
-    sigma_target = max(nominal.decay.sigma, STABILITY_FLOOR * scale) + DECAY_SLACK
-    plants = [_Plant(p, K0, scale) for p in problems]
-    radius_cap = SPECTRAL_CAP * max([scale] + [_radius(pl.loop, K0)[0] for pl in plants])
-    E = effective_parameters(list(problems))
-    m, ny = K0.shape
-    r = E.shape[1]
+    def constraint(term, a):
+        def fun(x):
+            value = term.fun(x[:-1])
+            return value if a == 0 else value - a * x[-1]
 
-    def gain(phi):
-        return K0 + (E @ phi).reshape(m, ny)
+        def jac(x):
+            J = term.jac(x[:-1])
+            return np.hstack([J, np.full((J.shape[0], 1), -float(a) if a else 0.0)])
 
-    def exact_peak(K):
-        return max(pl.exact_peak(K) for pl in plants)
+        return {"type": "ineq", "fun": fun, "jac": jac}
 
-    def violations(K) -> list[str]:
-        missed = []
-        for index, pl in enumerate(plants):
-            where = f" (plant {index})" if len(plants) > 1 else ""
-            if _growth(pl.loop, K, pl.T)[0] > -sigma_target + DECAY_SLACK:
-                missed.append(f"decay margin sigma={nominal.decay.sigma:g}{where}")
-            if not discrete and _radius(pl.loop, K)[0] > radius_cap * (1 + 1e-6):
-                missed.append(f"spectral radius cap {radius_cap:.3g}{where}")
-            for ch in pl.channels[1:]:
-                b = ch.bound
-                if range_peak(_system(pl.problem, K, b), b.range).value > b.bound:
-                    missed.append(f"{b.describe()}{where}")
-            for port in pl.ports:
-                if not port.feasible(K):
-                    missed.append(f"{port.port.describe()}{where}")
-        return missed
+    sign = 1.0 if minimize_t else -1.0
 
-    def constraint_terms(K):
-        """(fun, jac) pairs of the normalized constraints g(φ) >= 0 at the samples around K."""
-        terms = []
-        for pl in plants:
-            loop = pl.loop
+    def objective(x):
+        return sign * x[-1]
 
-            def decay_fun(phi, loop=loop, T=pl.T):
-                return np.array([(-sigma_target - _growth(loop, gain(phi), T)[0]) / scale])
-
-            def decay_jac(phi, loop=loop, T=pl.T):
-                return -(_growth(loop, gain(phi), T)[1].reshape(1, -1) @ E) / scale
-
-            terms.append((decay_fun, decay_jac))
-            if not discrete:
-                def radius_fun(phi, loop=loop):
-                    return np.array([(radius_cap - _radius(loop, gain(phi))[0]) / radius_cap])
-
-                def radius_jac(phi, loop=loop):
-                    return -(_radius(loop, gain(phi))[1].reshape(1, -1) @ E) / radius_cap
-
-                terms.append((radius_fun, radius_jac))
-            for ch in pl.channels[1:]:
-                w = ch.samples(K, scale)
-                level = ch.bound.bound * (1 - BOUND_BACKOFF)
-
-                def bound_fun(phi, ch=ch, w=w, level=level):
-                    return (level - ch.response(gain(phi), w, False)[0]) / level
-
-                def bound_jac(phi, ch=ch, w=w, level=level):
-                    _, dK = ch.response(gain(phi), w, True)
-                    return -(dK.reshape(w.size, -1) @ E) / level
-
-                terms.append((bound_fun, bound_jac))
-            for port in pl.ports:
-                w = port.samples(K)
-
-                def port_fun(phi, port=port, w=w):
-                    real, _ = port.real_part(gain(phi), w, False)
-                    return real / port.size - PASSIVITY_MARGIN_RTOL
-
-                def port_jac(phi, port=port, w=w):
-                    _, dK = port.real_part(gain(phi), w, True)
-                    return (dK.reshape(w.size, -1) @ E) / port.size
-
-                def dc_fun(phi, port=port):
-                    return np.array([port.dc(gain(phi), False)[0] / port.dc_size])
-
-                def dc_jac(phi, port=port):
-                    return (port.dc(gain(phi), True)[1].reshape(1, -1) @ E) / port.dc_size
-
-                terms += [(port_fun, port_jac), (dc_fun, dc_jac)]
-        return terms
-
-    def run(x0, objective, objective_grad, constraints):
-        with np.errstate(all="ignore"):
-            result = minimize(objective, x0, jac=objective_grad, constraints=constraints,
-                              method="SLSQP",
-                              options={"maxiter": SLSQP_ITERATIONS, "ftol": SLSQP_FTOL})
-        return result.x
-
-    def last(x):
-        return x[-1]
-
-    def last_grad(x):
+    def objective_grad(x):
         g = np.zeros_like(x)
-        g[-1] = 1.0
+        g[-1] = sign
         return g
 
-    K = K0
-    missed = violations(K)
-    for _ in range(PHASE1_ROUNDS if missed else 0):
-        # Phase 1: maximize the smallest normalized slack s of every constraint.
-        phi0 = np.linalg.lstsq(E, (K - K0).reshape(-1), rcond=None)[0] if r else np.zeros(r)
-        terms = constraint_terms(K)
-        slack = min(float(np.min(f(phi0))) for f, _ in terms)
-        constraints = []
-        for fun, jac in terms:
-            constraints.append({
-                "type": "ineq",
-                "fun": lambda x, fun=fun: fun(x[:-1]) - x[-1],
-                "jac": lambda x, jac=jac, fun=fun: np.hstack(
-                    [jac(x[:-1]), -np.ones((np.atleast_1d(fun(x[:-1])).size, 1))]),
-            })
-        x = run(np.concatenate([phi0, [slack]]), lambda x: -x[-1], lambda x: -last_grad(x),
-                constraints)
-        K_new = gain(x[:-1])
-        if not np.all(np.isfinite(K_new)):
-            break
-        K = K_new
-        missed = violations(K)
-        if not missed:
-            break
-    if missed:
-        raise SynthesisError(
-            "the refinement found no gain meeting " + "; ".join(dict.fromkeys(missed))
-            + ": relax these (or shrink the plant set), or start from a design that meets them"
-        )
-    best_K, best = K, exact_peak(K)
-    history = [best]
-    floor = objective_floor(nominal)
-    for _ in range(max_rounds):
-        if best <= floor:
-            break
-        phi_start = np.linalg.lstsq(E, (best_K - K0).reshape(-1), rcond=None)[0] if r else \
-            np.zeros(r)
-        f_scale = best
-        constraints = []
-        for pl in plants:
-            ch, w = pl.channels[0], pl.channels[0].samples(best_K, scale)
-
-            def peak_fun(x, ch=ch, w=w, f_scale=f_scale):
-                return x[-1] - ch.response(gain(x[:-1]), w, False)[0] / f_scale
-
-            def peak_jac(x, ch=ch, w=w, f_scale=f_scale):
-                _, dK = ch.response(gain(x[:-1]), w, True)
-                jac = np.zeros((w.size, x.size))
-                jac[:, :-1] = -(dK.reshape(w.size, -1) @ E) / f_scale
-                jac[:, -1] = 1.0
-                return jac
-
-            constraints.append({"type": "ineq", "fun": peak_fun, "jac": peak_jac})
-        for fun, jac in constraint_terms(best_K):
-            constraints.append({
-                "type": "ineq", "fun": lambda x, fun=fun: fun(x[:-1]),
-                "jac": lambda x, jac=jac: np.hstack([jac(x[:-1]),
-                                                     np.zeros((jac(x[:-1]).shape[0], 1))]),
-            })
-        x = run(np.concatenate([phi_start, [1.0 + 1e-9]]), last, last_grad, constraints)
-        K_new = gain(x[:-1])
-        if not np.all(np.isfinite(K_new)) or violations(K_new):
-            break
-        value = exact_peak(K_new)
-        if value >= best * (1 - REFINE_RTOL):
-            if value < best:
-                best_K, best = K_new, value
-                history.append(best)
-            break
-        best_K, best = K_new, value
-        history.append(best)
-    lossless = _lossless_projection(plants, best_K, E, K0)
-    if lossless is not None and not violations(lossless):
-        value = exact_peak(lossless)
-        if value <= best * (1 + BOUND_BACKOFF):
-            best_K, best = lossless, value
-            history.append(best)
-    return best_K, history
-
-
-def _lossless_projection(plants, K, E, K0):
-    """Gauss-Newton from ``K`` onto :math:`T_\\pi(j\\omega) \\equiv T_\\pi(0)` (full-axis ports).
-
-    Only tried when those ports are already nearly lossless at ``K``
-    (:data:`NEAR_LOSSLESS_RTOL`); returns the projected gain, or None.
-    """
-    ports = [port for pl in plants for port in pl.ports if port.port.range.kind == "full"]
-    if not ports:
-        return None
-    m, ny = K.shape
-    for port in ports:
-        omega = np.geomspace(port.bottom, port.top, LOSSLESS_POINTS)
-        T, _, _ = port.channel.transfer(K, np.concatenate([[0.0], 1j * omega]), False)
-        size = np.abs(T[1:, 0, 0] - T[0, 0, 0]).max()
-        if size > NEAR_LOSSLESS_RTOL * port.size * port.scale:
-            return None
-    for _ in range(LOSSLESS_STEPS):
-        parts = [port.dynamic_residual(K, True) for port in ports]
-        residual = np.concatenate([r for r, _ in parts])
-        if np.abs(residual).max() <= 1e-15:
-            break
-        J = np.vstack([j for _, j in parts]) @ E
-        step = np.linalg.lstsq(J, -residual, rcond=None)[0]
-        K = K + (E @ step).reshape(m, ny)
-    return K
+    with np.errstate(all="ignore"):
+        result = minimize(objective, x0, jac=objective_grad,
+                          constraints=[constraint(t, a) for t, a in terms], method="SLSQP",
+                          options={"maxiter": SLSQP_ITERATIONS, "ftol": SLSQP_FTOL})
+    return result.x
 
 
 def objective_floor(problem: SofProblem) -> float:
@@ -597,9 +460,306 @@ def objective_floor(problem: SofProblem) -> float:
     return REFINE_FLOOR * (float(sigma.max()) if sigma.size else 1.0)
 
 
+@dataclass(frozen=True)
+class RefinedGain:
+    """What :func:`refine_gain` found.
+
+    Attributes
+    ----------
+    gain : ndarray
+        The refined :math:`K`.
+    history : tuple of float
+        The worst exact objective peak over the plants at the start of the
+        descent and after each accepted round.
+    """
+
+    gain: np.ndarray
+    history: tuple[float, ...]
+
+
+class GainRefinement:
+    """The local refinement of one gain for a plant set (see the module docstring).
+
+    Three phases, each a method: :meth:`feasibility_phase` moves a start that
+    misses a constraint into the feasible set, :meth:`descent` lowers the worst
+    exact peak by exchange rounds, and :meth:`lossless_projection` lands nearly
+    lossless full-axis ports on exact losslessness. :meth:`run` chains them.
+
+    Parameters
+    ----------
+    problems : SofProblem or sequence of SofProblem
+        One problem, or a plant set (:func:`~hinfblocks.synthesis.sof.two_step.check_plant_set`).
+    K0 : array_like
+        The start gain.
+    """
+
+    def __init__(self, problems, K0):
+        self.problems = check_plant_set(problems)
+        self.K0 = np.atleast_2d(np.asarray(K0, float))
+        self.nominal = self.problems[0]
+        self.scale = self.nominal.natural_frequency()
+        self.discrete = self.nominal.discrete
+        self.sigma_target = (max(self.nominal.decay.sigma, STABILITY_FLOOR * self.scale)
+                             + DECAY_SLACK)
+        self.plants = [_Plant(p, self.K0, self.scale) for p in self.problems]
+        self.radius_cap = SPECTRAL_CAP * max(
+            [self.scale] + [_radius(pl.loop, self.K0)[0] for pl in self.plants])
+        self.E = effective_parameters(list(self.problems))
+
+    # -- coordinates ------------------------------------------------------------------
+    def gain(self, phi) -> np.ndarray:
+        """:math:`K_0 + \\mathrm{unvec}(E\\varphi)`."""
+        return self.K0 + (self.E @ phi).reshape(self.K0.shape)
+
+    def coordinates(self, K) -> np.ndarray:
+        """The φ of ``K`` (least squares; exact for gains reached by the search)."""
+        if not self.E.shape[1]:
+            return np.zeros(0)
+        return np.linalg.lstsq(self.E, (K - self.K0).reshape(-1), rcond=None)[0]
+
+    def exact_peak(self, K) -> float:
+        """The worst level-set objective peak over the plants."""
+        return max(pl.exact_peak(K) for pl in self.plants)
+
+    # -- feasibility --------------------------------------------------------------------
+    def violations(self, K) -> list[str]:
+        """What ``K`` misses: decay margin, spectral cap, bounds, ports, gain cap, margin."""
+        missed = []
+        for index, pl in enumerate(self.plants):
+            where = f" (plant {index})" if len(self.plants) > 1 else ""
+            missed += [m + where for m in self._plant_violations(pl, K)]
+        limit = self.nominal.max_gain
+        if limit is not None and np.linalg.norm(K, 2) > limit:
+            missed.append(f"gain cap max_gain={limit:g}")
+        return missed
+
+    def _plant_violations(self, pl: _Plant, K) -> list[str]:
+        missed = []
+        if _growth(pl.loop, K, pl.T)[0] > -self.sigma_target + DECAY_SLACK:
+            missed.append(f"decay margin sigma={self.nominal.decay.sigma:g}")
+        if not self.discrete and _radius(pl.loop, K)[0] > self.radius_cap * (1 + 1e-6):
+            missed.append(f"spectral radius cap {self.radius_cap:.3g}")
+        for ch in pl.channels[1:]:
+            b = ch.bound
+            if range_peak(_system(pl.problem, K, b), b.range).value > b.bound:
+                missed.append(b.describe())
+        missed += [port.port.describe() for port in pl.ports if not port.feasible(K)]
+        required = pl.problem.required_margin
+        if not missed and required > 0:
+            joint = perturbation_margin(pl.loop, K, pl.T).joint
+            if joint < required:
+                missed.append(f"perturbation margin {joint:.3g} < min_margin={required:g}")
+        return missed
+
+    # -- smooth constraint terms ----------------------------------------------------------
+    def constraint_terms(self, K) -> list[_Term]:
+        """The normalized constraints :math:`g(\\varphi) \\ge 0`, sampled around ``K``."""
+        terms = []
+        for pl in self.plants:
+            terms.append(self._decay_term(pl))
+            if not self.discrete:
+                terms.append(self._radius_term(pl))
+            terms += [self._bound_term(ch, ch.samples(K, self.scale)) for ch in pl.channels[1:]]
+            for port in pl.ports:
+                terms += self._port_terms(port, port.samples(K))
+        if self.nominal.max_gain is not None:
+            terms.append(self._gain_cap_term(self.nominal.max_gain))
+        return terms
+
+    def _decay_term(self, pl: _Plant) -> _Term:
+        def fun(phi):
+            return np.array([(-self.sigma_target - _growth(pl.loop, self.gain(phi), pl.T)[0])
+                             / self.scale])
+
+        def jac(phi):
+            return -(_growth(pl.loop, self.gain(phi), pl.T)[1].reshape(1, -1) @ self.E) / self.scale
+
+        return _Term(fun, jac)
+
+    def _radius_term(self, pl: _Plant) -> _Term:
+        cap = self.radius_cap
+
+        def fun(phi):
+            return np.array([(cap - _radius(pl.loop, self.gain(phi))[0]) / cap])
+
+        def jac(phi):
+            return -(_radius(pl.loop, self.gain(phi))[1].reshape(1, -1) @ self.E) / cap
+
+        return _Term(fun, jac)
+
+    def _bound_term(self, ch: _Channel, w, level=None) -> _Term:
+        """``(level - σ_max(T(jω)))/level >= 0`` at the samples ``w`` (a backed-off bound)."""
+        level = ch.bound.bound * (1 - BOUND_BACKOFF) if level is None else level
+
+        def fun(phi):
+            return (level - ch.response(self.gain(phi), w, False)[0]) / level
+
+        def jac(phi):
+            _, dK = ch.response(self.gain(phi), w, True)
+            return -(dK.reshape(w.size, -1) @ self.E) / level
+
+        return _Term(fun, jac)
+
+    def _peak_term(self, ch: _Channel, w, f_scale: float) -> _Term:
+        """``-σ_max(T(jω))/f_scale`` at the samples: with ``a = -1`` the descent's epigraph."""
+        def fun(phi):
+            return -(ch.response(self.gain(phi), w, False)[0] / f_scale)
+
+        def jac(phi):
+            _, dK = ch.response(self.gain(phi), w, True)
+            return -(dK.reshape(w.size, -1) @ self.E) / f_scale
+
+        return _Term(fun, jac)
+
+    def _port_terms(self, port: _Port, w) -> list[_Term]:
+        def real_fun(phi):
+            real, _ = port.real_part(self.gain(phi), w, False)
+            return real / port.size - PASSIVITY_MARGIN_RTOL
+
+        def real_jac(phi):
+            _, dK = port.real_part(self.gain(phi), w, True)
+            return (dK.reshape(w.size, -1) @ self.E) / port.size
+
+        def dc_fun(phi):
+            return np.array([port.dc(self.gain(phi), False)[0] / port.dc_size])
+
+        def dc_jac(phi):
+            return (port.dc(self.gain(phi), True)[1].reshape(1, -1) @ self.E) / port.dc_size
+
+        return [_Term(real_fun, real_jac), _Term(dc_fun, dc_jac)]
+
+    def _gain_cap_term(self, cap: float) -> _Term:
+        """``(cap - ||K||_2)/cap >= 0``; the gradient of σ_max is :math:`u_1 v_1^T`."""
+        def fun(phi):
+            return np.array([(cap - np.linalg.norm(self.gain(phi), 2)) / cap])
+
+        def jac(phi):
+            U, _, Vh = np.linalg.svd(self.gain(phi))
+            return -(np.outer(U[:, 0], Vh[0]).reshape(1, -1) @ self.E) / cap
+
+        return _Term(fun, jac)
+
+    # -- the three phases ----------------------------------------------------------------
+    def feasibility_phase(self, K) -> np.ndarray:
+        """Phase 1: maximize the smallest normalized slack until ``K`` misses nothing.
+
+        Raises :class:`SynthesisError` naming what is still missed after
+        :data:`PHASE1_ROUNDS` rounds.
+        """
+        missed = self.violations(K)
+        for _ in range(PHASE1_ROUNDS if missed else 0):
+            phi0 = self.coordinates(K)
+            terms = self.constraint_terms(K)
+            slack = min(float(np.min(term.fun(phi0))) for term in terms)
+            x = _slsqp(np.concatenate([phi0, [slack]]), False, [(t, 1) for t in terms])
+            K_new = self.gain(x[:-1])
+            if not np.all(np.isfinite(K_new)):
+                break
+            K = K_new
+            missed = self.violations(K)
+            if not missed:
+                break
+        if missed:
+            raise SynthesisError(
+                "the refinement found no gain meeting " + "; ".join(dict.fromkeys(missed))
+                + ": relax these (or shrink the plant set), or start from a design that meets "
+                "them"
+            )
+        return K
+
+    def descent_round(self, K, best: float) -> np.ndarray:
+        """One exchange round: SLSQP on the samples refined around ``K`` (peak ``best``)."""
+        terms = [(self._peak_term(pl.channels[0], pl.channels[0].samples(K, self.scale), best),
+                  -1) for pl in self.plants]
+        terms += [(t, 0) for t in self.constraint_terms(K)]
+        x = _slsqp(np.concatenate([self.coordinates(K), [1.0 + 1e-9]]), True, terms)
+        return self.gain(x[:-1])
+
+    def descent(self, K, max_rounds: int = MAX_ROUNDS) -> tuple[np.ndarray, list[float]]:
+        """Exchange rounds from a feasible ``K`` until the exact peak stops improving.
+
+        Returns the best gain and the peak history (start, then each accepted round).
+        """
+        best_K, best = K, self.exact_peak(K)
+        history = [best]
+        floor = objective_floor(self.nominal)
+        for _ in range(max_rounds):
+            if best <= floor:
+                break
+            K_new = self.descent_round(best_K, best)
+            if not np.all(np.isfinite(K_new)) or self.violations(K_new):
+                break
+            value = self.exact_peak(K_new)
+            improved = value < best * (1 - REFINE_RTOL)
+            if value < best:
+                best_K, best = K_new, value
+                history.append(best)
+            if not improved:
+                break
+        return best_K, history
+
+    def lossless_projection(self, K):
+        """Gauss-Newton from ``K`` onto :math:`T_\\pi(j\\omega) \\equiv T_\\pi(0)` (full-axis port).
+
+        Only tried when those ports are already nearly lossless at ``K``
+        (:data:`NEAR_LOSSLESS_RTOL`); returns the projected gain, or None.
+        """
+        ports = [port for pl in self.plants for port in pl.ports
+                 if port.port.range.kind == "full"]
+        if not ports or not all(port.near_lossless(K) for port in ports):
+            return None
+        for _ in range(LOSSLESS_STEPS):
+            parts = [port.dynamic_residual(K, True) for port in ports]
+            residual = np.concatenate([r for r, _ in parts])
+            if np.abs(residual).max() <= 1e-15:
+                break
+            J = np.vstack([j for _, j in parts]) @ self.E
+            step = np.linalg.lstsq(J, -residual, rcond=None)[0]
+            K = K + (self.E @ step).reshape(K.shape)
+        return K
+
+    def run(self, max_rounds: int = MAX_ROUNDS) -> RefinedGain:
+        """Feasibility phase, descent, lossless projection: the :class:`RefinedGain`."""
+        K = self.feasibility_phase(self.K0)
+        best_K, history = self.descent(K, max_rounds)
+        best = history[-1]
+        lossless = self.lossless_projection(best_K)
+        if lossless is not None and not self.violations(lossless):
+            value = self.exact_peak(lossless)
+            if value <= best * (1 + BOUND_BACKOFF):
+                best_K = lossless
+                history.append(value)
+        return RefinedGain(best_K, tuple(history))
+
+
+def refine_gain(problem, K0, *, max_rounds: int = MAX_ROUNDS) -> RefinedGain:
+    """Locally minimize the objective's worst band peak over the plants from ``K0``.
+
+    ``problem`` is a :class:`SofProblem` or a sequence of them (a plant set:
+    one gain for all, see :func:`~hinfblocks.synthesis.sof.two_step.check_plant_set`).
+    A ``K0`` that misses the decay margin, a constraint bound, a passivity
+    bound, the gain cap or the perturbation margin on some plant is first
+    moved into the feasible set; :class:`SynthesisError` if that fails (the
+    message names what is missed). See :class:`GainRefinement`.
+    """
+    return GainRefinement(problem, K0).run(max_rounds)
+
+
 def _system(problem: SofProblem, K, bound=None):
     bound = bound or problem.objective
     return channel_system(lft_lower(problem.plant, K, problem.measured, problem.control), bound)
+
+
+def _start_gain(problem: SofProblem, start, gamma, stats: SolverStats, notes: list):
+    """The start gain of :func:`refined_synthesis` (the heuristic's design by default)."""
+    if start is None:
+        start = two_step_synthesis(problem.without_passivity(), gamma)
+    if isinstance(start, SofResult):
+        stats.merge(start.solver_stats)
+        notes.append(f"start: {start.method} design with verified peak "
+                     f"{start.verified_value:.6g}")
+        return start.gain
+    return np.atleast_2d(np.asarray(start, float))
 
 
 def refined_synthesis(problem: SofProblem, start: SofResult | np.ndarray | None = None, *,
@@ -614,34 +774,62 @@ def refined_synthesis(problem: SofProblem, start: SofResult | np.ndarray | None 
         heuristic's start is designed without them) and certified at the end.
     start : SofResult or ndarray, optional
         A starting gain; default a
-        :func:`~hinfblocks.synthesis.sof.two_step_synthesis` design (at ``gamma``).
+        :func:`~hinfblocks.synthesis.sof.two_step.two_step_synthesis` design (at ``gamma``).
         A start that misses a margin or bound is moved into the feasible set first.
     gamma : float, optional
-        Starting level for that paper design.
+        Starting level for that heuristic design.
+    max_rounds : int
+        Exchange rounds of the descent.
+    method : str
+        The ``method`` recorded in the result.
 
     Returns
     -------
     SofResult
-        ``claimed_bound`` is the verified peak plus the smallest slack GKYP
+        ``design_level`` is the verified peak plus the smallest slack GKYP
         certifies; ``gamma_history`` the exact peak after each exchange round.
+        If the refined gain fails verification but the start passes it on
+        ``problem``, the start's result is returned with a note (a certified
+        start never ends in a :class:`~hinfblocks.synthesis.errors.VerificationError`).
+
+    Examples
+    --------
+    A lightly damped mode, position measured, force applied; the band 0-1 rad/s:
+
+    >>> from hinfblocks.synthesis.lmi.gkyp import FrequencyRange
+    >>> from hinfblocks.synthesis.sof.problem import GainBound
+    >>> from hinfblocks.synthesis.systems.plant import GeneralizedPlant
+    >>> plant = GeneralizedPlant.from_blocks(
+    ...     [[0.0, 1.0], [-2.0, -0.5]], B={"w": [[0.0], [1.0]], "u": [[0.0], [1.0]]},
+    ...     C={"z": [[1.0, 0.0], [0.0, 0.0]], "y": [[1.0, 0.0]]},
+    ...     D={("z", "u"): [[0.0], [0.1]]},
+    ...     inputs=[("w", 1), ("u", 1)], outputs=[("z", 2), ("y", 1)])
+    >>> design = refined_synthesis(SofProblem(plant, GainBound("z", "w", FrequencyRange.low(1.0))))
+    >>> design.certified, design.stable, design.verified_value <= design.design_level
+    (True, True, True)
+    >>> design.margins.joint > 1e-6
+    True
     """
     begin = time.perf_counter()
     stats = SolverStats()
     notes = []
-    if start is None:
-        start = two_step_synthesis(problem.without_passivity(), gamma)
-    if isinstance(start, SofResult):
-        stats.merge(SolverStats.from_summary(start.stats))
-        notes.append(f"start: {start.method} design with verified peak {start.band_peak:.6g}")
-        K0 = start.gain
-    else:
-        K0 = np.atleast_2d(np.asarray(start, float))
-    K, history = refine_gain(problem, K0, max_rounds=max_rounds)
+    K0 = _start_gain(problem, start, gamma, stats, notes)
+    refined = refine_gain(problem, K0, max_rounds=max_rounds)
     loop, _ = problem.decay_loop()
     claimed = [None] + [c.bound for c in problem.constraints]
     floor = objective_floor(problem)
-    moved = movable_poles(loop, K)
+    moved = movable_poles(loop, refined.gain)
     if moved.size:
         notes.append(f"rightmost movable pole {moved[0]:.6g}")
-    return _result(problem, K, claimed, method, stats, len(history) - 1, history, begin, loop,
-                   notes, floor=floor)
+    try:
+        return sof_result(problem, refined.gain, claimed, method=method, stats=stats,
+                          iterations=len(refined.history) - 1, history=refined.history,
+                          start_time=begin, loop=loop, notes=notes, floor=floor)
+    except VerificationError as error:
+        note = f"the refined gain failed verification ({error}); the start is returned"
+        try:
+            return sof_result(problem, K0, claimed, method=method, stats=stats, iterations=0,
+                              history=refined.history[:1], start_time=begin, loop=loop,
+                              notes=notes[:1] + [note], floor=floor)
+        except VerificationError:
+            raise error from None

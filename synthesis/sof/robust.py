@@ -8,10 +8,10 @@ every bound (and passivity bound). It is solved on a finite *design set*
 1. the paper's heuristic with one set of Lyapunov variables per plant and one
    shared :math:`X, Y` (:func:`~hinfblocks.synthesis.sof.two_step.two_step_iteration`);
 2. the local refinement of the worst band peak over the design set
-   (:func:`~hinfblocks.synthesis.sof_refine.refine_gain`), which also moves a
+   (:func:`~hinfblocks.synthesis.sof.refine.refine_gain`), which also moves a
    start that misses a margin on some plant into the feasible set;
 3. verification and a GKYP certificate on every design plant
-   (:func:`~hinfblocks.synthesis.sof_verify.verify_gain`): the claimed level
+   (:func:`~hinfblocks.synthesis.sof.verify.verify_gain`): the claimed level
    is the largest certified level;
 4. an independent check on a dense *sample* of the set: the worst band peak
    (and the smallest decay margin) over the sample by the level-set method.
@@ -25,6 +25,7 @@ claim for the set, and the result says how many plants it looked at.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass
 
@@ -33,11 +34,16 @@ import numpy as np
 from ..errors import SynthesisError, VerificationError
 from ..lmi.gkyp import range_peak
 from ..lmi.sdp import SolverStats
+from ..results import Design
+from ..systems.lti import continuous_equivalent
 from ..systems.plant import lft_lower
 from .problem import SofProblem
 from .refine import objective_floor, refine_gain, refined_synthesis
-from .two_step import _result, check_plant_set, two_step_iteration
-from .verify import SofResult, channel_system, continuous_equivalent, movable_poles
+from .two_step import check_plant_set, two_step_iteration
+from .verify import CLAIM_SLACKS, SofResult, channel_system, movable_poles, sof_result
+
+__all__ = ["RobustSofResult", "SampleCheck", "check_sample", "robust_synthesis",
+           "MAX_EXCHANGES", "SAMPLE_RTOL"]
 
 #: Scenario exchanges (a sampled plant worse than the claim joins the design set).
 MAX_EXCHANGES = 6
@@ -90,11 +96,10 @@ def check_sample(problems, K) -> SampleCheck:
     unstable = missed = 0
     for problem in problems:
         closed = lft_lower(problem.plant, K, problem.measured, problem.control)
-        poles = continuous_equivalent(closed.system.poles(), problem.sample_time)
         loop, _ = problem.decay_loop()
         moved = continuous_equivalent(movable_poles(loop, K), problem.sample_time)
         growth.append(float(moved.real.max()) if moved.size else -np.inf)
-        if poles.size and poles.real.max() >= 0:
+        if not closed.system.is_stable():
             unstable += 1
             peaks.append(np.inf)
             continue
@@ -106,44 +111,55 @@ def check_sample(problems, K) -> SampleCheck:
     return SampleCheck(peaks, np.array(growth), float(peaks[worst]), worst, unstable, missed)
 
 
-@dataclass(frozen=True)
-class RobustSofResult:
+@dataclass(frozen=True, kw_only=True, repr=False)
+class RobustSofResult(Design):
     """A gain certified on every plant of a design set and checked on a sample.
+
+    A :class:`~hinfblocks.synthesis.results.Design`: ``controller`` is the
+    shared gain :math:`K` (also :attr:`gain`); ``design_level`` the largest
+    GKYP-certified objective level over the design plants (one level for all);
+    ``verified_value`` the worst verified band peak over the design plants;
+    ``certified`` and ``stable`` hold for every design plant; ``poles`` and
+    ``closed_loop`` are the nominal (first) plant's.
 
     Attributes
     ----------
-    gain : ndarray
-    method : str
-    claimed_bound : float
-        The largest GKYP-certified objective level over the design plants.
     design_results : tuple of SofResult
         One verified, certified result per design plant (the nominal first).
     sample : SampleCheck or None
         The independent check on the sample (None without a sample).
     holds_on_sample : bool
         Every sampled loop stable, within the decay margin, and with a peak
-        within the claimed bound.
+        within the design level.
     exchanges : int
         Sampled plants added to the design set.
-    synthesis_time : float
-    stats : dict
-    notes : tuple of str
     """
 
-    gain: np.ndarray
-    method: str
-    claimed_bound: float
     design_results: tuple[SofResult, ...]
     sample: SampleCheck | None
     holds_on_sample: bool
     exchanges: int
-    synthesis_time: float
-    stats: dict
-    notes: tuple[str, ...] = ()
+
+    extra_summary_fields = ("gain", "holds_on_sample", "exchanges")
 
     @property
-    def worst_design_peak(self) -> float:
-        return max(r.band_peak for r in self.design_results)
+    def gain(self) -> np.ndarray:
+        """The shared static gain :math:`K` (the same array as ``controller``)."""
+        return self.controller
+
+
+def _robust_result(K, method: str, level: float, results, check, exchanges: int,
+                   stats: SolverStats, begin: float, notes) -> RobustSofResult:
+    nominal = results[0]
+    return RobustSofResult(
+        controller=np.atleast_2d(np.asarray(K, float)), method=method, design_level=level,
+        verified_value=max(r.verified_value for r in results),
+        certified=all(r.certified for r in results), stable=all(r.stable for r in results),
+        poles=nominal.poles, solver_stats=copy.deepcopy(stats),
+        design_time=time.perf_counter() - begin, closed_loop=nominal.closed_loop,
+        notes=tuple(notes), design_results=tuple(results), sample=check,
+        holds_on_sample=_holds(check, level), exchanges=exchanges,
+    )
 
 
 def _holds(sample: SampleCheck | None, claimed: float) -> bool:
@@ -159,6 +175,62 @@ def _worst_violation(check: SampleCheck, claimed: float, sigma: float) -> int:
     excess = (peaks - claimed) / claimed
     missed = (check.growth + sigma) / max(sigma, 1.0)
     return int(np.argmax(np.maximum(excess, missed)))
+
+
+class _DesignSet:
+    """The design plants of :func:`robust_synthesis`, their decay loops and the shared stats."""
+
+    def __init__(self, design, method: str, stats: SolverStats, begin: float):
+        self.problems = list(design)
+        self.loops = [p.decay_loop()[0] for p in self.problems]
+        self.method, self.stats, self.begin = method, stats, begin
+
+    def add(self, problem: SofProblem):
+        """A sampled plant joins the design set."""
+        self.problems.append(problem)
+        self.loops.append(problem.decay_loop()[0])
+
+    def certify_all(self, K, level) -> list[SofResult]:
+        """Verify and certify ``K`` on every design plant with the objective level ``level``."""
+        results = []
+        for problem, loop in zip(self.problems, self.loops, strict=True):
+            claimed = [level] + [c.bound for c in problem.constraints]
+            results.append(sof_result(problem, K, claimed, method=self.method, stats=self.stats,
+                                      iterations=0, history=[], start_time=self.begin,
+                                      loop=loop, floor=objective_floor(problem)))
+        return results
+
+    def certify_at_one_level(self, K) -> tuple[float, list[SofResult]]:
+        """The worst peak plus the smallest slack of :data:`CLAIM_SLACKS` certified on all."""
+        worst = max(range_peak(_objective(p, K), p.objective.range).upper for p in self.problems)
+        floor = max(objective_floor(p) for p in self.problems)
+        last = None
+        for slack in CLAIM_SLACKS:
+            level = max(worst * (1 + slack), floor)
+            try:
+                return level, self.certify_all(K, level)
+            except VerificationError as error:
+                last = error
+        raise last
+
+
+def _heuristic_start(plants: _DesignSet, gamma, notes: list):
+    """The multi-plant heuristic: its certified results (``"paper"``) or its gain (refined)."""
+    paper = plants.method == "paper"
+
+    def accept(K, level, iterations, history):
+        return plants.certify_all(K, level) if paper else K
+
+    try:
+        outcome = two_step_iteration([p.without_passivity() for p in plants.problems], accept,
+                                     gamma, plants.stats)
+        notes.append("start: multi-plant heuristic (per-plant P, Q; shared X, Y)")
+        return outcome
+    except SynthesisError as error:
+        if paper:
+            raise
+        notes.append(f"start: the nominal design (the multi-plant heuristic failed: {error})")
+        return refined_synthesis(plants.problems[0].without_passivity(), gamma=gamma).gain
 
 
 def robust_synthesis(design, sample=None, *, method: str = "refined",
@@ -182,6 +254,8 @@ def robust_synthesis(design, sample=None, *, method: str = "refined",
     start : ndarray, optional
         A starting gain for the refinement instead of the heuristic (it may
         miss margins on some plants).
+    max_exchanges : int
+        Sampled plants that may join the design set.
 
     Raises
     ------
@@ -198,67 +272,32 @@ def robust_synthesis(design, sample=None, *, method: str = "refined",
         check_plant_set(design + sample)
     stats = SolverStats()
     notes = []
-    loops = [p.decay_loop()[0] for p in design]
-
-    def certify_all(K, claimed_first):
-        results = []
-        for problem, loop in zip(design, loops, strict=True):
-            claimed = [claimed_first] + [c.bound for c in problem.constraints]
-            results.append(_result(problem, K, claimed, method, stats, 0, [], begin, loop,
-                                   floor=objective_floor(problem)))
-        return results
-
-    if start is None:
-        def accept(K, level, iterations, history):
-            return certify_all(K, level) if method == "paper" else K
-
-        try:
-            outcome = two_step_iteration([p.without_passivity() for p in design], accept, gamma,
-                                         stats)
-            notes.append("start: multi-plant heuristic (per-plant P, Q; shared X, Y)")
-        except SynthesisError as error:
-            if method == "paper":
-                raise
-            notes.append(f"start: the nominal design (the multi-plant heuristic failed: {error})")
-            outcome = refined_synthesis(design[0].without_passivity(), gamma=gamma).gain
-        if method == "paper":
-            claimed = max(r.claimed_bound for r in outcome)
-            check = check_sample(sample, outcome[0].gain) if sample is not None else None
-            return RobustSofResult(outcome[0].gain, method, claimed, tuple(outcome), check,
-                                   _holds(check, claimed), 0, time.perf_counter() - begin,
-                                   stats.summary(), tuple(notes))
-        K = outcome
-    else:
+    plants = _DesignSet(design, method, stats, begin)
+    if start is not None:
         K = np.atleast_2d(np.asarray(start, float))
         notes.append("start: given gain")
+    else:
+        K = _heuristic_start(plants, gamma, notes)
+    if method == "paper":
+        results = K
+        level = max(r.design_level for r in results)
+        check = check_sample(sample, results[0].gain) if sample is not None else None
+        return _robust_result(results[0].gain, method, level, results, check, 0, stats, begin,
+                              notes)
     exchanges = 0
     while True:
-        K, _ = refine_gain(design, K)
-        # Certify every design plant at one level: the worst peak plus the smallest slack.
-        levels = None
-        for slack in (1e-4, 1e-3, 1e-2):
-            worst = max(range_peak(_objective(p, K), p.objective.range).upper for p in design)
-            level = max(worst * (1 + slack), max(objective_floor(p) for p in design))
-            try:
-                results = certify_all(K, level)
-                levels = level
-                break
-            except VerificationError as error:
-                last = error
-        if levels is None:
-            raise last
+        K = refine_gain(plants.problems, K).gain
+        level, results = plants.certify_at_one_level(K)
         check = check_sample(sample, K) if sample is not None else None
-        if _holds(check, levels) or exchanges >= max_exchanges:
+        if _holds(check, level) or exchanges >= max_exchanges:
             break
         exchanges += 1
-        index = _worst_violation(check, levels, design[0].decay.sigma)
-        design.append(sample[index])
-        loops.append(sample[index].decay_loop()[0])
+        index = _worst_violation(check, level, design[0].decay.sigma)
+        plants.add(sample[index])
         notes.append(f"exchange {exchanges}: sampled plant {index} (peak "
                      f"{check.peaks[index]:.6g}, growth {check.growth[index]:.4g} rad/s; claim "
-                     f"{levels:.6g}) joins the design set")
-    return RobustSofResult(K, method, levels, tuple(results), check, _holds(check, levels),
-                           exchanges, time.perf_counter() - begin, stats.summary(), tuple(notes))
+                     f"{level:.6g}) joins the design set")
+    return _robust_result(K, method, level, results, check, exchanges, stats, begin, notes)
 
 
 def _objective(problem: SofProblem, K):

@@ -10,27 +10,31 @@ generalized plant (8) is exactly
     \\begin{bmatrix} A_d & B_d \\\\ 0 & I \\end{bmatrix}
     = \\exp\\!\\left(\\begin{bmatrix} A & B \\\\ 0 & 0 \\end{bmatrix} T\\right),
 
-with :math:`C, D` unchanged (:func:`~hinfblocks.synthesis.lti.zoh_discretization`).
+with :math:`C, D` unchanged (:func:`~hinfblocks.synthesis.systems.lti.zoh_discretization`).
 For the control input this is the physics of the hold. The exogenous input
 (e.g. the hand's motion) is not held in reality: the sampled model treats it
 as piecewise constant, which for a band far below the Nyquist frequency
 changes the band responses by :math:`O(\\omega T)` (at 5 Hz and 2 kHz,
 :math:`\\omega_l T/2 = 0.8\\%`). A bound on the band :math:`|\\omega| \\le \\omega_l`
 becomes the discrete range :math:`|\\theta| \\le \\omega_l T` of the GKYP
-lemma (:meth:`~hinfblocks.synthesis.frequency_range.FrequencyRange.sampled`),
+lemma (:meth:`~hinfblocks.synthesis.systems.frequency_range.FrequencyRange.sampled`),
 which exists only for :math:`\\omega_l T < \\pi`: a rate below twice the band
 is an error.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..lmi.gkyp import range_peak
-from ..systems.lti import StateSpace, zoh_discretization
+from ..systems.lti import zoh_discretization
 from ..systems.plant import GeneralizedPlant, lft_lower
-from .problem import DecayMargin, GainBound, SofProblem
+from .problem import GainBound, SofProblem
 from .verify import channel_system
+
+__all__ = ["check_rate", "zoh_plant", "sampled_problem", "sampled_peak"]
 
 
 def check_rate(rate_hz: float, band_hz: float | None = None) -> float:
@@ -48,10 +52,8 @@ def check_rate(rate_hz: float, band_hz: float | None = None) -> float:
 
 def zoh_plant(plant: GeneralizedPlant, period: float) -> GeneralizedPlant:
     """The generalized plant with every input behind a zero-order hold of ``period`` s."""
-    system = plant.system
-    Ad, Bd = zoh_discretization(system, period)
-    return GeneralizedPlant(StateSpace(Ad, Bd, system.C, system.D), plant.inputs, plant.outputs,
-                            plant.state_names)
+    return GeneralizedPlant(zoh_discretization(plant.system, period), plant.inputs,
+                            plant.outputs, plant.state_names)
 
 
 def sampled_problem(problem: SofProblem, rate_hz: float) -> SofProblem:
@@ -81,10 +83,10 @@ def sampled_problem(problem: SofProblem, rate_hz: float) -> SofProblem:
                          bound.label)
 
     decay_plant = None if problem.decay.plant is None else zoh_plant(problem.decay.plant, period)
-    return SofProblem(zoh_plant(problem.plant, period), sampled(problem.objective),
-                      tuple(sampled(c) for c in problem.constraints),
-                      DecayMargin(problem.decay.sigma, decay_plant), problem.measured,
-                      problem.control)
+    return dataclasses.replace(
+        problem, plant=zoh_plant(problem.plant, period), objective=sampled(problem.objective),
+        constraints=tuple(sampled(c) for c in problem.constraints),
+        decay=dataclasses.replace(problem.decay, plant=decay_plant), passivity=())
 
 
 def sampled_peak(problem: SofProblem, K, bound: GainBound | None = None) -> float:
@@ -98,6 +100,6 @@ def sampled_peak(problem: SofProblem, K, bound: GainBound | None = None) -> floa
     bound = bound or problem.objective
     closed = lft_lower(problem.plant, np.atleast_2d(np.asarray(K, float)), problem.measured,
                        problem.control)
-    if np.abs(closed.system.poles()).max(initial=0.0) >= 1.0:
+    if not closed.system.is_stable():
         return float("inf")
     return range_peak(channel_system(closed, bound), bound.range).value

@@ -3,10 +3,10 @@
 Every gain a synthesis returns passes through :func:`verify_gain`: the closed
 loop :math:`F_l(P, K)` is formed in NumPy, its poles checked (all stable,
 the movable ones with real part :math:`\\le -\\sigma`), every bound's band
-peak computed by the level-set method (:func:`~hinfblocks.synthesis.norms.peak_gain`)
+peak computed by the level-set method (:func:`~hinfblocks.synthesis.systems.norms.peak_gain`)
 and compared with the claimed level, a GKYP certificate of each claimed
-level found and re-checked (:func:`~hinfblocks.synthesis.gkyp.certify`), and
-each passivity bound certified (:func:`~hinfblocks.synthesis.passivity.certify_passivity`).
+level found and re-checked (:func:`~hinfblocks.synthesis.lmi.gkyp.certify`), and
+each passivity bound certified (:func:`~hinfblocks.synthesis.lmi.passivity.certify_passivity`).
 A discrete-time problem is checked on the unit circle: poles inside the disk
 :math:`|\\lambda| < 1` (the movable ones within :math:`e^{-\\sigma T}`), peaks
 over :math:`\\theta = \\omega T`, certificates by the discrete GKYP lemma.
@@ -15,6 +15,8 @@ A failure raises :class:`~hinfblocks.synthesis.errors.VerificationError`.
 
 from __future__ import annotations
 
+import copy
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,9 +25,17 @@ from ..errors import VerificationError
 from ..lmi.gkyp import GkypCertificate, certify, range_peak
 from ..lmi.passivity import PassivityAnalysis, certify_passivity
 from ..lmi.sdp import SolverStats
-from ..systems.lti import STABILITY_MARGIN, StateSpace
+from ..results import Design
+from ..systems.lti import StateSpace, continuous_equivalent, is_stable
 from ..systems.plant import GeneralizedPlant, lft_lower
+from .margins import PerturbationMargin, perturbation_margin
 from .problem import SofProblem
+
+__all__ = [
+    "BoundCheck", "SofResult", "GainVerification", "sof_result", "verify_gain",
+    "verify_passivity", "check_stability", "check_gain_limits", "movable_poles",
+    "channel_system", "is_certified", "DECAY_SLACK", "CLAIM_SLACKS",
+]
 
 #: The movable poles may sit this far (rad/s, plus 1e-9 relative to σ) to the
 #: right of -σ: eigenvalues of the small closed-loop matrices are accurate to
@@ -50,44 +60,37 @@ class BoundCheck:
     certificate: GkypCertificate
 
 
-@dataclass(frozen=True)
-class SofResult:
+@dataclass(frozen=True, kw_only=True, repr=False)
+class SofResult(Design):
     """A verified static output-feedback design ``u = K y``.
+
+    A :class:`~hinfblocks.synthesis.results.Design`.
+ The common fields: ``controller`` is the gain :math:`K` (``n_u x n_y``,
+    also :attr:`gain`); ``design_level`` the objective's claimed level
+    :math:`\\gamma` (certified by GKYP); ``verified_value`` the objective's
+    verified band peak (level-set method), ``<= design_level``;
+    ``closed_loop`` is :math:`F_l(P, K)` on the remaining signals;
+    ``certified`` means every level's GKYP certificate has strict NumPy
+    residuals and every passivity bound is certified (:func:`is_certified`);
+    ``stable`` that every closed-loop pole decays (:func:`is_stable`).
 
     Attributes
     ----------
-    gain : ndarray
-        :math:`K` (``n_u x n_y``).
-    method : str
-        ``"paper"``, ``"refined"`` or ``"full-frequency"``.
-    closed_loop : GeneralizedPlant
-        :math:`F_l(P, K)` on the remaining signals.
-    claimed_bound : float
-        The objective's claimed level :math:`\\gamma` (certified by GKYP).
-    band_peak : float
-        The objective's verified band peak (level-set method), ``<= claimed_bound``.
     checks : tuple of BoundCheck
         Objective first, then the constraints.
-    certified : bool
-        Every level's GKYP certificate has strict NumPy residuals and every
-        passivity bound is certified (:func:`is_certified`).
-    stable : bool
-        Every closed-loop pole decays (:func:`is_stable`).
-    poles : ndarray
-        All closed-loop poles (complex), sorted by real part.
     movable_poles : ndarray
         The poles of the decay loop (those the gain moves).
     decay_margin : float
-        The requested :math:`\\sigma` (rad/s).
-    stats : dict
-        Solver statistics (:meth:`SolverStats.summary`).
+        The decay margin :math:`\\sigma` the design met (rad/s): the
+        problem's, or its default when it stated none (see ``notes``).
+    margins : PerturbationMargin
+        Certified relative stability margins against perturbations of
+        :math:`K` and of the loop's :math:`A` (:mod:`~hinfblocks.synthesis.sof.margins`).
     iterations : int
         SDP iterations of the heuristic / descent steps of the refinement.
     gamma_history : tuple of float
-        The levels tried (paper: γ after each relaxation; refined: peak per step).
-    synthesis_time : float
-        Wall-clock seconds of the whole synthesis including verification.
-    notes : tuple of str
+        The levels tried (heuristic: γ after each relaxation; refinement:
+        peak per step).
     passivity : tuple of PassivityAnalysis
         One certified verdict per passivity bound of the problem.
     sample_time : float or None
@@ -95,24 +98,21 @@ class SofResult:
         eigenvalues :math:`z`, not :math:`s`).
     """
 
-    gain: np.ndarray
-    method: str
-    closed_loop: GeneralizedPlant
-    claimed_bound: float
-    band_peak: float
     checks: tuple[BoundCheck, ...]
-    certified: bool
-    stable: bool
-    poles: np.ndarray
     movable_poles: np.ndarray
     decay_margin: float
-    stats: dict
+    margins: PerturbationMargin
     iterations: int
     gamma_history: tuple[float, ...]
-    synthesis_time: float
-    notes: tuple[str, ...] = ()
     passivity: tuple[PassivityAnalysis, ...] = ()
     sample_time: float | None = None
+
+    extra_summary_fields = ("gain", "decay_margin", "margins", "iterations", "sample_time")
+
+    @property
+    def gain(self) -> np.ndarray:
+        """The static gain :math:`K` (the same array as ``controller``)."""
+        return self.controller
 
     @property
     def certificate(self) -> GkypCertificate:
@@ -146,28 +146,13 @@ def is_certified(checks, passivity=()) -> bool:
     return all(verdict.certified for verdict in passivity)
 
 
-def is_stable(poles: np.ndarray, sample_time: float | None = None) -> bool:
-    """Whether every pole decays by more than ``STABILITY_MARGIN`` (discrete: ``log(z)/T``)."""
-    growth = continuous_equivalent(np.asarray(poles), sample_time).real
-    return bool(growth.size == 0 or growth.max() < -STABILITY_MARGIN)
-
-
-def continuous_equivalent(poles: np.ndarray, sample_time: float | None) -> np.ndarray:
-    """:math:`\\log(z)/T` of discrete poles (rad/s); continuous poles unchanged."""
-    if sample_time is None:
-        return poles
-    with np.errstate(divide="ignore"):
-        return np.log(np.asarray(poles, complex)) / sample_time
-
-
 def check_stability(problem: SofProblem, K, loop: StateSpace):
     """``(closed_loop, poles, movable_poles)``; raises if unstable or the decay margin is missed."""
     closed = lft_lower(problem.plant, K, problem.measured, problem.control)
     poles = closed.system.poles()
     T = problem.sample_time
-    growth = continuous_equivalent(poles, T).real
-    if poles.size and growth.max() >= -STABILITY_MARGIN:
-        rightmost = poles[int(np.argmax(growth))]
+    if not is_stable(poles, T):
+        rightmost = poles[int(np.argmax(continuous_equivalent(poles, T).real))]
         raise VerificationError(
             f"the gain {K.tolist()} gives an unstable closed loop (rightmost pole "
             f"{rightmost:.6g}{'' if T is None else ' in z'}); relax the bounds or raise the "
@@ -196,47 +181,137 @@ def verify_passivity(problem: SofProblem, closed: GeneralizedPlant,
     return tuple(verdicts)
 
 
+@dataclass(frozen=True)
+class GainVerification:
+    """What :func:`verify_gain` checked: the closed loop, one check per bound, the poles.
+
+    Attributes
+    ----------
+    closed_loop : GeneralizedPlant
+        :math:`F_l(P, K)`.
+    checks : tuple of BoundCheck
+        Objective first, then the constraints.
+    poles : ndarray
+        Every closed-loop pole, sorted by real part.
+    movable_poles : ndarray
+        The decay loop's poles (largest real part first).
+    margins : PerturbationMargin
+        The loop's relative stability margins.
+    """
+
+    closed_loop: GeneralizedPlant
+    checks: tuple[BoundCheck, ...]
+    poles: np.ndarray
+    movable_poles: np.ndarray
+    margins: PerturbationMargin
+
+
+def _check_bound(system: StateSpace, bound, level, floor: float,
+                 stats: SolverStats | None) -> BoundCheck:
+    """The band peak of one bound's channel and a GKYP certificate of its claimed level."""
+    peak = range_peak(system, bound.range)
+    levels = [level] if level is not None else [
+        max(peak.upper * (1 + s), floor) for s in CLAIM_SLACKS]
+    if peak.value > levels[-1]:
+        raise VerificationError(
+            f"{bound.name}: verified band peak {peak.value:.6g} at {peak.frequency:.6g} rad/s "
+            f"exceeds the claimed level {levels[-1]:.6g}"
+        )
+    analysis = None
+    for candidate in levels:
+        analysis = certify(system, bound.range, candidate, stats)
+        if analysis.certified:
+            break
+    if not analysis.certified:
+        raise VerificationError(
+            f"{bound.name}: no GKYP certificate of the level {levels[-1]:.6g} "
+            f"(peak {peak.value:.6g}): {analysis.reason}"
+        )
+    return BoundCheck(bound.name, bound.range.kind, bound.range.band, analysis.bound,
+                      peak.value, peak.frequency, analysis.certificate)
+
+
+def check_gain_limits(problem: SofProblem, K, loop: StateSpace) -> PerturbationMargin:
+    """The loop's margins; raises if they or :math:`\\|K\\|_2` miss the problem's limits.
+
+    ``problem.required_margin`` bounds the joint margin from below,
+    ``problem.max_gain`` (when set) the gain's spectral norm from above.
+    """
+    K = np.atleast_2d(np.asarray(K, float))
+    if problem.max_gain is not None:
+        norm = float(np.linalg.norm(K, 2))
+        if norm > problem.max_gain:
+            raise VerificationError(
+                f"the gain {K.tolist()} has ||K||_2 = {norm:.6g} above the cap max_gain = "
+                f"{problem.max_gain:g}: raise max_gain or relax the bounds"
+            )
+    margins = perturbation_margin(loop, K, problem.sample_time)
+    if margins.joint < problem.required_margin:
+        raise VerificationError(
+            f"the gain {K.tolist()} keeps the loop stable only for relative perturbations of K "
+            f"and A below {margins.joint:.3g} ({margins}); the problem asks for "
+            f"min_margin = {problem.required_margin:g}: relax the bounds, ask a decay margin, "
+            "or cap the gain (max_gain)"
+        )
+    return margins
+
+
 def verify_gain(problem: SofProblem, K, claimed, stats: SolverStats | None = None,
-                loop: StateSpace | None = None, floor: float = 0.0) -> tuple:
+                loop: StateSpace | None = None, floor: float = 0.0) -> GainVerification:
     """Verify ``K`` against ``problem`` with the claimed levels (objective first).
 
     ``claimed`` gives one level per bound; ``None`` for the objective means
     "the verified peak plus the smallest slack of :data:`CLAIM_SLACKS` that
     GKYP certifies", but at least ``floor`` (for an objective cancelled up
     to roundoff, whose exact peak is ~1e-16).
-    Returns ``(closed_loop, checks, poles, movable_poles)``.
 
     Raises
     ------
     VerificationError
-        Unstable loop, decay margin missed, a peak above its claimed level, or
-        no GKYP certificate of a claimed level.
+        Unstable loop, decay margin missed, a peak above its claimed level, no
+        GKYP certificate of a claimed level, a gain above ``problem.max_gain``
+        or a perturbation margin below ``problem.required_margin``.
     """
     K = np.atleast_2d(np.asarray(K, float))
     loop = loop if loop is not None else problem.decay_loop()[0]
     closed, poles, moved = check_stability(problem, K, loop)
-    checks = []
-    for bound, level in zip(problem.bounds, claimed, strict=True):
-        system = channel_system(closed, bound)
-        peak = range_peak(system, bound.range)
-        levels = [level] if level is not None else [
-            max(peak.upper * (1 + s), floor) for s in CLAIM_SLACKS]
-        if peak.value > levels[-1]:
-            raise VerificationError(
-                f"{bound.name}: verified band peak {peak.value:.6g} at {peak.frequency:.6g} rad/s "
-                f"exceeds the claimed level {levels[-1]:.6g}"
-            )
-        analysis = None
-        for candidate in levels:
-            analysis = certify(system, bound.range, candidate, stats)
-            if analysis.certified:
-                break
-        if not analysis.certified:
-            raise VerificationError(
-                f"{bound.name}: no GKYP certificate of the level {levels[-1]:.6g} "
-                f"(peak {peak.value:.6g}): {analysis.reason}"
-            )
-        checks.append(BoundCheck(bound.name, bound.range.kind, bound.range.band,
-                                 analysis.bound, peak.value, peak.frequency,
-                                 analysis.certificate))
-    return closed, tuple(checks), poles, moved
+    margins = check_gain_limits(problem, K, loop)
+    checks = tuple(_check_bound(channel_system(closed, bound), bound, level, floor, stats)
+                   for bound, level in zip(problem.bounds, claimed, strict=True))
+    return GainVerification(closed, checks, poles, moved, margins)
+
+
+def _snapshot(stats: SolverStats) -> SolverStats:
+    """A copy of ``stats`` that later solves (which keep adding to ``stats``) leave alone."""
+    return copy.deepcopy(stats)
+
+
+def sof_result(problem: SofProblem, K, claimed, *, method: str, stats: SolverStats,
+               iterations: int, history, start_time: float, loop: StateSpace | None = None,
+               notes=(), floor: float = 0.0) -> SofResult:
+    """Verify ``K`` (:func:`verify_gain`, :func:`verify_passivity`); its :class:`SofResult`.
+
+    ``claimed`` and ``floor`` are those of :func:`verify_gain`; ``stats`` the
+    solver statistics so far (the result keeps a copy, with this
+    verification's solves); ``start_time`` the ``time.perf_counter()`` at the
+    start of the design. A problem whose decay margin is its default (not
+    stated) gets a note saying so.
+    """
+    verified = verify_gain(problem, K, claimed, stats, loop, floor=floor)
+    passivity = verify_passivity(problem, verified.closed_loop, stats)
+    notes = tuple(notes)
+    if not problem.decay.stated:
+        notes += (f"decay margin not stated: the default sigma = {problem.decay.sigma:.4g} "
+                  "rad/s (DEFAULT_DECAY_RTOL of the fastest plant mode)",)
+    checks = verified.checks
+    return SofResult(
+        controller=np.atleast_2d(np.asarray(K, float)), method=method,
+        design_level=checks[0].claimed, verified_value=checks[0].peak,
+        certified=is_certified(checks, passivity),
+        stable=is_stable(verified.poles, problem.sample_time), poles=verified.poles,
+        solver_stats=_snapshot(stats), design_time=time.perf_counter() - start_time,
+        closed_loop=verified.closed_loop, notes=notes, checks=checks,
+        movable_poles=verified.movable_poles, decay_margin=problem.decay.sigma,
+        margins=verified.margins, iterations=iterations, gamma_history=tuple(history),
+        passivity=passivity, sample_time=problem.sample_time,
+    )

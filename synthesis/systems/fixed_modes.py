@@ -20,8 +20,12 @@ from .lti import StateSpace
 #: A direction counts as reached (controllable / observable) when its
 #: component is above this fraction of ``max(1, ||[A B]||)``: well above
 #: the roundoff of the orthogonalizations (~1e-15 relative), well below the
-#: smallest physically meaningful coupling in the plants used here.
-RANK_RTOL = 1e-9
+#: smallest physically meaningful coupling in the plants used here. (A
+#: staircase over up to n powers of A accumulates more rounding than the single
+#: factorizations of :mod:`hinfblocks.synthesis.lpv.lft`, hence not their 1e-10.)
+REACHABILITY_RTOL = 1e-9
+
+__all__ = ["REACHABILITY_RTOL", "movable_part"]
 
 
 def _reachable_basis(A: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
@@ -65,7 +69,7 @@ def movable_part(A, B, C) -> tuple[StateSpace, np.ndarray, np.ndarray]:
     """
     A, B, C = (np.asarray(M, float) for M in (A, B, C))
     scale = max(1.0, float(np.linalg.norm(np.hstack([A, B]), 2)))
-    tol = RANK_RTOL * scale
+    tol = REACHABILITY_RTOL * scale
     V = _reachable_basis(A, B, tol)
     Vc = _complement(V)
     fixed = [np.linalg.eigvals(Vc.T @ A @ Vc)] if Vc.shape[1] else []

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+__all__ = ["RANGE_KINDS", "FrequencyRange", "RangeParameters"]
+
 RANGE_KINDS = ("low", "middle", "high", "full")
 
 

@@ -31,7 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lti import StateSpace, as_matrix
+from .lti import StateSpace, as_matrix, common_sample_time
+
+__all__ = ["WELL_POSEDNESS_RCOND", "GeneralizedPlant", "lft_lower", "lft_upper"]
 
 #: ``I - P22 K`` (or ``I - P11 Δ``) counts as singular below this reciprocal
 #: condition number: beyond it the closed loop's matrices lose all digits.
@@ -106,13 +108,15 @@ class GeneralizedPlant:
             object.__setattr__(self, "state_names", names)
 
     @classmethod
-    def from_blocks(cls, A, B: dict, C: dict, D: dict, inputs, outputs, state_names=None):
+    def from_blocks(cls, A, B: dict, C: dict, D: dict, inputs, outputs, state_names=None,
+                    dt: float | None = None):
         """Assemble a plant from named blocks.
 
         ``B[name]`` is the input matrix of input group ``name``, ``C[name]``
         the output matrix of output group ``name`` and ``D[(out, in)]`` a
         feedthrough block; missing ``D`` blocks are zero. Every block is
-        checked against the sizes in ``inputs`` and ``outputs``.
+        checked against the sizes in ``inputs`` and ``outputs``. ``dt`` is the
+        sample time in s of a discrete-time plant (``None``: continuous time).
         """
         inputs = _normalize_signals(inputs, "input")
         outputs = _normalize_signals(outputs, "output")
@@ -145,7 +149,7 @@ class GeneralizedPlant:
                            else as_matrix(block, f"D[{(out, inp)!r}]", (p, m)))
             rows.append(np.hstack(row) if row else np.zeros((p, 0)))
         D_full = np.vstack(rows) if rows else np.zeros((0, B_full.shape[1]))
-        return cls(StateSpace(A, B_full, C_full, D_full), inputs, outputs, state_names)
+        return cls(StateSpace(A, B_full, C_full, D_full, dt), inputs, outputs, state_names)
 
     # -- access by name -------------------------------------------------------------
     def input_slice(self, name: str) -> slice:
@@ -195,7 +199,8 @@ class GeneralizedPlant:
         """The state-space map from the named inputs to the named outputs."""
         outputs = [outputs] if isinstance(outputs, str) else list(outputs)
         inputs = [inputs] if isinstance(inputs, str) else list(inputs)
-        return StateSpace(self.A, self.B(*inputs), self.C(*outputs), self.D(outputs, inputs))
+        return StateSpace(self.A, self.B(*inputs), self.C(*outputs), self.D(outputs, inputs),
+                          self.system.dt)
 
     def similarity(self, T: np.ndarray) -> GeneralizedPlant:
         """The same plant in the state coordinates ``x = T x_new``."""
@@ -222,9 +227,11 @@ def _close(plant: GeneralizedPlant, K: StateSpace, measured: str, control: str,
            what: str) -> GeneralizedPlant:
     """Close ``control = K measured`` and return the plant on the remaining signals.
 
-    The result's state is ``[x_plant; x_K]``.
+    The result's state is ``[x_plant; x_K]``; its sample time is the plant's
+    (a dynamic ``K`` must share it, a static one fits either domain).
     """
     _check_pair(plant, measured, control, K, what)
+    dt = common_sample_time(plant.system.dt, K.dt) if K.n_states else plant.system.dt
     rest_in = [n for n, _ in plant.inputs if n != control]
     rest_out = [n for n, _ in plant.outputs if n != measured]
     A, Bu, Cy, Dyu = plant.A, plant.B(control), plant.C(measured), plant.D(measured, control)
@@ -251,7 +258,7 @@ def _close(plant: GeneralizedPlant, K: StateSpace, measured: str, control: str,
     D_cl = Dzw + Dzu @ u_w
     sizes_in = tuple((n, plant.size(n)) for n in rest_in)
     sizes_out = tuple((n, plant.size(n)) for n in rest_out)
-    return GeneralizedPlant(StateSpace(A_cl, B_cl, C_cl, D_cl), sizes_in, sizes_out)
+    return GeneralizedPlant(StateSpace(A_cl, B_cl, C_cl, D_cl, dt), sizes_in, sizes_out)
 
 
 def lft_lower(plant: GeneralizedPlant, controller, measured: str = "y",

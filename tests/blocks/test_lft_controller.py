@@ -4,17 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.symbolic import Variable
 from pydrake.systems.primitives import Linearize
 
 from hinfblocks.blocks.lft_controller import LftScheduledController
 from hinfblocks.synthesis.lpv.scheduled import ParameterBlocks, ScheduledController
-from hinfblocks.synthesis.lpv.synthesis import lft_synthesis
-from hinfblocks.synthesis.models.arm.plant import arm_generalized_plant
 
 
 @pytest.fixture(scope="module")
-def controller():
-    return lft_synthesis(arm_generalized_plant(), (2,), backoff=1.1).controller
+def controller(arm_designs):
+    """The arm's scheduled controller (the session's shared design)."""
+    return arm_designs.scheduled.controller
 
 
 def random_controller(seed: int) -> ScheduledController:
@@ -68,13 +69,55 @@ def test_linearize_at_frozen_r_gives_the_frozen_controller(controller):
     np.testing.assert_allclose(lin.D()[:, :2], frozen.D, atol=1e-10)
 
 
-def test_scalar_conversion(controller):
+def test_autodiff_conversion_gives_the_frozen_controller_jacobians(controller):
+    """The AutoDiffXd copy at (x_K, y, r): the gradients of u and of ẋ_K with respect to x_K
+    and y are the frozen matrices of eq. (10), and with respect to r the central difference
+    of F_l(K, r) (an independent computation of the scheduling's effect)."""
+    block = LftScheduledController(controller).ToAutoDiffXd()
+    rng = np.random.default_rng(7)
+    n = controller.n_states
+    x, y, r = rng.normal(size=n), rng.normal(size=2), 0.3
+    seeds = np.eye(n + 3)
+    context = block.CreateDefaultContext()
+    context.SetContinuousState([AutoDiffXd(x[i], seeds[i]) for i in range(n)])
+    block.get_input_port(0).FixValue(context, [AutoDiffXd(y[i], seeds[n + i]) for i in range(2)])
+    block.get_input_port(1).FixValue(context, [AutoDiffXd(r, seeds[n + 2])])
+    u = block.get_output_port(0).Eval(context)
+    xdot = block.EvalTimeDerivatives(context).CopyToVector()
+    du = np.array([v.derivatives() for v in u])
+    dx = np.array([v.derivatives() for v in xdot])
+    frozen = controller.frozen(r)
+    np.testing.assert_allclose(du[:, :n], frozen.C, atol=1e-10)
+    np.testing.assert_allclose(du[:, n:n + 2], frozen.D, atol=1e-10)
+    np.testing.assert_allclose(dx[:, :n], frozen.A, atol=1e-10)
+    np.testing.assert_allclose(dx[:, n:n + 2], frozen.B, atol=1e-10)
+    step = 1e-6  # central difference: truncation ~ step² |d³/dr³| ~ 1e-11 here
+    plus, minus = controller.frozen(r + step), controller.frozen(r - step)
+    du_dr = ((plus.C - minus.C) @ x + (plus.D - minus.D) @ y) / (2 * step)
+    np.testing.assert_allclose(du[:, n + 2], du_dr, rtol=1e-6, atol=1e-6)
+
+
+def test_symbolic_conversion_evaluates_to_the_float_block(controller):
+    """The symbolic copy's output, with the variables substituted, equals the float block's."""
     block = LftScheduledController(controller)
-    for converted in (block.ToAutoDiffXd(), block.ToSymbolic()):
-        context = converted.CreateDefaultContext()
-        converted.get_input_port(0).FixValue(context, np.zeros(2))
-        converted.get_input_port(1).FixValue(context, [0.0])
-        converted.get_output_port(0).Eval(context)
+    symbolic = block.ToSymbolic()
+    n = controller.n_states
+    x_vars = [Variable(f"x{i}") for i in range(n)]
+    y_vars, r_var = [Variable("y0"), Variable("y1")], Variable("r")
+    context = symbolic.CreateDefaultContext()
+    context.SetContinuousState(x_vars)
+    symbolic.get_input_port(0).FixValue(context, y_vars)
+    symbolic.get_input_port(1).FixValue(context, [r_var])
+    expressions = symbolic.get_output_port(0).Eval(context)
+    x, y, r = np.linspace(-1.0, 1.0, n), np.array([0.2, -0.4]), -0.6
+    env = {**dict(zip(x_vars, x, strict=True)), **dict(zip(y_vars, y, strict=True)), r_var: r}
+    values = np.array([e.Evaluate(env) for e in expressions])
+    float_context = block.CreateDefaultContext()
+    float_context.SetContinuousState(x)
+    block.y_input.FixValue(float_context, y)
+    block.scheduling_parameter_input.FixValue(float_context, [r])
+    np.testing.assert_allclose(values, block.u_output.Eval(float_context), rtol=1e-10,
+                               atol=1e-10)
 
 
 def test_rejects_a_non_scheduled_controller():

@@ -8,8 +8,13 @@ from pydrake.systems.primitives import Demultiplexer, Linearize
 
 from hinfblocks.blocks.controllers import StaticOutputFeedback
 from hinfblocks.blocks.sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
-from hinfblocks.blocks.sources import CHIRP_INTERPOLATION_ERROR, HandMotion
-from hinfblocks.synthesis.models.sea.model import G1_DENOMINATOR, G1_NUMERATOR, SPRING_STIFFNESS
+from hinfblocks.blocks.sources import HandMotion
+from hinfblocks.synthesis.models.sea.model import (
+    G1_DENOMINATOR,
+    G1_NUMERATOR,
+    SPRING_STIFFNESS,
+    SeaParameters,
+)
 from hinfblocks.synthesis.systems.lti import StateSpace
 
 OMEGA = np.geomspace(1e-2, 1e3, 60)  # rad/s, covers the weight pole, the band and the G1 resonance
@@ -70,9 +75,12 @@ def ports(system):
 @pytest.mark.parametrize(
     "system, inputs, outputs",
     [
-        (MotorVelocityLoop(), {"commanded_speed": 1}, {"motor_speed": 1}),
+        (MotorVelocityLoop(), {"commanded_speed": 1}, {"motor_speed": 1, "applied_speed": 1}),
         (CableSEA(), {"motor_speed": 1, "handle_angle": 1}, {"interaction_torque": 1}),
-        (IdentifiedSEA(), {"commanded_speed": 1, "handle_angle": 1}, {"interaction_torque": 1}),
+        (IdentifiedSEA(), {"commanded_speed": 1, "handle_angle": 1},
+         {"interaction_torque": 1, "applied_speed": 1}),
+        (IdentifiedSEA(speed_limit=44.0), {"commanded_speed": 1, "handle_angle": 1},
+         {"interaction_torque": 1, "applied_speed": 1}),
         (DesiredStiffness(0.03), {"handle_angle": 1, "interaction_torque": 1},
          {"desired_torque": 1, "torque_error": 1}),
         (StaticOutputFeedback([1.0, 2.0]), {"interaction_torque": 1, "torque_error": 1},
@@ -109,6 +117,20 @@ def test_motor_velocity_loop_saturates_the_command():
     context.SetContinuousState(np.zeros(3))
     loop.commanded_speed_input.FixValue(context, [100.0])
     assert loop.EvalTimeDerivatives(context).CopyToVector()[0] == pytest.approx(44.0)
+    assert loop.applied_speed_output.Eval(context)[0] == 44.0
+
+
+@pytest.mark.parametrize("speed_limit, command, applied",
+                         [(44.0, -100.0, -44.0), (44.0, 12.5, 12.5), (None, -100.0, -100.0)])
+def test_identified_sea_reports_the_speed_after_the_limit(speed_limit, command, applied):
+    sea = IdentifiedSEA(speed_limit=speed_limit)
+    context = sea.CreateDefaultContext()
+    sea.commanded_speed_input.FixValue(context, [command])
+    sea.handle_angle_input.FixValue(context, [0.0])
+    assert sea.applied_speed_output.Eval(context)[0] == applied
+    # G1's input is the applied speed: the state derivative is B times it.
+    xdot = sea.EvalTimeDerivatives(context).CopyToVector()
+    np.testing.assert_allclose(xdot, SeaParameters().g1().B[:, 0] * applied)
 
 
 def test_cable_sea_derivative_output_and_transfer_functions():
@@ -222,7 +244,8 @@ def test_hand_motion_is_the_linear_chirp(amplitude, end_hz, duration):
         values.append(hand.handle_angle_output.Eval(simulator.get_context())[0])
     # φ_h = A sin(2π f1 t² / (2T)): the instantaneous frequency reaches f1 at T
     expected = amplitude * np.sin(2 * np.pi * end_hz * times**2 / (2 * duration))
-    np.testing.assert_allclose(values, expected, rtol=0, atol=CHIRP_INTERPOLATION_ERROR)
+    # The block evaluates the chirp's expression exactly: rounding of a phase up to ~160 rad.
+    np.testing.assert_allclose(values, expected, rtol=0, atol=1e-12)
     np.testing.assert_allclose(hand.value(times), expected, rtol=0, atol=1e-12)
 
 

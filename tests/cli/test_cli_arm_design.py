@@ -12,6 +12,7 @@ import pytest
 
 from hinfblocks.cli.commands import arm_design
 from hinfblocks.cli.main import main
+from hinfblocks.synthesis.models.arm.design import DEFAULT_ARM_BACKOFF, PAPER_GAMMA
 from hinfblocks.synthesis.models.arm.plant import arm_generalized_plant
 from hinfblocks.synthesis.systems.lti import StateSpace
 from hinfblocks.synthesis.systems.norms import hinf_norm
@@ -19,14 +20,15 @@ from hinfblocks.synthesis.systems.plant import lft_lower, lft_upper
 
 
 @pytest.fixture(scope="module", autouse=True)
-def shared_designs():
-    """The commands run end to end, but each (exact, backoff) is designed once per module:
-    ``design_arm`` (scheduled design, robust LTI search, nominal optimum) is memoized."""
+def shared_designs(arm_designs):
+    """The commands run end to end, but each (exact, backoff) is designed once: the default one
+    is the session's ``arm_designs``, any other is memoized here."""
     original = arm_design.design_arm
     cached = functools.cache(lambda exact, backoff: original(exact, backoff))
 
-    def design_arm(exact=False, backoff=arm_design.DEFAULT_ARM_BACKOFF, with_lti=True,
-                   progress=None):
+    def design_arm(exact=False, backoff=DEFAULT_ARM_BACKOFF, with_lti=True, progress=None):
+        if (exact, backoff) == (arm_designs.exact, DEFAULT_ARM_BACKOFF):
+            return arm_designs
         return cached(exact, backoff)
 
     with pytest.MonkeyPatch.context() as patch:
@@ -64,7 +66,8 @@ def test_design_json_keys_and_values(design_json):
     for key in ("gamma_optimal", "gamma_design", "frozen_worst_norm", "lti_robust_gamma",
                 "design_time_s", "controller", "dc_lower_bound", "paper_gamma"):
         assert key in s
-    assert s["gamma_design"] == pytest.approx(1.1 * s["gamma_optimal"])
+    assert s["gamma_design"] == pytest.approx(DEFAULT_ARM_BACKOFF * s["gamma_optimal"])
+    assert s["paper_gamma"] == PAPER_GAMMA < s["dc_lower_bound_r0"]
     assert s["dc_lower_bound_r0"] < s["dc_lower_bound"] < s["gamma_optimal"]
     assert s["frozen_worst_norm"] <= s["gamma_design"]
     assert s["gamma_optimal"] < s["lti_robust_gamma"]
@@ -89,7 +92,7 @@ def test_controller_rebuilt_from_json_meets_the_bound(design_json):
 def test_design_table_mentions_the_papers_gamma(capsys):
     assert main(["arm", "design"]) == 0
     text = capsys.readouterr().out
-    assert "approximate LFT" in text and "1.0324" in text and "robust LTI" in text
+    assert "approximate LFT" in text and str(PAPER_GAMMA) in text and "robust LTI" in text
     assert "upper bound" in text
 
 
@@ -97,7 +100,7 @@ def test_design_table_mentions_the_papers_gamma(capsys):
 def test_exact_design_table(capsys):
     assert main(["arm", "design", "--exact"]) == 0
     text = capsys.readouterr().out
-    assert "exact LFT" in text and "1.0324" in text and "robust LTI" in text
+    assert "exact LFT" in text and str(PAPER_GAMMA) in text and "robust LTI" in text
 
 
 def test_simulate_json_and_plot(capsys, tmp_path):

@@ -12,6 +12,7 @@ def run_json(capsys, argv):
     return json.loads(capsys.readouterr().out)
 
 
+@pytest.mark.slow
 def test_robust_passive_sampled_design_json(capsys):
     out = run_json(capsys, ["sea", "design", "--stiffness-ratio", "0.6", "--spring-tolerance",
                             "0.2", "--pole-tolerance", "0.1", "--passive", "--rate", "2000",

@@ -39,6 +39,13 @@ def test_reproduce_arm_writes_the_report(tmp_path, capsys):
         assert abs(v["rms_scipy"][0] - v["rms_drake"][0]) < 1e-3
         assert v["h1_max_Nm"] > v["h1_rms_Nm"] > 0
         assert v["joint1_rms_error_caused_by_h"] > 0
+    assert g["paper_gamma_rejected"] == {"normalized": True, "paper": True}
     report = (tmp_path / "arm_report.md").read_text()
     assert "unreachable" in report and "Finding:" in report
     assert "Why joint 1 differs here" in report
+    assert f"Both forms reject γ = {g['paper']}" in report
+    # The prose is generated from the JSON: the same function gives the same text.
+    from hinfblocks.cli.reports.reproduce_arm import format_report
+
+    assert format_report(saved) == report
+    assert "(issue" not in report

@@ -5,7 +5,8 @@ import json
 import pytest
 
 from hinfblocks.cli.main import main
-from hinfblocks.cli.reports.reproduce_sea import implied_gains
+from hinfblocks.cli.reports.reproduce_sea import OUTPUT_NAMES
+from hinfblocks.synthesis.models.sea.paper import implied_gains
 
 
 def test_implied_gain_of_the_0_6_row_is_the_unstable_printed_one():
@@ -15,6 +16,7 @@ def test_implied_gain_of_the_0_6_row_is_the_unstable_printed_one():
     assert not candidate["stable"]
 
 
+@pytest.mark.slow
 def test_report_files_and_contents(tmp_path, capsys):
     assert main(["reproduce", "sea", "--out", str(tmp_path), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
@@ -34,4 +36,8 @@ def test_report_files_and_contents(tmp_path, capsys):
     comparison = report["rfds_vs_ffds"]
     assert comparison["rfds"]["max_abs_error"] < comparison["ffds"]["max_abs_error"]
     assert comparison["rfds"]["sum_sq_error"] < comparison["ffds"]["sum_sq_error"]
-    assert "UNSTABLE" in (tmp_path / "sea_report.md").read_text()
+    text = (tmp_path / "sea_report.md").read_text()
+    assert "UNSTABLE" in text and "(issue" not in text
+    a_min, a_max = check["stable_a_interval"]
+    assert f"stable only for {a_min:.2f} < a < {a_max:.2f}" in text
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(OUTPUT_NAMES)

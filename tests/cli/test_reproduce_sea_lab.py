@@ -1,4 +1,4 @@
-"""``hinfblocks reproduce sea``: the issue-6 sections (robust, passive, 2 kHz) and their claims."""
+"""``hinfblocks reproduce sea``: the lab sections (robust, passive, 2 kHz) and their claims."""
 
 import json
 
@@ -41,4 +41,8 @@ def test_lab_sections_of_the_report(tmp_path, capsys):
         assert chirp["max_gap_before_saturation"] < 1e-6
         if chirp["first_saturation_s"] is not None:
             assert chirp["max_gap_after_saturation"] > 1e-4
-    assert "## Designed at 2 kHz (issue 6)" in (tmp_path / "sea_report.md").read_text()
+    text = (tmp_path / "sea_report.md").read_text()
+    assert "## Designed at 2 kHz" in text and "(issue" not in text
+    # The prose quotes the computed slowest pole of the nominal design, not a typed-in one.
+    re, im = robust["nominal_slowest_pole"]
+    assert f"slowest poles at {re:.2g} ± {im:.0f}j" in text

@@ -7,15 +7,13 @@ import pytest
 
 from hinfblocks.diagrams.arm_loop import ArmManoeuvre, simulate_arm, sweep_manoeuvre
 from hinfblocks.diagrams.arm_metrics import joint_metrics
-from hinfblocks.synthesis.hinf.projected import hinf_lmi_synthesis
-from hinfblocks.synthesis.lpv.synthesis import lft_synthesis
-from hinfblocks.synthesis.models.arm.plant import arm_generalized_plant
 from hinfblocks.synthesis.models.arm.simulation import simulate_loop
 
 
 @pytest.fixture(scope="module")
-def design():
-    return lft_synthesis(arm_generalized_plant(), (2,), backoff=1.1)
+def design(arm_designs):
+    """The arm's scheduled design (the session's shared one)."""
+    return arm_designs.scheduled
 
 
 def scipy_run(controller, manoeuvre, t_eval):
@@ -50,16 +48,19 @@ def test_paper_manoeuvre_keeps_r_near_one_and_sweep_covers_the_range(design):
     assert np.isfinite(run.joints[0].rms_error) and run.joints[0].max_abs_torque > 0
 
 
-def test_lti_controller_runs_through_a_linear_system():
-    """A constant-scaled LTI design at (about) the scaling the robust search finds."""
-    robust = hinf_lmi_synthesis(arm_generalized_plant(), scaled=("z_r", "w_r"),
-                                scaling=np.diag([0.0857, 0.292]), backoff=1.1)
-    run = simulate_arm(robust.controller, ArmManoeuvre(duration=4.0))
+def test_lti_controller_runs_through_a_linear_system(arm_designs):
+    """The robust LTI controller: a LinearSystem in the loop, against SciPy at a few instants."""
+    controller = arm_designs.robust.controller
+    manoeuvre = ArmManoeuvre(duration=4.0)
+    run = simulate_arm(controller, manoeuvre, accuracy=1e-8)
     assert run.controller_kind == "lti"
-    assert np.all(np.isfinite(run.angles))
+    t = np.array([0.7, 2.2, 3.9])
+    reference = scipy_run(controller, manoeuvre, t)
+    drake = np.column_stack([np.interp(t, run.time, run.angles[:, j]) for j in range(2)])
+    np.testing.assert_allclose(drake, reference, atol=2e-4)
 
 
-def test_scipy_loop_matches_the_exact_linear_solution():
+def test_scipy_loop_matches_the_exact_linear_solution(arm_designs):
     """With b = 0 the arm is two double integrators θ̈ = diag(1/a, 1/c) τ, so with an LTI
     controller and piecewise-constant references the loop has a closed-form solution (a matrix
     exponential per piece); the velocity terms vanish too, so both settings must give it."""
@@ -68,8 +69,7 @@ def test_scipy_loop_matches_the_exact_linear_solution():
     from hinfblocks.synthesis.models.arm.model import ArmParameters
 
     params = ArmParameters(b=0.0)
-    K = hinf_lmi_synthesis(arm_generalized_plant(), scaled=("z_r", "w_r"),
-                           scaling=np.diag([0.0857, 0.292]), backoff=1.1).controller
+    K = arm_designs.robust.controller
     manoeuvre = ArmManoeuvre(duration=6.0, joint2_amplitude=0.0)
     Bu = np.vstack([np.zeros((2, 2)), np.diag([1 / params.a, 1 / params.c])])
     A = np.block([[np.zeros((2, 2)), np.eye(2)], [np.zeros((2, 4))]])

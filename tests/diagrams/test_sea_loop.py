@@ -1,11 +1,18 @@
 """The stiffness-rendering closed loop: its linearization against the analytic T_we, T_wu,
 the paper's gain (unstable, yet its chirp figures match the paper), and bad input."""
 
+import resource
+import subprocess
+import sys
+import time
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
+from hinfblocks.diagrams import sea_loop
 from hinfblocks.diagrams.sea_loop import (
+    DIVERGENCE_FACTOR,
     linearize_loop,
     make_sea_loop,
     simulate_chirp,
@@ -113,13 +120,76 @@ def test_cable_model_agrees_with_identified_and_its_motor_mode_is_marginal():
     assert hidden.size == 1 and abs(hidden[0]) < 1e-9
 
 
-def test_saturation_limits_the_command():
+def test_saturation_limits_the_command_and_is_reported():
     result = simulate_chirp([30.0, -1500.0], 0.1, rate_hz=2000.0, duration=4.0, speed_limit=5.0)
     unsaturated = simulate_chirp([30.0, -1500.0], 0.1, rate_hz=2000.0, duration=4.0)
-    assert unsaturated.max_abs_speed > 5.0
-    # ω_d is the controller's output; the limit acts inside the SEA block, so what the
-    # motor sees is clipped and the tracking error grows.
+    assert unsaturated.max_abs_speed > 5.0 and unsaturated.saturated_time == 0.0
+    # ω_d is the controller's output; the limit acts inside the SEA block: what the motor
+    # follows (the applied speed) is the command clipped, and the tracking error grows.
+    np.testing.assert_array_equal(result.applied_speed, np.clip(result.omega_d, -5.0, 5.0))
+    assert result.max_abs_speed == 5.0
+    assert result.max_abs_commanded_speed == pytest.approx(np.abs(result.omega_d).max())
+    assert result.max_abs_commanded_speed > 5.0
+    assert result.saturated_time == pytest.approx(
+        np.count_nonzero(np.abs(result.omega_d) > 5.0) * result.sample_time)
+    assert 0.0 < result.saturated_time < 4.0
     assert result.max_abs_error > unsaturated.max_abs_error
+    assert result.run_verdict == "bounded" and result.time_reached == 4.0
+
+
+@pytest.mark.parametrize("gain, rate_hz", [([0.0, -2500.0], None), ([0.0, -20000.0], None),
+                                           ([0.0, -2500.0], 2000.0)])
+def test_a_diverging_run_stops_early_with_its_verdict(gain, rate_hz):
+    start = time.perf_counter()
+    result = simulate_chirp(gain, 0.6, rate_hz=rate_hz, duration=10.0)
+    assert time.perf_counter() - start < 5.0  # unguarded, the first runs past 90 s
+    assert not result.stable and result.run_verdict == "diverged"
+    assert result.time_reached < 10.0 and result.time[-1] == result.time_reached
+    # The run stops at the first sample past the threshold; every sample before is below it.
+    assert abs(result.error[-1]) > result.divergence_threshold
+    assert np.all(np.abs(result.error[:-1]) <= result.divergence_threshold)
+    assert result.max_abs_error == pytest.approx(abs(result.error[-1]))
+
+
+def test_the_guard_threshold_bounds_a_saturated_run():
+    # The paper's unstable gain behind the 44 rad/s limit: the saturation keeps it bounded,
+    # below the threshold the guard derives from the limit.
+    result = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=2000.0, duration=10.0, speed_limit=44.0)
+    assert not result.stable and result.run_verdict == "bounded"
+    assert result.max_abs_error < result.divergence_threshold / DIVERGENCE_FACTOR
+
+
+def test_chunked_logging_keeps_every_sample(monkeypatch):
+    whole = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=2.0)
+    monkeypatch.setattr(sea_loop, "CHUNK_SAMPLES", 333)
+    chunked = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=2.0)
+    np.testing.assert_array_equal(chunked.time, whole.time)
+    np.testing.assert_allclose(chunked.error, whole.error, rtol=1e-12, atol=1e-15)
+    assert chunked.sum_sq_error == pytest.approx(whole.sum_sq_error, rel=1e-12)
+
+
+def test_a_long_run_is_decimated_but_its_figures_cover_every_sample(monkeypatch):
+    full = simulate_chirp(STABLE_GAIN, 0.6, rate_hz=2000.0, duration=3.0)
+    monkeypatch.setattr(sea_loop, "MAX_LOGGED_SAMPLES", 1000)
+    monkeypatch.setattr(sea_loop, "CHUNK_SAMPLES", 777)
+    kept = simulate_chirp(STABLE_GAIN, 0.6, rate_hz=2000.0, duration=3.0)
+    assert kept.log_decimation == 7 and kept.samples == full.samples == 6001
+    np.testing.assert_array_equal(kept.time, full.time[::7])
+    np.testing.assert_allclose(kept.error, full.error[::7], atol=1e-15)
+    assert kept.max_abs_error == full.max_abs_error
+    assert kept.sum_sq_error == pytest.approx(full.sum_sq_error, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_memory_is_flat_in_simulated_time():
+    """1000 s of a 2 kHz loop (2e6 samples) stays under 300 MB of resident memory."""
+    script = ("from hinfblocks.diagrams.sea_loop import simulate_chirp\n"
+              "r = simulate_chirp([7.293, -370.63], 0.6, rate_hz=2000.0, duration=1000.0)\n"
+              "assert r.samples == 2000001 and r.time.size <= 200000\n")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    subprocess.run([sys.executable, "-c", script], check=True)
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    assert before / 1024 < 300 and peak_mb < 300
 
 
 @pytest.mark.parametrize(
@@ -136,6 +206,10 @@ def test_saturation_limits_the_command():
         ({"duration": -1.0}, "duration must be a positive"),
         ({"model": "rigid"}, "model must be one of"),
         ({"integrator": "euler"}, "integrator must be one of"),
+        ({"rate_hz": 10.0}, "must exceed twice the chirp's end frequency 5 Hz"),
+        ({"rate_hz": 0.01}, "must exceed twice the chirp's end frequency"),
+        ({"rate_hz": 1e8}, "above the cap of"),
+        ({"rate_hz": None, "duration": 1e4}, "above the cap of"),
     ],
 )
 def test_bad_simulation_input(kwargs, match):

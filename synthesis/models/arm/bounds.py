@@ -25,6 +25,11 @@ import numpy as np
 from .model import ArmParameters, input_matrix
 from .plant import PAPER_RHO
 
+__all__ = [
+    "dc_lower_bound",
+    "dc_lower_bound_over_range",
+]
+
 
 def dc_lower_bound(r: float, exact: bool = False, params: ArmParameters | None = None,
                    rho=PAPER_RHO) -> float:

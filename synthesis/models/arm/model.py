@@ -33,6 +33,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = [
+    "PAPER_A",
+    "PAPER_B",
+    "PAPER_C",
+    "R_RANGE",
+    "ArmParameters",
+    "approximation_relative_error",
+    "arm_dynamics",
+    "bias_terms",
+    "input_matrix",
+    "mass_matrix_coefficients",
+    "mass_matrix_entries",
+    "scheduling_parameter",
+]
+
 #: Paper values (Yu & Chen 2002, below eq. 1), kg·m².
 PAPER_A, PAPER_B, PAPER_C = 5.6794, 1.4730, 1.7985
 

@@ -30,7 +30,7 @@ Two parameter channels:
   = -\\begin{bmatrix} 0 & b/c \\\\ b/a & 0 \\end{bmatrix}`, :math:`k = 2`, because
   :math:`(M_0 + r M_1)^{-1} = M_0^{-1} - r M_0^{-1} M_1 M_0^{-1} (I + r M_1 M_0^{-1})^{-1}`.
 
-Both are built by :mod:`hinfblocks.synthesis.lft` from the LPV models of
+Both are built by :mod:`hinfblocks.synthesis.lpv.lft` from the LPV models of
 :func:`arm_lpv` (CasADi) and checked against them at random ``r``; the closed
 forms above are what that construction returns (pinned by the tests).
 
@@ -57,6 +57,20 @@ from .model import (
     mass_matrix_coefficients,
     scheduling_parameter,
 )
+
+__all__ = [
+    "ERROR_GRID_POINTS",
+    "N_STATES",
+    "N_TORQUES",
+    "PAPER_Q",
+    "PAPER_RHO",
+    "approximation_error",
+    "arm_generalized_plant",
+    "arm_lft",
+    "arm_lpv",
+    "arm_parameter_block_size",
+    "arm_symbolic_model",
+]
 
 #: Paper's weights (section 4): q on the four states, ρ on the two torques.
 PAPER_Q = (2.25, 9.0, 1.0, 16.0)

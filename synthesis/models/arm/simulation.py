@@ -10,8 +10,8 @@ eq. (1) with :math:`\\kappa = 1`; :math:`\\kappa = 0` drops the Coriolis/centrif
 terms :math:`h = [-b\\dot\\theta_2^2 \\sin(\\theta_2-\\theta_1);\\ b\\dot\\theta_1^2
 \\sin(\\theta_2-\\theta_1)]`, which the LPV model of eq. (4) does not contain
 (it keeps :math:`M(r)` exactly). The controller is a
-:class:`~hinfblocks.synthesis.scheduled.ScheduledController` frozen at the
-current r (eq. 10) or an LTI :class:`~hinfblocks.synthesis.lti.StateSpace`.
+:class:`~hinfblocks.synthesis.lpv.scheduled.ScheduledController` frozen at the
+current r (eq. 10) or an LTI :class:`~hinfblocks.synthesis.systems.lti.StateSpace`.
 """
 
 from __future__ import annotations
@@ -24,6 +24,8 @@ from scipy.integrate import solve_ivp
 
 from ...lpv.scheduled import ScheduledController
 from .model import ArmParameters, arm_dynamics, scheduling_parameter
+
+__all__ = ["JUMP_GAP", "LoopTrajectory", "simulate_loop"]
 
 #: Each piece between reference jumps is integrated up to this short of the
 #: jump (s), so no Runge–Kutta stage samples the reference's next level; the
@@ -60,6 +62,31 @@ class LoopTrajectory:
         return np.sqrt(np.trapezoid(self.error**2, self.time, axis=0) / span)
 
 
+def _loop_rhs(controller, references: Callable[[float], np.ndarray], params: ArmParameters,
+              velocity_terms: bool):
+    """The right-hand side of the loop, state ``[θ, θ̇, x_K]``."""
+    scheduled = isinstance(controller, ScheduledController)
+
+    def rhs(t, state):
+        x, xk = state[:4], state[4:]
+        y = np.asarray(references(t), dtype=float) - x[:2]
+        K = controller.frozen(scheduling_parameter(x[0], x[1])) if scheduled else controller
+        u = K.C @ xk + K.D @ y
+        arm = x if velocity_terms else np.concatenate([x[:2], np.zeros(2)])
+        accelerations = arm_dynamics(arm, u, params)[2:]
+        return np.concatenate([x[2:], accelerations, K.A @ xk + K.B @ y])
+
+    return rhs
+
+
+def _piece_samples(t_eval, start: float, end: float, stop: float, duration: float):
+    """The output instants of ``t_eval`` integrated on the piece ``[start, stop]`` (or ``None``)."""
+    if t_eval is None:
+        return None
+    t_eval = np.asarray(t_eval, dtype=float)
+    return t_eval[(t_eval >= start) & ((t_eval < end) | (end == duration)) & (t_eval <= stop)]
+
+
 def simulate_loop(controller, references: Callable[[float], np.ndarray], switch_times,
                   duration: float, initial_state, params: ArmParameters | None = None,
                   velocity_terms: bool = True, t_eval=None, rtol: float = 1e-8,
@@ -87,28 +114,13 @@ def simulate_loop(controller, references: Callable[[float], np.ndarray], switch_
         ``solve_ivp`` tolerances.
     """
     params = ArmParameters() if params is None else params
-    scheduled = isinstance(controller, ScheduledController)
-    n_k = controller.n_states
-
-    def rhs(t, state):
-        x, xk = state[:4], state[4:]
-        y = np.asarray(references(t), dtype=float) - x[:2]
-        K = controller.frozen(scheduling_parameter(x[0], x[1])) if scheduled else controller
-        u = K.C @ xk + K.D @ y
-        arm = x if velocity_terms else np.concatenate([x[:2], np.zeros(2)])
-        accelerations = arm_dynamics(arm, u, params)[2:]
-        return np.concatenate([x[2:], accelerations, K.A @ xk + K.B @ y])
-
-    state = np.concatenate([np.asarray(initial_state, dtype=float), np.zeros(n_k)])
+    rhs = _loop_rhs(controller, references, params, velocity_terms)
+    state = np.concatenate([np.asarray(initial_state, dtype=float), np.zeros(controller.n_states)])
     edges = [0.0, *[float(t) for t in switch_times], float(duration)]
     times, states = [], []
     for start, end in zip(edges[:-1], edges[1:], strict=True):
         stop = end - JUMP_GAP if end < duration else end
-        inside = None
-        if t_eval is not None:
-            t_eval = np.asarray(t_eval, dtype=float)
-            inside = t_eval[(t_eval >= start) & ((t_eval < end) | (end == duration))
-                            & (t_eval <= stop)]
+        inside = _piece_samples(t_eval, start, end, stop, duration)
         solution = solve_ivp(rhs, (start, stop), state, t_eval=None if inside is None
                              else np.union1d(inside, [stop]), rtol=rtol, atol=atol)
         if solution.status != 0:

@@ -1,9 +1,10 @@
 """SEA stiffness-rendering designs (section 4 of Yu & Zou 2019) on the general SOF machinery.
 
 :func:`sea_problem` states the paper's specification (3) on the plant of
-:mod:`~hinfblocks.synthesis.sea_plant`, optionally with the control-effort
+:mod:`~hinfblocks.synthesis.models.sea.plant`, optionally with the control-effort
 bound (4) and a high-frequency cap on :math:`|T_{we}|` (the water-bed peak),
-and a decay margin on the SEA loop's poles; :func:`design` runs one method.
+and a decay margin on the SEA loop's poles; any method of
+:func:`~hinfblocks.synthesis.sof.methods.sof_design` solves it.
 """
 
 from __future__ import annotations
@@ -12,21 +13,14 @@ import numpy as np
 
 from ...lmi.gkyp import FrequencyRange
 from ...sof.problem import DecayMargin, GainBound, PassivityBound, SofProblem
-from ...sof.refine import refined_synthesis
-from ...sof.two_step import full_frequency_synthesis, two_step_synthesis
-from ...sof.verify import SofResult
 from .model import BAND_HZ, SeaParameters
+from .paper import TABLE1_GAMMA  # noqa: F401  (re-exported: Table 1's γ_e per Z_d/K_s)
 from .plant import PORT_EFFORT, sea_generalized_plant
 
-METHODS = ("paper", "refined", "full-frequency")
 #: Where a passive design's port must be passive: the interaction band or all frequencies.
 PASSIVE_BANDS = ("band", "all")
 #: Default decay margin on the SEA loop poles, rad/s (the "Must show" value).
 DEFAULT_DECAY = 0.5
-
-#: Table 1 of the paper: Z_d/K_s -> the γ_e it used.
-TABLE1_GAMMA = {0.1: 0.143, 0.2: 0.132, 0.3: 0.120, 0.4: 0.108, 0.5: 0.094, 0.6: 0.080,
-                0.7: 0.066, 0.8: 0.050, 0.9: 0.030, 1.0: 0.001}
 
 
 def sea_problem(stiffness_ratio: float | None, *, band_hz: float = BAND_HZ,
@@ -47,7 +41,7 @@ def sea_problem(stiffness_ratio: float | None, *, band_hz: float = BAND_HZ,
     passive : {None, "band", "all"}
         Require the rendered port to be passive (:math:`\\hat Z = Z/s`
         positive real) on the interaction band or at all frequencies
-        (:class:`~hinfblocks.synthesis.sof_problem.PassivityBound` on
+        (:class:`~hinfblocks.synthesis.sof.problem.PassivityBound` on
         ``w -> port_effort``; the plant then carries that output).
     band_hz : float
         Interaction band :math:`\\omega_l / 2\\pi` in Hz (5 Hz in the paper).
@@ -85,14 +79,3 @@ def sea_problem(stiffness_ratio: float | None, *, band_hz: float = BAND_HZ,
         rng = FrequencyRange.low(omega_l) if passive == "band" else FrequencyRange.full()
         ports = (PassivityBound(PORT_EFFORT, "w", rng, f"passive_{passive}"),)
     return SofProblem(plant, objective, tuple(constraints), DecayMargin(decay), passivity=ports)
-
-
-def design(problem: SofProblem, method: str = "refined", gamma: float | None = None) -> SofResult:
-    """Run one method of :data:`METHODS` on ``problem``."""
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}; got {method!r}")
-    if method == "paper":
-        return two_step_synthesis(problem, gamma)
-    if method == "full-frequency":
-        return full_frequency_synthesis(problem, gamma)
-    return refined_synthesis(problem, gamma=gamma)

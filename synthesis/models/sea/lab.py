@@ -1,7 +1,7 @@
 """SEA designs a lab can run: robust to the spring, passive toward the human, designed at 2 kHz.
 
 * :func:`robust_sea_design`: one gain for every plant of a
-  :class:`~hinfblocks.synthesis.sea_plant_set.SeaPlantSet` (certified on the
+  :class:`~hinfblocks.synthesis.models.sea.plant_set.SeaPlantSet` (certified on the
   vertices, checked on a dense random sample), beside the nominal design's
   worst case over the same sample.
 * :func:`sampled_sea_design`: the design on the zero-order-hold plant at the
@@ -10,7 +10,7 @@
 * :func:`sampled_loop_response`: the exact sample-instant recursion of the
   sampled SEA loop (the linear prediction a Drake simulation is compared with).
 
-Passive designs are :func:`~hinfblocks.synthesis.sea_design.sea_problem`
+Passive designs are :func:`~hinfblocks.synthesis.models.sea.design.sea_problem`
 with ``passive="band"`` or ``"all"``. For this plant the answer has a closed
 form: with :math:`G_1 = N_1/D_1` and :math:`a = K_1 - K_2`,
 :math:`b = aK_s + K_2K_d`,
@@ -38,13 +38,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...sof.methods import sof_design
 from ...sof.refine import refined_synthesis
 from ...sof.robust import RobustSofResult, SampleCheck, check_sample, robust_synthesis
 from ...sof.sampled import check_rate, sampled_peak, sampled_problem
-from ...sof.verify import SofResult, continuous_equivalent
-from ...systems.lti import zoh_discretization
+from ...sof.verify import SofResult
+from ...systems.lti import continuous_equivalent, zoh_discretization
 from ...systems.plant import lft_lower
-from .design import DEFAULT_DECAY, design, sea_problem
+from .design import DEFAULT_DECAY, sea_problem
 from .model import BAND_HZ, SeaParameters, check_gain, resolve_desired_stiffness
 from .plant_set import SeaPlantSet
 
@@ -108,16 +109,16 @@ class RobustSeaDesign:
             "plant_set": self.plant_set.describe(),
             "design_plants": len(r.design_results),
             "gain": [float(k) for k in r.gain[0]],
-            "claimed_bound": r.claimed_bound,
+            "claimed_bound": r.design_level,
             "certified_plants": sum(bool(x.certified) for x in r.design_results),
-            "worst_design_peak": r.worst_design_peak,
+            "worst_design_peak": r.verified_value,
             "sample": r.sample.summary() if r.sample is not None else None,
             "holds_on_sample": r.holds_on_sample,
             "exchanges": r.exchanges,
             "nominal_gain": [float(k) for k in self.nominal.gain[0]],
-            "nominal_band_peak": self.nominal.band_peak,
+            "nominal_band_peak": self.nominal.verified_value,
             "nominal_sample": self.nominal_sample.summary(),
-            "synthesis_time_s": r.synthesis_time,
+            "synthesis_time_s": r.design_time,
             "notes": list(r.notes),
         }
 
@@ -141,7 +142,7 @@ def robust_sea_design(stiffness_ratio: float, plant_set: SeaPlantSet, *,
     The design set is the box's vertices with the nominal first (or the
     user's list); the check set ``samples`` uniform random members of the box
     (seeded; for a list, the list itself). ``problem_options`` go to
-    :func:`~hinfblocks.synthesis.sea_design.sea_problem` (band, decay, passive, ...).
+    :func:`~hinfblocks.synthesis.models.sea.design.sea_problem` (band, decay, passive, ...).
     """
     nominal_params = plant_set.nominal
     kd = resolve_desired_stiffness(stiffness_ratio, None, nominal_params)
@@ -155,7 +156,7 @@ def robust_sea_design(stiffness_ratio: float, plant_set: SeaPlantSet, *,
     nominal_problem = sea_problem(None, desired_stiffness=kd, params=nominal_params,
                                   **problem_options)
     nominal = (refined_synthesis(nominal_problem, gamma=gamma) if method == "refined"
-               else design(nominal_problem, method, gamma))
+               else sof_design(nominal_problem, method, gamma))
     robust = robust_synthesis(design_problems, sample_problems, method=method, gamma=gamma)
     return RobustSeaDesign(robust, nominal, check_sample(sample_problems, nominal.gain),
                            plant_set, kd)
@@ -197,18 +198,18 @@ class SampledSeaDesign:
         return {
             "rate_hz": self.rate_hz,
             "discrete_gain": [float(k) for k in self.discrete.gain[0]],
-            "discrete_band_peak": self.discrete.band_peak,
-            "discrete_claimed_bound": self.discrete.claimed_bound,
+            "discrete_band_peak": self.discrete.verified_value,
+            "discrete_claimed_bound": self.discrete.design_level,
             "discrete_certified": bool(self.discrete.certified),
             "discrete_poles_continuous_equivalent": pairs(
                 continuous_equivalent(self.discrete.movable_poles, T)),
             "continuous_gain": [float(k) for k in self.continuous.gain[0]],
-            "continuous_band_peak": self.continuous.band_peak,
+            "continuous_band_peak": self.continuous.verified_value,
             "continuous_sampled_peak": self.continuous_sampled_peak,
             "continuous_sampled_poles_continuous_equivalent": pairs(
                 self.continuous_sampled_poles),
             "discrete_robust": None if self.discrete_robust is None else {
-                "claimed_bound": self.discrete_robust.claimed_bound,
+                "claimed_bound": self.discrete_robust.design_level,
                 "design_plants": len(self.discrete_robust.design_results),
                 "sample": (self.discrete_robust.sample.summary()
                            if self.discrete_robust.sample is not None else None),
@@ -224,7 +225,7 @@ def sampled_sea_design(stiffness_ratio: float, rate_hz: float, *, method: str = 
     """Design at ``rate_hz`` on the ZOH plant (discrete GKYP); compare the continuous design.
 
     The discrete design is the same method on the sampled problem: the
-    heuristic with the discrete LMIs (:mod:`~hinfblocks.synthesis.sof_lmis`),
+    heuristic with the discrete LMIs (:mod:`~hinfblocks.synthesis.sof.lmis`),
     then the refinement on the unit circle, verified and certified by the
     discrete GKYP lemma; with ``plant_set``, on every sampled vertex plant
     (:func:`~hinfblocks.synthesis.robust_sof.robust_synthesis`, checked on a
@@ -236,11 +237,11 @@ def sampled_sea_design(stiffness_ratio: float, rate_hz: float, *, method: str = 
     options = {k: v for k, v in problem_options.items() if k != "passive"}
     problem = sea_problem(stiffness_ratio, **options)
     if continuous is None:
-        continuous = design(problem, method, gamma)
+        continuous = sof_design(problem, method, gamma)
     discrete_problem = sampled_problem(problem, rate)
     robust = None
     if plant_set is None:
-        discrete = design(discrete_problem, method, gamma)
+        discrete = sof_design(discrete_problem, method, gamma)
     else:
         kd = resolve_desired_stiffness(stiffness_ratio, None, plant_set.nominal)
 
@@ -286,7 +287,8 @@ def sampled_loop_response(gain, desired_stiffness: float, handle_angle: np.ndarr
     params = params or SeaParameters()
     k1, k2 = check_gain(gain)
     g1 = params.g1()
-    Ad, Bd = zoh_discretization(g1, 1.0 / check_rate(rate_hz))
+    sampled = zoh_discretization(g1, 1.0 / check_rate(rate_hz))
+    Ad, Bd = sampled.A, sampled.B
     C = g1.C[0]
     ks = params.spring_stiffness
     phi = np.asarray(handle_angle, float)

@@ -37,6 +37,12 @@ import numpy as np
 
 from ...systems.lti import StateSpace, transfer_function_to_state_space, zoh_discretization
 
+__all__ = ["BAND_HZ", "G1_DENOMINATOR", "G1_NUMERATOR", "SAMPLE_RATE_HZ", "SPEED_LIMIT",
+           "SPRING_STIFFNESS", "WEIGHT_DENOMINATOR", "WEIGHT_NUMERATOR", "SeaParameters",
+           "characteristic_polynomial", "check_desired_stiffness", "check_gain",
+           "closed_loop_responses", "interaction_impedance", "resolve_desired_stiffness",
+           "sampled_loop_poles", "weight"]
+
 #: Lumped stiffness of the two springs in series, N·m/rad (section 4).
 SPRING_STIFFNESS = 0.0484
 #: Identified G₁(s) = τ_h/ω_d, eq. (30): numerator and denominator, highest power first.
@@ -233,5 +239,5 @@ def sampled_loop_poles(gain, rate_hz: float, params: SeaParameters | None = None
     if not (np.isfinite(rate) and rate > 0):
         raise ValueError(f"rate_hz must be a positive sample rate in Hz; got {rate_hz}")
     g1 = params.g1()
-    Ad, Bd = zoh_discretization(g1, 1.0 / rate)
-    return np.linalg.eigvals(Ad + (k1 - k2) * Bd @ g1.C)
+    sampled = zoh_discretization(g1, 1.0 / rate)
+    return np.linalg.eigvals(sampled.A + (k1 - k2) * sampled.B @ g1.C)

@@ -51,6 +51,9 @@ from .model import (
     resolve_desired_stiffness,
 )
 
+__all__ = ["INPUTS", "OUTPUTS", "PORT_EFFORT", "Z_SIGNALS", "sea_generalized_plant",
+           "sea_loop_plant"]
+
 #: The paper's performance vector z = [ẽ, u] as output signal names.
 Z_SIGNALS = ("e_tilde", "u_out")
 #: Signal group sizes of :func:`sea_generalized_plant`.
@@ -93,20 +96,33 @@ def sea_generalized_plant(desired_stiffness: float | None = None, *,
     """
     params = params or SeaParameters()
     kd = resolve_desired_stiffness(stiffness_ratio, desired_stiffness, params)
-    ks = params.spring_stiffness
-    g1 = params.g1()
     we = transfer_function_to_state_space(weight_numerator, weight_denominator)
     if not we.is_stable():
         raise ValueError(f"the weight W_e must be stable; its poles are {we.poles()}")
+    plant = _canonical_plant(params, we, kd, port)
+    if not balanced:
+        return plant
+    # Balanced on every output but the port's (a copy of -τ_h, which y carries already).
+    rows = np.ones(plant.system.n_outputs, bool)
+    if port:
+        rows[plant.output_slice(PORT_EFFORT)] = False
+    return plant.similarity(balanced_coordinates(plant.system.select(outputs=rows)))
+
+
+def _canonical_plant(params: SeaParameters, we: StateSpace, kd: float,
+                     port: bool) -> GeneralizedPlant:
+    """The plant (8) in the state ``[x_G1 (controllable form), x_We]``."""
+    ks = params.spring_stiffness
+    g1 = params.g1()
     n1, nw = g1.n_states, we.n_states
     # e = (K_s - K_d) w - C1 x1 drives the weight: x_w' = A_w x_w + B_w e, ẽ = C_w x_w + D_w e.
     A = np.block([[g1.A, np.zeros((n1, nw))], [-we.B @ g1.C, we.A]])
     c_e = np.hstack([-g1.C, np.zeros((1, nw))])
     c_tau = np.hstack([g1.C, np.zeros((1, nw))])
-    port_rows = {"port_effort": -c_tau} if port else {}
-    port_feedthrough = {("port_effort", "w"): [[ks]]} if port else {}
+    port_rows = {PORT_EFFORT: -c_tau} if port else {}
+    port_feedthrough = {(PORT_EFFORT, "w"): [[ks]]} if port else {}
     outputs = OUTPUTS[:3] + ((PORT_EFFORT, 1),) + OUTPUTS[3:] if port else OUTPUTS
-    plant = GeneralizedPlant.from_blocks(
+    return GeneralizedPlant.from_blocks(
         A,
         B={"w": np.vstack([np.zeros((n1, 1)), we.B * (ks - kd)]),
            "u": np.vstack([g1.B, np.zeros((nw, 1))])},
@@ -123,13 +139,6 @@ def sea_generalized_plant(desired_stiffness: float | None = None, *,
         outputs=outputs,
         state_names=tuple(f"x_G1_{i}" for i in range(n1)) + tuple(f"x_We_{i}" for i in range(nw)),
     )
-    if not balanced:
-        return plant
-    # Balanced on every output but the port's (a copy of -τ_h, which y carries already).
-    rows = np.ones(plant.system.n_outputs, bool)
-    if port:
-        rows[plant.output_slice(PORT_EFFORT)] = False
-    return plant.similarity(balanced_coordinates(plant.system.select(outputs=rows)))
 
 
 def sea_loop_plant(params: SeaParameters | None = None) -> GeneralizedPlant:

@@ -26,6 +26,9 @@ import numpy as np
 
 from .model import SeaParameters
 
+__all__ = ["PAIR_RTOL", "RECORD_FORMS", "Perturbation", "SeaPlantSet", "check_tolerance",
+           "perturbed_parameters", "plant_from_record", "plants_from_records", "pole_groups"]
+
 #: Two poles of G1 form one pair when they are complex conjugates to this relative accuracy.
 PAIR_RTOL = 1e-9
 
@@ -61,6 +64,59 @@ def perturbed_parameters(nominal: SeaParameters, spring_factor: float = 1.0,
     denominator = tuple(float(c) for c in leading * np.real(np.poly(roots)))
     params = SeaParameters(nominal.spring_stiffness, nominal.g1_numerator, denominator)
     return params.scaled(spring_factor)
+
+
+#: The two forms of one plant in a plant list (``plants_from_records``): a spring factor on
+#: the nominal actuator, or an explicit spring and G1.
+RECORD_FORMS = (("spring_factor",), ("spring_stiffness", "g1_numerator", "g1_denominator"))
+
+
+def _record_number(index: int, key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"plant {index}: {key!r} must be a number; got {value!r}")
+    if not np.isfinite(value):
+        raise ValueError(f"plant {index}: {key!r} must be finite; got {value!r}")
+    return float(value)
+
+
+def _record_coefficients(index: int, key: str, value) -> tuple[float, ...]:
+    if not isinstance(value, list) or not value:
+        raise ValueError(f"plant {index}: {key!r} must be a non-empty list of numbers "
+                         f"(highest power first); got {value!r}")
+    return tuple(_record_number(index, f"{key}[{i}]", c) for i, c in enumerate(value))
+
+
+def plant_from_record(index: int, record, nominal: SeaParameters | None = None) -> SeaParameters:
+    """One plant of a JSON plant list (:data:`RECORD_FORMS`), its types checked.
+
+    ``{"spring_factor": k}`` is ``nominal`` with the spring scaled by k > 0
+    (:meth:`~hinfblocks.synthesis.models.sea.model.SeaParameters.scaled`);
+    ``{"spring_stiffness": K_s, "g1_numerator": [...], "g1_denominator": [...]}``
+    an explicit actuator (N·m/rad; G1 coefficients highest power first).
+    Anything else raises a ValueError naming the plant, the key and what came.
+    """
+    if not isinstance(record, dict):
+        raise ValueError(f"plant {index} must be an object; got {record!r}")
+    keys = tuple(sorted(record))
+    if keys == RECORD_FORMS[0]:
+        factor = _record_number(index, "spring_factor", record["spring_factor"])
+        if factor <= 0:
+            raise ValueError(f"plant {index}: 'spring_factor' must be > 0; got {factor:g}")
+        return (nominal or SeaParameters()).scaled(factor)
+    if keys == tuple(sorted(RECORD_FORMS[1])):
+        return SeaParameters(
+            _record_number(index, "spring_stiffness", record["spring_stiffness"]),
+            _record_coefficients(index, "g1_numerator", record["g1_numerator"]),
+            _record_coefficients(index, "g1_denominator", record["g1_denominator"]))
+    raise ValueError(f"plant {index} needs either spring_factor, or spring_stiffness, "
+                     f"g1_numerator and g1_denominator; got keys {sorted(record)}")
+
+
+def plants_from_records(records, nominal: SeaParameters | None = None) -> list[SeaParameters]:
+    """The plants of a JSON plant list (a list of :func:`plant_from_record` objects)."""
+    if not isinstance(records, list):
+        raise ValueError(f"expected a JSON list of plants; got {type(records).__name__}")
+    return [plant_from_record(i, record, nominal) for i, record in enumerate(records)]
 
 
 def check_tolerance(name: str, value: float) -> float:

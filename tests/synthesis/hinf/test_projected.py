@@ -61,7 +61,7 @@ def test_lmi_optimum_matches_riccati_hinfsyn(make):
     loop = lft_lower(plant, design.controller).system
     assert loop.is_stable()
     norm = hinf_norm(loop).upper
-    assert reference <= norm <= design.gamma_design * (1 + 1e-6)
+    assert reference <= norm <= design.design_level * (1 + 1e-6)
 
 
 def test_arm_r0_lower_bound_from_dc():
@@ -93,9 +93,9 @@ def test_fixed_scaling_design_satisfies_the_scaled_bound():
     plant = arm_generalized_plant()
     L = np.diag([0.3, 0.6])
     design = hinf_lmi_synthesis(plant, scaled=("z_r", "w_r"), scaling=L, backoff=1.05)
-    norm = scaled_closed_loop_norm(design.closed_loop, L, design.gamma_design)
-    assert norm == pytest.approx(design.verified_norm)
-    assert norm <= design.gamma_design * (1 + 1e-6)
+    norm = scaled_closed_loop_norm(design.closed_loop, L, design.design_level)
+    assert norm == pytest.approx(design.verified_value)
+    assert norm <= design.design_level * (1 + 1e-6)
     # The scaled bound implies the small-gain bound on the parameter channel:
     # ||L^1/2 T_rr L^-1/2|| < 1, i.e. the loop w_r = r z_r is stable for |r| <= 1.
     for r in (-1.0, 1.0):
@@ -159,3 +159,23 @@ def test_riccati_controller_at_its_optimum_is_degenerate_but_ours_is_not():
     assert riccati_loop.spectral_abscissa() > -1e-6
     ours = hinf_lmi_synthesis(plant, backoff=1.05)
     assert ours.closed_loop.spectral_abscissa() < -0.1
+
+
+def test_design_has_the_common_result_shape():
+    """The Design fields: poles are the verified closed loop's, every SDP is counted once
+    (γ minimization, largest margin, central solution, controller LMI), strict JSON."""
+    import json
+
+    from hinfblocks.synthesis.lmi.sdp import SolverStats
+
+    design = hinf_lmi_synthesis(random_plant(3), backoff=1.05)
+    np.testing.assert_allclose(np.sort_complex(design.poles),
+                               np.sort_complex(np.linalg.eigvals(design.closed_loop.A)))
+    assert design.stable and design.poles.real.max() < 0
+    assert isinstance(design.solver_stats, SolverStats) and design.solver_stats.n_sdp >= 4
+    assert design.design_level == pytest.approx(1.05 * design.gamma_optimal)
+    assert design.verified_value <= design.design_level * (1 + 1e-6)
+    summary = design.summary()
+    assert "gamma_optimal" in summary and len(summary.splitlines()) <= 8
+    data = json.loads(json.dumps(design.to_dict(), allow_nan=False))
+    assert data["type"] == "HinfDesign" and data["design_level"] == design.design_level

@@ -7,7 +7,6 @@ from hinfblocks.synthesis.lmi.gkyp import (
     FrequencyRange,
     certify,
     certify_inequality,
-    discrete_frequency_response,
     gkyp_matrix,
     positive_real_supply,
     range_grid_peak,
@@ -28,8 +27,7 @@ def random_discrete(seed, n=4, m=2, p=2):
     A -= (np.linalg.eigvals(A).real.max() + 0.5) * np.eye(n)
     system = StateSpace(A, rng.normal(size=(n, m)), rng.normal(size=(p, n)),
                         0.1 * rng.normal(size=(p, m)))
-    Ad, Bd = zoh_discretization(system, T)
-    return StateSpace(Ad, Bd, system.C, system.D)
+    return zoh_discretization(system, T)
 
 
 @pytest.mark.parametrize("rng_", DISCRETE, ids=lambda r: r.kind)
@@ -62,7 +60,8 @@ def test_discrete_lemma_is_lossless_against_a_unit_circle_grid(rng_):
 def test_discrete_response_is_the_transfer_function_on_the_circle():
     system = random_discrete(2)
     w = np.array([0.3, 4.0, 50.0])
-    response = discrete_frequency_response(system, w, T)
+    assert system.dt == T
+    response = system.frequency_response(w)
     for k, omega in enumerate(w):
         np.testing.assert_allclose(response[k], system.evaluate(np.exp(1j * omega * T)),
                                    rtol=1e-12)
@@ -136,3 +135,25 @@ def test_a_dc_peak_on_a_wide_band_is_certified_in_the_bands_time_unit():
     assert mapped_range.omega1 == pytest.approx(1.0)
     L = gkyp_matrix(mapped, mapped_range, cert.bound, cert.P, cert.Q)
     assert np.linalg.eigvalsh(L).max() < 0
+
+
+def test_a_certificate_on_an_unstable_system_says_it_is_unstable():
+    # |1/(jω - 1)| <= 1 < 10 on the whole axis: the inequality holds, the system is unstable.
+    unstable = StateSpace([[1.0]], [[1.0]], [[1.0]], [[0.0]])
+    analysis = certify(unstable, FrequencyRange.full(), 10.0)
+    assert analysis.certified and not analysis.stable
+    stable = certify(StateSpace([[-1.0]], [[1.0]], [[1.0]], [[0.0]]), FrequencyRange.full(), 10.0)
+    assert stable.certified and stable.stable
+
+
+def test_the_system_carries_the_domain_of_the_analysis():
+    system = random_discrete(5)
+    assert system.dt == T
+    on_continuous_range = certify(system, FrequencyRange.low(2.0), 10.0)
+    on_discrete_range = certify(system, FrequencyRange.low(2.0).sampled(T), 10.0)
+    assert on_continuous_range.certificate.range.sample_time == T
+    assert on_continuous_range.peak.value == on_discrete_range.peak.value
+    assert range_peak(system, FrequencyRange.low(2.0)).value == pytest.approx(
+        range_grid_peak(system, FrequencyRange.low(2.0).sampled(T)), rel=1e-4)
+    with pytest.raises(ValueError, match="sample time 0.05 s differs from the range's 0.1 s"):
+        certify(system, FrequencyRange.low(2.0).sampled(0.1), 10.0)

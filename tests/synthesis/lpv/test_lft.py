@@ -147,7 +147,7 @@ def test_approximation_error_is_b2_over_ac_at_r_plus_minus_one():
     assert result["closed_form"] == pytest.approx(p.b**2 / (p.a * p.c), rel=1e-15)
     assert result["max_rel_error"] == pytest.approx(result["closed_form"], rel=1e-12)
     assert abs(result["argmax_r"]) == 1.0
-    assert result["max_rel_error"] == pytest.approx(0.21242, abs=1e-5)  # the issue's ≈ 21%
+    assert result["max_rel_error"] == pytest.approx(0.21242, abs=1e-5)  # b²/(ac) ≈ 21%
     # the paper's B is (1 - b² r²/ac) times the exact one at every r
     for r in np.linspace(-1, 1, 11):
         B_approx = arm_lft(False).evaluate(r=r)[2:4, 4:]

@@ -16,6 +16,7 @@ from hinfblocks.synthesis.lpv.synthesis import (
     lft_synthesis,
 )
 from hinfblocks.synthesis.lpv.verify import frozen_closed_loop, frozen_grid_check
+from hinfblocks.synthesis.models.arm.design import PAPER_GAMMA
 from hinfblocks.synthesis.models.arm.model import PAPER_A, PAPER_B, PAPER_C
 from hinfblocks.synthesis.models.arm.plant import arm_generalized_plant
 from hinfblocks.synthesis.systems.plant import GeneralizedPlant, lft_upper
@@ -78,7 +79,7 @@ def test_optimal_gamma_is_above_the_dc_bound_and_far_above_the_papers(design):
     bound = max(dc_bound(r, exact=False) for r in np.linspace(-1, 1, 201))
     assert design.gamma_optimal > bound
     assert 16.0 < design.gamma_optimal < 16.5
-    assert design.gamma_optimal > 15 * 1.0324
+    assert design.gamma_optimal > 15 * PAPER_GAMMA
 
 
 def test_optimal_gamma_is_above_every_frozen_lti_optimum(approx_plant, design):
@@ -97,7 +98,7 @@ def test_second_formulation_agrees_with_the_optimum(approx_plant, tight_design):
     loop = augmented_closed_loop(approx_plant, d.controller)
     analysis = scaled_analysis_gamma(loop, augmented_groups(d.controller.blocks), d.scaling)
     assert analysis.gamma >= d.gamma_optimal * (1 - 2e-4)
-    assert analysis.gamma <= d.gamma_design * (1 + 1e-6)
+    assert analysis.gamma <= d.design_level * (1 + 1e-6)
     assert analysis.gamma == pytest.approx(d.gamma_optimal, rel=1.5e-3)
     # And the bound it certifies holds at every frozen r of the design's own grid.
     assert d.frozen.worst_norm <= analysis.gamma * (1 + 1e-6)
@@ -108,12 +109,12 @@ def test_frozen_grid_check_passes_on_41_points(approx_plant, design):
     assert check.parameters.shape == (41, 1)
     np.testing.assert_allclose(check.parameters[:, 0], np.linspace(-1, 1, 41))
     assert check.passed and np.all(check.spectral_abscissas < 0)
-    assert check.worst_norm <= design.gamma_design
+    assert check.worst_norm <= design.design_level
     # The worst frozen norm is bounded below by the DC bound at the same r.
     r = float(check.worst_parameter[0])
     assert check.worst_norm >= dc_bound(r, exact=False) * (1 - 1e-9)
     # A denser, independent grid passes too.
-    dense = frozen_grid_check(approx_plant, design.controller, design.gamma_design,
+    dense = frozen_grid_check(approx_plant, design.controller, design.design_level,
                               design.controller.blocks, points=101)
     assert dense.passed
 
@@ -172,8 +173,8 @@ def test_exact_lft_design_runs_and_checks():
 
 def test_paper_form_certifies_only_one_over_gamma(approx_plant, design):
     paper = lft_synthesis(approx_plant, (2,), form="paper", backoff=1.05)
-    assert paper.certified_radius == pytest.approx(1 / paper.gamma_design)
-    assert paper.frozen.parameters[:, 0].max() == pytest.approx(1 / paper.gamma_design)
+    assert paper.certified_radius == pytest.approx(1 / paper.design_level)
+    assert paper.frozen.parameters[:, 0].max() == pytest.approx(1 / paper.design_level)
     assert paper.frozen.passed
     # The range |r| <= 1/γ ≈ 0.1 contains r = 0, so γ is at least the nominal LTI optimum there,
     # and at most the normalized form's optimum (which covers a larger range).
@@ -185,7 +186,7 @@ def test_paper_form_certifies_only_one_over_gamma(approx_plant, design):
 @pytest.mark.parametrize("form", ["normalized", "paper"])
 def test_papers_gamma_is_infeasible_in_both_forms(approx_plant, form):
     with pytest.raises(SynthesisError, match=r"below the feasible optimum γ_opt = 1[0-9]\."):
-        lft_synthesis(approx_plant, (2,), form=form, gamma=1.0324)
+        lft_synthesis(approx_plant, (2,), form=form, gamma=PAPER_GAMMA)
 
 
 def random_lft_plant(seed: int, blocks=(1, 2)) -> GeneralizedPlant:
@@ -255,3 +256,34 @@ def test_solver_failure_says_what_was_tried():
 def test_bad_options(approx_plant, kwargs, message):
     with pytest.raises(ValueError, match=message):
         lft_synthesis(approx_plant, (2,), **kwargs)
+
+
+def test_design_closed_loop_carries_the_scheduling_channel(approx_plant, design):
+    """Closing w_d = diag(r I, r I) z_d on the design's closed loop gives the frozen loop that
+    the frozen-grid check built the other way round (plant frozen first, then the controller);
+    the poles reported are those at r = 0."""
+    from scipy.linalg import block_diag
+
+    from hinfblocks.synthesis.systems.norms import hinf_norm
+
+    loop = design.closed_loop
+    assert [name for name, _ in loop.inputs] == ["w_d", "w"]
+    assert [name for name, _ in loop.outputs] == ["z_d", "z"]
+    for index in (0, 13, 40):
+        r = float(design.frozen.parameters[index, 0])
+        frozen = lft_upper(loop, block_diag(r * np.eye(2), r * np.eye(2)), "z_d", "w_d")
+        norm = hinf_norm(frozen.subsystem(["z"], ["w"])).upper
+        assert norm == pytest.approx(design.frozen.norms[index], rel=1e-6)
+    nominal = frozen_closed_loop(approx_plant, design.controller, 0.0, design.controller.blocks)
+    np.testing.assert_allclose(np.sort_complex(design.poles), np.sort_complex(nominal.poles()),
+                               rtol=1e-8, atol=1e-8)
+    assert design.certified and design.stable
+    assert design.verified_value == design.frozen.worst_norm <= design.design_level
+    assert design.solver_stats.n_sdp >= 4 and 0 < design.verify_time < design.design_time
+
+
+def test_unverified_design_is_not_reported_as_certified(approx_plant):
+    d = lft_synthesis(approx_plant, (2,), backoff=1.1, verify=False)
+    assert d.frozen is None and not d.certified and np.isnan(d.verified_value)
+    assert any("verify=False" in note for note in d.notes)
+    assert "not certified" in d.summary()

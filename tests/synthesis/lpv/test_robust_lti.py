@@ -36,8 +36,9 @@ def plant():
 
 
 @pytest.fixture(scope="module")
-def robust(plant):
-    return robust_lti_synthesis(plant, BLOCKS, backoff=1.05)
+def robust(arm_designs):
+    """The robust LTI design of the arm at back-off 1.1 (the session's shared search over L)."""
+    return arm_designs.robust
 
 
 @pytest.fixture(scope="module")
@@ -46,20 +47,29 @@ def lmis(plant):
 
 
 def test_robust_controller_is_verified(plant, robust):
+    assert robust.certified and robust.stable
     assert robust.frozen.passed and robust.frozen.parameters.shape == (41, 1)
-    assert robust.frozen.worst_norm <= robust.gamma_design
+    assert robust.verified_value == robust.frozen.worst_norm <= robust.design_level
+    assert robust.design_level == pytest.approx(1.1 * robust.gamma_optimal)
+    assert robust.frozen.worst_norm <= robust.design_level
     # The scaled bound at the L found, recomputed from the closed loop's matrices.
-    norm = scaled_closed_loop_norm(robust.design.closed_loop, robust.scaling, robust.gamma_design)
-    assert norm <= robust.gamma_design * (1 + 1e-6)
+    norm = scaled_closed_loop_norm(robust.design.closed_loop, robust.scaling, robust.design_level)
+    assert norm <= robust.design_level * (1 + 1e-6)
     # One controller for every r: its loop with the plant at the vertices is stable.
     for r in (-1.0, 1.0):
         assert lft_lower(lft_upper(plant, r * np.eye(2)), robust.controller).system.is_stable()
+    # The closed loop keeps the parameter channel: closing it at r = 0.3 gives the frozen loop.
+    frozen = lft_upper(robust.closed_loop, 0.3 * np.eye(2)).subsystem(["z"], ["w"])
+    direct = lft_lower(lft_upper(plant, 0.3 * np.eye(2)), robust.controller).subsystem(["z"], ["w"])
+    np.testing.assert_allclose(frozen.evaluate(0.7j), direct.evaluate(0.7j), rtol=1e-10)
+    # Every SDP of the search is counted (each scaling L probed is one solve).
+    assert robust.solver_stats.n_sdp >= robust.search.evaluations
 
 
 def test_robust_gamma_is_bracketed_by_independent_bounds(plant, robust):
     """Lower bounds: the scheduled optimum (an LTI controller is a scheduled one ignoring r) and
     the nominal optimum at each frozen r. Upper: what the replaced D-K iteration reached."""
-    scheduled = lft_synthesis(plant, BLOCKS, backoff=1.05, verify=False).gamma_optimal
+    scheduled = lft_synthesis(plant, BLOCKS, backoff=1.1, verify=False).gamma_optimal
     frozen = max(hinf_lmi_synthesis(lft_upper(plant, r * np.eye(2))).gamma_optimal
                  for r in (-1.0, 0.0, 1.0))
     assert max(scheduled, frozen) < robust.gamma_optimal < DK_APPROXIMATE

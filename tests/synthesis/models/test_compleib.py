@@ -32,7 +32,7 @@ def design(entry):
 def check(problem, result, assert_certificates_hold):
     assert_certificates_hold(result, problem)
     assert result.poles.real.max() < 0
-    assert result.band_peak <= result.claimed_bound
+    assert result.verified_value <= result.design_level
     assert result.checks[0].range_kind == "full"
 
 
@@ -41,12 +41,13 @@ def data():
     return load_compleib(DATA)
 
 
-@pytest.mark.parametrize("name", ["AC15", "HE4", "HF2D11"])
+# HE4 (8 states, 4 measurements) takes ~25 s of refinement alone: it runs with the slow tests.
+@pytest.mark.parametrize("name", ["AC15", pytest.param("HE4", marks=pytest.mark.slow), "HF2D11"])
 def test_within_five_percent_of_published(data, name, assert_certificates_hold):
     problem, result = design(data["problems"][name])
     check(problem, result, assert_certificates_hold)
     published = min(data["published_sof_hinf"][name].values())
-    assert result.band_peak <= (1 + PUBLISHED_RTOL) * published
+    assert result.verified_value <= (1 + PUBLISHED_RTOL) * published
 
 
 @pytest.mark.slow

@@ -5,8 +5,9 @@ import pytest
 from scipy.optimize import brentq, minimize_scalar
 
 from hinfblocks.synthesis.errors import SynthesisError, VerificationError
-from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, design, sea_problem
+from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, sea_problem
 from hinfblocks.synthesis.models.sea.model import SeaParameters, closed_loop_responses
+from hinfblocks.synthesis.sof.methods import sof_design
 from hinfblocks.synthesis.sof.refine import refined_synthesis
 from hinfblocks.synthesis.sof.two_step import (
     full_frequency_problem,
@@ -72,10 +73,10 @@ def test_refined_design_is_near_the_global_optimum(ratio, sigma, assert_certific
     result = refined_synthesis(problem, gamma=TABLE1_GAMMA.get(ratio))
     best = exhaustive_best(ratio, sigma)
     assert_certificates_hold(result, problem)
-    assert result.band_peak <= result.claimed_bound
-    assert result.band_peak <= OPTIMALITY_FACTOR * best
+    assert result.verified_value <= result.design_level
+    assert result.verified_value <= OPTIMALITY_FACTOR * best
     # The peak of the state-space loop agrees with the transfer-function formula.
-    assert band_peak_tf(result.gain[0], ratio) == pytest.approx(result.band_peak, rel=1e-4)
+    assert band_peak_tf(result.gain[0], ratio) == pytest.approx(result.verified_value, rel=1e-4)
     a = result.gain[0, 0] - result.gain[0, 1]
     assert loop_abscissa(a) <= -sigma + 1e-6
     assert result.certificate.lmi_max_eigenvalue < 0
@@ -90,9 +91,9 @@ def test_every_table1_row_gives_a_stable_certified_gain(ratio, assert_certificat
         assert_certificates_hold(result, problem)
         assert np.all(result.poles.real < 0)
         assert result.movable_poles.real.max() <= -0.5 + 1e-6
-        assert result.band_peak <= result.claimed_bound
-    assert paper.claimed_bound <= TABLE1_GAMMA[ratio] * (1.2 ** 40)
-    assert refined.band_peak <= paper.band_peak * (1 + 1e-9)
+        assert result.verified_value <= result.design_level
+    assert paper.design_level <= TABLE1_GAMMA[ratio] * (1.2 ** 40)
+    assert refined.verified_value <= paper.verified_value * (1 + 1e-9)
 
 
 def test_paper_gain_fails_verification():
@@ -113,7 +114,7 @@ def test_effort_and_waterbed_bounds_are_imposed():
     names = [check.name for check in result.checks]
     assert names == ["gamma_e", "gamma_u", "gamma_we_high"]
     assert result.checks[1].peak <= cap and result.checks[2].peak <= 0.03
-    assert result.band_peak >= free.band_peak * (1 - 1e-9)
+    assert result.verified_value >= free.verified_value * (1 - 1e-9)
 
 
 def test_full_frequency_baseline_is_worse_in_the_band(assert_certificates_hold):
@@ -126,8 +127,8 @@ def test_full_frequency_baseline_is_worse_in_the_band(assert_certificates_hold):
     from hinfblocks.synthesis.systems.norms import peak_gain
 
     band = peak_gain(closed.subsystem(["e_tilde"], ["w"]), (0, 10 * np.pi)).value
-    assert band >= refined.band_peak
-    assert full.band_peak >= band * (1 - 1e-9)
+    assert band >= refined.verified_value
+    assert full.verified_value >= band * (1 - 1e-9)
 
 
 def test_infeasible_requests_name_the_bound():
@@ -150,4 +151,4 @@ def test_bad_specifications(kwargs, message):
 
 def test_design_rejects_unknown_method():
     with pytest.raises(ValueError, match="method must be one of"):
-        design(sea_problem(0.6), "hifoo")
+        sof_design(sea_problem(0.6), "hifoo")

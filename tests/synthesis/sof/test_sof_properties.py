@@ -31,27 +31,45 @@ def random_plant(seed: int, n: int, ny: int, feedthrough: float = 0.0) -> Genera
     )
 
 
-@SETTINGS
-@given(seed=st.integers(0, 10_000), n=st.integers(2, 3), ny=st.integers(1, 2),
-       omega_l=st.floats(0.3, 3.0))
-def test_returned_gains_meet_their_claimed_bounds(seed, n, ny, omega_l, assert_certificates_hold):
-    plant = random_plant(seed, n, ny)
-    problem = SofProblem(plant, GainBound("z", "w", FrequencyRange.low(omega_l), None, "gamma"),
-                         decay=DecayMargin(0.0))
-    try:
-        paper = two_step_synthesis(problem)
-    except SynthesisError as error:
-        assert "gamma" in str(error)
-        return
-    refined = refined_synthesis(problem, paper)
-    for result in (paper, refined):
-        closed = lft_lower(plant, result.gain)
-        assert closed.system.is_stable()
-        peak = peak_gain(closed.subsystem(["z"], ["w"]), (0.0, omega_l)).value
-        assert peak <= result.claimed_bound
-        assert_certificates_hold(result, problem)
-        assert result.certificate.bound == result.claimed_bound
-    assert refined.band_peak <= paper.band_peak * (1 + 1e-9)
+#: Examples the bound test draws, and how many of them must reach its checks. Every
+#: plant of ``random_plant`` is open-loop stable, so K = 0 meets the specification
+#: and the heuristic returns a design on each (its own gain, or K = 0 certified at
+#: its peak); a solver breakdown may still cost one, which 80 % tolerates.
+BOUND_EXAMPLES = 8
+MIN_REACHED_SHARE = 0.8
+
+
+def test_returned_gains_meet_their_claimed_bounds(assert_certificates_hold):
+    reached, drawn = [], []
+
+    @settings(SETTINGS, max_examples=BOUND_EXAMPLES)
+    @given(seed=st.integers(0, 10_000), n=st.integers(2, 3), ny=st.integers(1, 2),
+           omega_l=st.floats(0.3, 3.0))
+    def bounds_hold(seed, n, ny, omega_l):
+        drawn.append(seed)
+        plant = random_plant(seed, n, ny)
+        problem = SofProblem(plant, GainBound("z", "w", FrequencyRange.low(omega_l), None,
+                                              "gamma"), decay=DecayMargin(0.0))
+        try:
+            paper = two_step_synthesis(problem)
+        except SynthesisError as error:
+            assert "gamma" in str(error)
+            return
+        refined = refined_synthesis(problem, paper)
+        for result in (paper, refined):
+            closed = lft_lower(plant, result.gain)
+            assert closed.system.is_stable()
+            peak = peak_gain(closed.subsystem(["z"], ["w"]), (0.0, omega_l)).value
+            assert peak <= result.design_level
+            assert_certificates_hold(result, problem)
+            assert result.certificate.bound == result.design_level
+        assert refined.verified_value <= paper.verified_value * (1 + 1e-9)
+        reached.append(seed)
+
+    bounds_hold()
+    assert len(drawn) >= BOUND_EXAMPLES
+    assert len(reached) >= MIN_REACHED_SHARE * len(drawn), (
+        f"only {len(reached)} of {len(drawn)} examples reached the bound checks")
 
 
 @SETTINGS

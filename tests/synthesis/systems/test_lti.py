@@ -6,6 +6,8 @@ import pytest
 from hinfblocks.synthesis.systems.lti import (
     StateSpace,
     balanced_coordinates,
+    is_stable,
+    series,
     transfer_function_to_state_space,
     zoh_discretization,
 )
@@ -141,8 +143,75 @@ def test_discrete_peak_gain_against_a_dense_grid_on_the_unit_circle(seed):
 def test_zoh_discretization_of_a_first_order_lag():
     # 1/(s + a) sampled every T: A_d = e^{-aT}, B_d = (1 - e^{-aT}) / a.
     a, T = 3.0, 0.01
-    Ad, Bd = zoh_discretization(transfer_function_to_state_space([1.0], [1.0, a]), T)
-    assert Ad[0, 0] == pytest.approx(np.exp(-a * T), rel=1e-14)
-    assert Bd[0, 0] == pytest.approx((1 - np.exp(-a * T)) / a, rel=1e-12)
+    sampled = zoh_discretization(transfer_function_to_state_space([1.0], [1.0, a]), T)
+    assert sampled.dt == T and sampled.discrete
+    assert sampled.A[0, 0] == pytest.approx(np.exp(-a * T), rel=1e-14)
+    assert sampled.B[0, 0] == pytest.approx((1 - np.exp(-a * T)) / a, rel=1e-12)
     with pytest.raises(ValueError, match="period must be a positive"):
         zoh_discretization(transfer_function_to_state_space([1.0], [1.0, a]), 0.0)
+
+
+# -- discrete time on the system (issue 9) ---------------------------------------------------
+def test_sample_time_is_carried_and_checked():
+    lag = StateSpace([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=0.01)
+    assert lag.discrete and lag.dt == 0.01 and lag.nyquist == pytest.approx(np.pi / 0.01)
+    assert StateSpace([[-1.0]], [[1.0]], [[1.0]], [[0.0]], dt=0).dt is None
+    for bad in (-1.0, np.inf, np.nan, True, "0.1"):
+        with pytest.raises(ValueError, match="dt must be None or 0"):
+            StateSpace([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=bad)
+    # Derived systems keep the sample time.
+    assert lag.select([0], [0]).dt == 0.01 and lag.similarity(np.array([[2.0]])).dt == 0.01
+
+
+def test_one_stability_test_for_both_domains():
+    # z = 0.9 is stable in discrete time and unstable in continuous time; z = -1.2 neither.
+    assert is_stable([0.9 + 0.0j], dt=0.1) and not is_stable([0.9 + 0.0j])
+    assert not is_stable([-1.2], dt=0.1) and is_stable([-1.2])
+    assert not is_stable([1.0 - 1e-12], dt=0.1)  # inside the unit circle, but within the margin
+    assert is_stable([], dt=0.1) and is_stable(np.zeros(0))
+    system = StateSpace(np.diag([0.5, -0.99]), np.ones((2, 1)), np.ones((1, 2)), [[0.0]], dt=1e-3)
+    assert system.is_stable() and is_stable(system) and not is_stable(system.with_sample_time(None))
+    assert system.spectral_abscissa() == pytest.approx(np.log(0.99) / 1e-3)
+    assert system.poles()[0] == pytest.approx(0.5)  # sorted by real part in both domains
+    with pytest.raises(ValueError, match="contradicts the system's sample time"):
+        is_stable(system, dt=0.5)
+
+
+def test_discrete_frequency_response_is_the_transfer_function_on_the_unit_circle():
+    T = 0.05
+    system = zoh_discretization(random_stable(np.random.default_rng(3), 3, 2, 2), T)
+    omega = np.array([0.0, 1.0, 30.0, np.pi / T])
+    response = system.frequency_response(omega)
+    for k, w in enumerate(omega):
+        np.testing.assert_allclose(response[k], system.evaluate(np.exp(1j * w * T)), rtol=1e-12)
+
+
+def test_discrete_peak_gain_in_rad_per_second_matches_the_normalized_one():
+    T = 0.02
+    system = zoh_discretization(random_stable(np.random.default_rng(4), 4, 1, 2), T)
+    peak = peak_gain(system, (0.0, 40.0))
+    normalized = discrete_peak_gain(system.A, system.B, system.C, system.D, (0.0, 40.0 * T))
+    assert peak.value == pytest.approx(normalized.value, rel=1e-12)
+    assert peak.frequency == pytest.approx(normalized.frequency / T, rel=1e-9)
+    grid = grid_peak(system, (0.0, 40.0), points=20000)
+    assert grid <= peak.upper * (1 + 1e-12) and peak.value == pytest.approx(grid, rel=1e-4)
+    # The full band ends at the Nyquist frequency.
+    assert peak_gain(system).upper >= grid_peak(system, (0.0, np.inf), points=20000)
+
+
+def test_combining_domains_is_an_error_and_lfts_keep_the_sample_time():
+    T = 0.01
+    discrete = zoh_discretization(transfer_function_to_state_space([1.0], [1.0, 2.0]), T)
+    continuous = transfer_function_to_state_space([1.0], [1.0, 3.0])
+    with pytest.raises(ValueError, match="different domains"):
+        series(discrete, continuous)
+    with pytest.raises(ValueError, match="needs a continuous system"):
+        zoh_discretization(discrete, T)
+    plant = GeneralizedPlant.from_blocks(
+        [[0.9]], {"w": [[1.0]], "u": [[1.0]]}, {"z": [[1.0]], "y": [[1.0]]}, {},
+        [("w", 1), ("u", 1)], [("z", 1), ("y", 1)], dt=T)
+    closed = lft_lower(plant, [[-0.5]])
+    assert closed.system.dt == T and closed.subsystem(["z"], ["w"]).dt == T
+    assert closed.system.A[0, 0] == pytest.approx(0.4)
+    with pytest.raises(ValueError, match="different domains"):
+        lft_lower(plant, continuous)

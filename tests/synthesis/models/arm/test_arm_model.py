@@ -30,8 +30,31 @@ def eq1_residual(x, u, xdot, p=PAPER):
 
 
 def test_paper_defaults():
+    """The inertias printed below eq. (1) of the paper."""
     assert (PAPER.a, PAPER.b, PAPER.c) == (5.6794, 1.4730, 1.7985)
-    assert PAPER.coupling_ratio == pytest.approx(1.4730**2 / (5.6794 * 1.7985), rel=1e-15)
+
+
+@pytest.mark.parametrize("r", [1.0, -1.0])
+def test_coupling_ratio_from_a_multibody_plant(r):
+    """b²/(ac) is what the paper's det M ≈ ac neglects, measured on Drake's MultibodyPlant mass
+    matrix at θ2 − θ1 = arccos r: 1 − det M / (M11 M22), and the relative error of the paper's
+    B(r) (eq. 3) against the exact M(r)^-1."""
+    from hinfblocks.blocks.arm_multibody import (
+        absolute_mass_matrix,
+        arm_multibody_plant,
+        joint_state_from_absolute,
+    )
+
+    plant = arm_multibody_plant(PAPER)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, joint_state_from_absolute([0.3, 0.3 + np.arccos(r), 0, 0])[:2])
+    M = absolute_mass_matrix(plant.CalcMassMatrix(context))
+    # The mass matrix's condition number is below 5 here: entries are accurate to ~1e-15.
+    assert PAPER.coupling_ratio == pytest.approx(1 - np.linalg.det(M) / (M[0, 0] * M[1, 1]),
+                                                 rel=1e-12)
+    exact = np.linalg.inv(M)
+    error = np.linalg.norm(input_matrix(r, PAPER, exact=False) - exact, 2)
+    assert PAPER.coupling_ratio == pytest.approx(error / np.linalg.norm(exact, 2), rel=1e-12)
 
 
 @pytest.mark.parametrize(

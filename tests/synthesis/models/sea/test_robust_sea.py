@@ -56,14 +56,14 @@ def test_robust_gain_holds_on_the_sample_and_the_nominal_gain_does_not(
     sample = r.sample
     assert sample.peaks.size == SAMPLES >= 200
     assert sample.unstable == 0 and sample.decay_missed == 0
-    assert sample.worst_peak <= r.claimed_bound
+    assert sample.worst_peak <= r.design_level
     assert r.holds_on_sample
     nominal = robust.nominal_sample
     assert nominal.peaks.size == SAMPLES
     # The nominal design (tuned to the nominal plant, at its decay-margin edge) loses
     # stability on part of the set: its worst case is unbounded, far worse than the claim.
-    assert nominal.unstable > 0 and nominal.worst_peak > r.claimed_bound
-    assert robust.nominal.band_peak < r.worst_design_peak  # robustness costs nominal peak
+    assert nominal.unstable > 0 and nominal.worst_peak > r.design_level
+    assert robust.nominal.verified_value < r.verified_value  # robustness costs nominal peak
 
 
 def test_sampled_worst_case_agrees_with_an_independent_grid(robust):
@@ -74,7 +74,7 @@ def test_sampled_worst_case_agrees_with_an_independent_grid(robust):
                                                            rel=1e-5)
     for p in params[:20]:  # every sampled loop is stable: Routh on D1 - a N1 via numpy roots
         assert np.roots(characteristic_polynomial(gain, p)).real.max() < -0.5
-        assert grid_peak(gain, p, 600) <= robust.robust.claimed_bound
+        assert grid_peak(gain, p, 600) <= robust.robust.design_level
 
 
 def test_plant_list_design_is_certified_on_each_listed_plant(assert_certificates_hold):
@@ -84,7 +84,7 @@ def test_plant_list_design_is_certified_on_each_listed_plant(assert_certificates
     problems = plant_problems(RATIO, listed.parameters("vertices"))
     for x, problem in zip(result.robust.design_results, problems, strict=True):
         assert_certificates_hold(x, problem)
-        assert x.band_peak <= result.robust.claimed_bound
+        assert x.verified_value <= result.robust.design_level
 
 
 @pytest.mark.parametrize("tolerance", [1.0, -0.1, 1.5, np.nan])
@@ -123,7 +123,7 @@ def test_multi_plant_heuristic_shares_one_gain_with_per_plant_certificates():
     assert len({c.P.tobytes() for c in certificates}) == 3
     for x in r.design_results:
         np.testing.assert_array_equal(x.gain, r.gain)
-        assert x.band_peak <= r.claimed_bound
+        assert x.verified_value <= r.design_level
     assert r.holds_on_sample
 
 

@@ -5,13 +5,12 @@ import pytest
 
 from hinfblocks.cli.main import main
 from hinfblocks.diagrams.sea_loop import simulate_chirp
-from hinfblocks.synthesis.lmi.gkyp import discrete_frequency_response
 from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, sea_problem
 from hinfblocks.synthesis.models.sea.lab import sampled_loop_response, sampled_sea_design
 from hinfblocks.synthesis.models.sea.model import SPEED_LIMIT, SPRING_STIFFNESS
 from hinfblocks.synthesis.sof.sampled import check_rate, sampled_peak, sampled_problem
 from hinfblocks.synthesis.sof.two_step import two_step_synthesis
-from hinfblocks.synthesis.sof.verify import continuous_equivalent
+from hinfblocks.synthesis.systems.lti import continuous_equivalent
 
 RATE = 2000.0
 KD = 0.6 * SPRING_STIFFNESS
@@ -27,7 +26,7 @@ def unit_circle_peak(result, points=20000):
     """max |T_wẽ(e^{jωT})| over the band on a dense grid of the sampled closed loop."""
     system = result.closed_loop.subsystem(["e_tilde"], ["w"])
     omega = np.linspace(0.0, OMEGA_L, points)
-    return float(np.abs(discrete_frequency_response(system, omega, 1 / RATE)).max())
+    return float(np.abs(system.with_sample_time(1 / RATE).frequency_response(omega)).max())
 
 
 def test_discrete_design_is_certified_on_the_unit_circle(sampled, assert_certificates_hold):
@@ -35,27 +34,27 @@ def test_discrete_design_is_certified_on_the_unit_circle(sampled, assert_certifi
     assert_certificates_hold(d, sampled_problem(sea_problem(0.6), RATE))
     assert d.sample_time == pytest.approx(1 / RATE)
     assert d.certificate.range.discrete and d.certificate.range.kind == "low"
-    assert d.band_peak <= d.claimed_bound <= d.band_peak * 1.01
-    assert unit_circle_peak(d) == pytest.approx(d.band_peak, rel=1e-6)
+    assert d.verified_value <= d.design_level <= d.verified_value * 1.01
+    assert unit_circle_peak(d) == pytest.approx(d.verified_value, rel=1e-6)
     growth = continuous_equivalent(d.movable_poles, 1 / RATE).real
     assert growth.max() <= -0.5 + 1e-6
 
 
 def test_continuous_design_run_sampled_keeps_its_peak_but_loses_its_margin(sampled):
     c = sampled.continuous
-    assert sampled.continuous_sampled_peak == pytest.approx(c.band_peak, rel=1e-3)
+    assert sampled.continuous_sampled_peak == pytest.approx(c.verified_value, rel=1e-3)
     # The ZOH's half-sample delay moves the lightly damped pair from -0.5 to about -0.1 rad/s;
     # the discrete design keeps the margin and pays for it in band peak.
     sampled_growth = sorted(sampled.continuous_sampled_poles.real)[-2]
     assert -0.5 < sampled_growth < -0.05
-    assert sampled.discrete.band_peak > sampled.continuous_sampled_peak
+    assert sampled.discrete.verified_value > sampled.continuous_sampled_peak
 
 
 def test_discrete_heuristic_alone_gives_a_certified_gain(assert_certificates_hold):
     problem = sampled_problem(sea_problem(0.6), RATE)
     result = two_step_synthesis(problem, TABLE1_GAMMA[0.6])
     assert_certificates_hold(result, problem)
-    assert result.band_peak <= result.claimed_bound
+    assert result.verified_value <= result.design_level
     assert np.abs(result.poles).max() < 1
 
 

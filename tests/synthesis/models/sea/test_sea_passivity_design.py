@@ -7,13 +7,14 @@ from hinfblocks.blocks.human import HumanArmParameters
 from hinfblocks.diagrams.coupled_sea import simulate_coupled
 from hinfblocks.synthesis.lmi.gkyp import FrequencyRange
 from hinfblocks.synthesis.lmi.passivity import certify_passivity
-from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, design, sea_problem
+from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, sea_problem
 from hinfblocks.synthesis.models.sea.lab import effective_gains, passivity_crossover
 from hinfblocks.synthesis.models.sea.model import (
     SPRING_STIFFNESS,
     closed_loop_responses,
     interaction_impedance,
 )
+from hinfblocks.synthesis.sof.methods import sof_design
 from hinfblocks.synthesis.sof.refine import refined_synthesis
 
 KS = SPRING_STIFFNESS
@@ -79,14 +80,14 @@ def test_passive_at_all_frequencies_forces_a_lossless_spring(all_passive):
     z = interaction_impedance(all_passive.gain[0], 0.6 * KS).frequency_response(omega)[:, 0, 0]
     np.testing.assert_allclose(z, KS, rtol=1e-9)
     # T_we = K_s - K_d whatever ω: the band peak is (K_s - K_d) |W_e(0)| = 0.4 K_s * 200.
-    assert all_passive.band_peak == pytest.approx(0.4 * KS * 200, rel=1e-6)
+    assert all_passive.verified_value == pytest.approx(0.4 * KS * 200, rel=1e-6)
     coupled = simulate_coupled(list(all_passive.gain[0]), 0.6, human=LIGHT_HAND, duration=2.0)
     assert coupled.energy_never_grows
 
 
 def test_stiffer_than_the_spring_is_not_passive_and_the_simulation_flags_it():
     """Z_d = 1.2 K_s: the best unconstrained gain has b < 0, Re Ẑ < 0 in the band."""
-    free = design(sea_problem(1.2), "refined")
+    free = sof_design(sea_problem(1.2), "refined")
     a, b = effective_gains(free.gain[0], 1.2 * KS)
     assert b < 0
     verdict = certify_passivity(interaction_impedance(free.gain[0], 1.2 * KS), BAND)
@@ -97,8 +98,8 @@ def test_stiffer_than_the_spring_is_not_passive_and_the_simulation_flags_it():
     passive = refined_synthesis(sea_problem(1.2, passive="band"), free)
     assert passive.passivity[0].certified
     assert effective_gains(passive.gain[0], 1.2 * KS)[1] > 0
-    assert passive.band_peak > 100 * free.band_peak
-    assert passive.band_peak == pytest.approx(0.2 * KS * 200, rel=0.01)  # ≈ no rendering
+    assert passive.verified_value > 100 * free.verified_value
+    assert passive.verified_value == pytest.approx(0.2 * KS * 200, rel=0.01)  # ≈ no rendering
 
 
 def test_the_papers_printed_gain_is_not_passive():
@@ -108,7 +109,7 @@ def test_the_papers_printed_gain_is_not_passive():
 
 @pytest.mark.parametrize("ratio", [0.1, 0.9])
 def test_table1_refined_designs_are_band_passive_but_not_everywhere(ratio):
-    result = design(sea_problem(ratio), "refined", TABLE1_GAMMA[ratio])
+    result = sof_design(sea_problem(ratio), "refined", TABLE1_GAMMA[ratio])
     impedance = interaction_impedance(result.gain[0], ratio * KS)
     assert effective_gains(result.gain[0], ratio * KS)[1] > 0
     assert certify_passivity(impedance, BAND).certified
@@ -117,6 +118,6 @@ def test_table1_refined_designs_are_band_passive_but_not_everywhere(ratio):
 
 def test_passivity_bounds_are_refused_by_the_heuristic_and_for_sampled_problems():
     with pytest.raises(ValueError, match="use refined_synthesis"):
-        design(sea_problem(0.6, passive="band"), "paper")
+        sof_design(sea_problem(0.6, passive="band"), "paper")
     with pytest.raises(ValueError, match="passive must be None or one of"):
         sea_problem(0.6, passive="sometimes")

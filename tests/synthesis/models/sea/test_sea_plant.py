@@ -4,12 +4,27 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_lyapunov
 
+from hinfblocks.synthesis.models.sea import design as design_module
+from hinfblocks.synthesis.models.sea.analysis import (
+    error_peak,
+    gain_from_effective_gains,
+    stable_gain_interval,
+)
+from hinfblocks.synthesis.models.sea.lab import effective_gains
 from hinfblocks.synthesis.models.sea.model import (
     SeaParameters,
     characteristic_polynomial,
     closed_loop_responses,
 )
+from hinfblocks.synthesis.models.sea.paper import (
+    TABLE1,
+    TABLE1_GAMMA,
+    implied_gain_verdict,
+    implied_gains,
+    table1_row,
+)
 from hinfblocks.synthesis.models.sea.plant import Z_SIGNALS, sea_generalized_plant, sea_loop_plant
+from hinfblocks.synthesis.models.sea.plant_set import plant_from_record, plants_from_records
 from hinfblocks.synthesis.systems.fixed_modes import movable_part
 from hinfblocks.synthesis.systems.plant import lft_lower
 
@@ -103,3 +118,58 @@ def test_z_signals_are_named_outputs():
 def test_bad_input(kwargs, message):
     with pytest.raises(ValueError, match=message):
         sea_generalized_plant(**kwargs)
+
+
+def test_stable_gain_interval_is_the_routh_interval():
+    # Routh on s^3 + d2 s^2 + (d1 - a n1) s + (d0 - a n0): stable iff d0 - a n0 > 0 and
+    # d2 (d1 - a n1) > d0 - a n0, i.e. d0/n0 < a < (d2 d1 - d0) / (d2 n1 - n0) (n0, n1 < 0).
+    (n1, n0), (_, d2, d1, d0) = PARAMS.g1_numerator, PARAMS.g1_denominator
+    a_min, a_max = stable_gain_interval(PARAMS)
+    assert a_min == pytest.approx(d0 / n0, rel=1e-12)
+    assert a_max == pytest.approx((d2 * d1 - d0) / (d2 * n1 - n0), rel=1e-12)
+    for a, stable in ((a_min + 1e-3, True), (a_min - 1e-3, False), (a_max - 1e-3, True),
+                      (a_max + 1e-3, False)):
+        roots = np.roots(characteristic_polynomial([a, 0.0], PARAMS))
+        assert (roots.real.max() < 0) == stable, a
+
+
+@pytest.mark.parametrize("gain, ratio", [(PAPER_GAIN, 0.6), ([3.0, -250.0], 0.2),
+                                         ([-1.5, -1700.0], 1.2)])
+def test_effective_gains_round_trip(gain, ratio):
+    a, b = effective_gains(gain, ratio * KS)
+    np.testing.assert_allclose(gain_from_effective_gains(a, b, ratio * KS), gain, rtol=1e-12)
+
+
+def test_error_peak_against_a_dense_grid():
+    peak = error_peak(PAPER_GAIN, 0.6 * KS)
+    w = 2 * np.pi * np.linspace(12.0, 13.0, 200001)  # around the unstable pair at 12.4 Hz
+    dense = np.abs(closed_loop_responses(PAPER_GAIN, 0.6 * KS, 1j * w)["e"])
+    assert peak["peak_db"] == pytest.approx(20 * np.log10(dense.max()), abs=0.01)
+    assert peak["frequency_hz"] == pytest.approx(w[np.argmax(dense)] / (2 * np.pi), abs=5e-3)
+
+
+def test_table1_is_stored_once_and_its_row_fits_the_printed_gain():
+    assert TABLE1_GAMMA == {ratio: row[0] for ratio, row in TABLE1.items()}
+    assert design_module.TABLE1_GAMMA is TABLE1_GAMMA
+    row = table1_row(0.6)
+    (fit,) = implied_gains(0.6, row["T_we_at_wl"], row["T_wu_at_wl"])
+    gain = gain_from_effective_gains(fit["a"], fit["b"], 0.6 * KS)
+    # The fit reproduces the printed band-edge magnitudes it was solved from.
+    response = closed_loop_responses(gain, 0.6 * KS, np.array([2j * np.pi * 5.0]))
+    assert abs(response["e"][0]) == pytest.approx(row["T_we_at_wl"], rel=1e-8)
+    assert abs(response["u"][0]) == pytest.approx(row["T_wu_at_wl"], rel=1e-8)
+    assert implied_gain_verdict([fit]) == "unstable" and implied_gain_verdict([]).startswith("no")
+    with pytest.raises(ValueError, match="Table 1 has rows for"):
+        table1_row(0.65)
+
+
+def test_plant_records():
+    assert plant_from_record(0, {"spring_factor": 0.5}) == PARAMS.scaled(0.5)
+    explicit = plant_from_record(3, {"spring_stiffness": 1, "g1_numerator": [2],
+                                     "g1_denominator": [1, 3]})
+    assert explicit == SeaParameters(1.0, (2.0,), (1.0, 3.0))
+    with pytest.raises(ValueError, match=r"plant 3: 'g1_denominator\[1\]' must be a number"):
+        plant_from_record(3, {"spring_stiffness": 1, "g1_numerator": [2],
+                              "g1_denominator": [1, "3"]})
+    with pytest.raises(ValueError, match="expected a JSON list of plants; got dict"):
+        plants_from_records({"spring_factor": 1})

@@ -1,0 +1,145 @@
+"""What the arm's LPV model leaves out, measured: the velocity terms h of eq. (1) on a
+manoeuvre, and the loops' sensitivity to an unmodelled torque.
+
+The LPV model of eq. (4) keeps :math:`M(r)` but drops
+:math:`h = [-b\\dot\\theta_2^2 \\sin(\\theta_2-\\theta_1);\\ b\\dot\\theta_1^2
+\\sin(\\theta_2-\\theta_1)]` (:func:`~hinfblocks.synthesis.models.arm.model.bias_terms`).
+:func:`velocity_term_study` integrates the loop with and without h
+(:func:`~hinfblocks.synthesis.models.arm.simulation.simulate_loop`) and splits the joint-1
+error into the part h causes and the rest; :func:`torque_sensitivity` is the frozen
+loop's response :math:`|\\theta_1/d_1|(j\\omega)` to a torque :math:`d_1` added to
+:math:`\\tau_1`, closed by :func:`~hinfblocks.synthesis.systems.plant.lft_lower`.
+
+A manoeuvre here is any object with ``joint1(t)``, ``joint2(t)`` (rad),
+``switch_times()``, ``duration`` (s) and ``initial_state`` (as
+:class:`hinfblocks.diagrams.arm_loop.ArmManoeuvre`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...lpv.scheduled import ScheduledController
+from ...systems.plant import GeneralizedPlant, lft_lower, lft_upper
+from .model import ArmParameters, bias_terms, scheduling_parameter
+from .simulation import simulate_loop
+
+__all__ = [
+    "R_SPLIT",
+    "SENSITIVITY_OMEGAS",
+    "STUDY_ATOL",
+    "STUDY_RTOL",
+    "VELOCITY_SAMPLES",
+    "reference_r_range",
+    "torque_sensitivity",
+    "velocity_term_study",
+]
+
+#: Samples of the SciPy runs of the velocity-term study (5 ms apart over 16 s).
+VELOCITY_SAMPLES = 3201
+
+#: ``solve_ivp`` tolerances of the study: tight enough that the difference of the runs
+#: with and without h (the error h causes, ~0.1 rad) is not integration noise.
+STUDY_RTOL, STUDY_ATOL = 1e-8, 1e-10
+
+#: Frequencies (rad/s) of the torque-sensitivity comparison: DC, and the band of
+#: h₁ = -b θ̇₂² sin(θ2 − θ1) on the sweep (θ̇₂ varies at 2π/16 and 2π/8 rad/s).
+SENSITIVITY_OMEGAS = (0.0, 0.5)
+
+#: |r| splitting the sweep into the part near r = 0 (where |sin(θ2 − θ1)| and so h₁ are
+#: largest) and the rest; the study's keys ``..._below_half_..``/``..._above_half_..`` name it.
+R_SPLIT = 0.5
+
+#: Samples of the reference over the manoeuvre for :func:`reference_r_range`.
+REFERENCE_SAMPLES = 4001
+
+
+def reference_r_range(manoeuvre, samples: int = REFERENCE_SAMPLES) -> list[float]:
+    """``[min, max]`` of :math:`r = \\cos(\\theta_{2d} - \\theta_{1d})` along the references."""
+    t = np.linspace(0, manoeuvre.duration, samples)
+    r = scheduling_parameter(manoeuvre.joint1(t), manoeuvre.joint2(t))
+    return [float(r.min()), float(r.max())]
+
+
+def _with_torque_disturbance(plant: GeneralizedPlant) -> GeneralizedPlant:
+    """``plant`` with an input ``d`` (N·m) added to :math:`\\tau_1` and an output
+    ``theta1`` (rad, the first state) besides ``y`` and ``u``."""
+    n, u = plant.n_states, plant.input_slice("u")
+    torque1 = slice(u.start, u.start + 1)
+    B = plant.system.B
+    return GeneralizedPlant.from_blocks(
+        plant.A, B={"d": B[:, torque1], "u": plant.B("u")},
+        C={"theta1": np.eye(1, n), "y": plant.C("y")},
+        D={("y", "d"): plant.system.D[plant.output_slice("y"), torque1],
+           ("y", "u"): plant.D("y", "u")},
+        inputs=[("d", 1), ("u", plant.size("u"))], outputs=[("theta1", 1), ("y", plant.size("y"))])
+
+
+def torque_sensitivity(plant: GeneralizedPlant, controller, r: float, omegas) -> list[float]:
+    """:math:`|\\theta_1 / d_1|(j\\omega)` (rad per N·m) of the loop frozen at ``r``, for a
+    torque disturbance :math:`d_1` added to :math:`\\tau_1` (an unmodelled torque such as h₁).
+
+    ``controller`` is a :class:`ScheduledController` (frozen at ``r``) or an LTI
+    :class:`~hinfblocks.synthesis.systems.lti.StateSpace`.
+    """
+    frozen = lft_upper(plant, r * np.eye(plant.size("w_r")))
+    K = controller.frozen(r) if isinstance(controller, ScheduledController) else controller
+    loop = lft_lower(_with_torque_disturbance(frozen), K).subsystem(["theta1"], ["d"])
+    return [float(abs(loop.evaluate(1j * w)[0, 0])) for w in omegas]
+
+
+def _rms(signal: np.ndarray, t: np.ndarray) -> float:
+    """Time-weighted (trapezoidal) RMS over ``t``."""
+    return float(np.sqrt(np.trapezoid(signal**2, t) / t[-1]))
+
+
+def _h1_statistics(t: np.ndarray, arm_state: np.ndarray, params: ArmParameters) -> dict:
+    """Size of h₁ along a trajectory: RMS, peak (time, r) and RMS either side of :data:`R_SPLIT`."""
+    h1 = bias_terms(arm_state.T, params)[0]
+    r = scheduling_parameter(arm_state[:, 0], arm_state[:, 1])
+    peak = int(np.argmax(np.abs(h1)))
+    near_zero = np.abs(r) < R_SPLIT
+    return {
+        "h1_rms_Nm": _rms(h1, t),
+        "h1_max_Nm": float(np.abs(h1).max()),
+        "h1_peak_time_s": float(t[peak]),
+        "h1_peak_r": float(r[peak]),
+        "h1_rms_over_r_abs_below_half_Nm": float(np.sqrt(np.mean(h1[near_zero] ** 2))),
+        "h1_rms_over_r_abs_above_half_Nm": float(np.sqrt(np.mean(h1[~near_zero] ** 2))),
+    }
+
+
+def velocity_term_study(plant: GeneralizedPlant, controller, manoeuvre,
+                        params: ArmParameters | None = None,
+                        samples: int = VELOCITY_SAMPLES) -> dict:
+    """Joint errors of ``controller`` on ``manoeuvre`` with and without the velocity terms h.
+
+    Returns
+    -------
+    dict
+        ``rms_scipy`` and ``rms_without_velocity_terms`` (per joint, rad);
+        ``joint1_rms_error_caused_by_h`` (RMS of the difference of the two runs' joint-1
+        errors, rad) and ``joint1_cross_term_rad2`` (:math:`\\frac{2}{T}\\int e_0 e_h\\,dt`,
+        its cross term with the error without h); the :func:`_h1_statistics` of the run with
+        h; ``torque_sensitivity_r0`` (:func:`torque_sensitivity` at r = 0, where
+        :math:`|\\sin(\\theta_2 - \\theta_1)| = 1`, keyed by ``"<ω> rad/s"``).
+    """
+    params = ArmParameters() if params is None else params
+    t = np.linspace(0.0, manoeuvre.duration, samples)
+    args = (lambda ti: [manoeuvre.joint1(ti), manoeuvre.joint2(ti)], manoeuvre.switch_times(),
+            manoeuvre.duration, manoeuvre.initial_state, params)
+    full = simulate_loop(controller, *args, t_eval=t, rtol=STUDY_RTOL, atol=STUDY_ATOL)
+    plain = simulate_loop(controller, *args, velocity_terms=False, t_eval=t, rtol=STUDY_RTOL,
+                          atol=STUDY_ATOL)
+    own, caused = plain.error[:, 0], full.error[:, 0] - plain.error[:, 0]
+    sensitivity = torque_sensitivity(plant, controller, 0.0, SENSITIVITY_OMEGAS)
+    return {
+        "rms_scipy": full.rms_error().tolist(),
+        "rms_without_velocity_terms": plain.rms_error().tolist(),
+        "joint1_rms_error_caused_by_h": _rms(caused, t),
+        "joint1_cross_term_rad2": float(2 * np.trapezoid(own * caused, t) / t[-1]),
+        **_h1_statistics(t, full.arm_state, params),
+        "torque_sensitivity_r0": {f"{w:g} rad/s": value
+                                  for w, value in zip(SENSITIVITY_OMEGAS, sensitivity,
+                                                      strict=True)},
+    }
