@@ -1,10 +1,28 @@
-"""Drake systems (named ports, SI units, AutoDiffXd-convertible) for hinfblocks."""
+"""Drake systems for hinfblocks: named ports, SI units, AutoDiffXd- (and mostly
+symbolic-) convertible.
+
+Each block is a small Diagram of Drake C++ primitives or a TemplateSystem. The SEA chain
+(:class:`MotorVelocityLoop`, :class:`CableSEA`, :class:`IdentifiedSEA`,
+:class:`DesiredStiffness`), the controllers (:class:`StaticOutputFeedback`,
+:class:`LftScheduledController`), the plants (:class:`TwoLinkDirectDriveArm`, a
+MultibodyPlant of the same arm from :func:`arm_multibody_plant`, :class:`HumanArm`) and the
+sources (:class:`HandMotion`). A new block goes in a module of its own here.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
 
 from .arm import TwoLinkDirectDriveArm
+from .arm_multibody import arm_multibody_plant
 from .controllers import StaticOutputFeedback
 from .human import HumanArm, HumanArmParameters
+from .lft_controller import LftScheduledController
 from .sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
 from .sources import HandMotion
+
+try:
+    __version__ = version("hinfblocks")
+except PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0+unknown"
 
 __all__ = [
     "CableSEA",
@@ -13,7 +31,9 @@ __all__ = [
     "HumanArm",
     "HumanArmParameters",
     "IdentifiedSEA",
+    "LftScheduledController",
     "MotorVelocityLoop",
     "StaticOutputFeedback",
     "TwoLinkDirectDriveArm",
+    "arm_multibody_plant",
 ]

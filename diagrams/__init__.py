@@ -1,1 +1,48 @@
-"""Factory functions that wire :mod:`hinfblocks.blocks` into closed loops and simulate them."""
+"""Factories that wire :mod:`hinfblocks.blocks` into closed loops, and their simulations.
+
+The SEA stiffness loop (:func:`make_sea_loop`, :func:`simulate_chirp`), the SEA coupled to
+a human arm (:func:`simulate_coupled`), the scheduled arm loop (:class:`ArmLoop`,
+:func:`simulate_arm`) and the linearization of a diagram at rest
+(:func:`linearize_at_rest`). A new loop or simulation goes in a module of its own here.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .arm_loop import ArmLoop, ArmManoeuvre, ArmRun, simulate_arm, sweep_manoeuvre
+from .arm_metrics import JointMetrics, joint_metrics
+from .coupled_sea import CoupledResult, simulate_coupled
+from .linearization import linearize_at_rest
+from .sea_loop import (
+    ChirpResult,
+    SeaLoopPorts,
+    add_sea_loop,
+    linearize_loop,
+    loop_stability,
+    make_sea_loop,
+    simulate_chirp,
+)
+
+try:
+    __version__ = version("hinfblocks")
+except PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0+unknown"
+
+__all__ = [
+    "ArmLoop",
+    "ArmManoeuvre",
+    "ArmRun",
+    "ChirpResult",
+    "CoupledResult",
+    "JointMetrics",
+    "SeaLoopPorts",
+    "add_sea_loop",
+    "joint_metrics",
+    "linearize_at_rest",
+    "linearize_loop",
+    "loop_stability",
+    "make_sea_loop",
+    "simulate_arm",
+    "simulate_chirp",
+    "simulate_coupled",
+    "sweep_manoeuvre",
+]

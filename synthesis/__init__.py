@@ -1,5 +1,138 @@
 """The numerical core of hinfblocks: plants, LMI synthesis and solver-independent verification.
 
-Nothing here imports Drake or the simulation side; :mod:`hinfblocks.blocks`
-and :mod:`hinfblocks.diagrams` build on it.
+Nothing here imports Drake or the simulation side; :mod:`hinfblocks.blocks` and
+:mod:`hinfblocks.diagrams` build on it. This package is the front door: the names below
+are the public API, one import away::
+
+    import hinfblocks.synthesis as hs
+
+==============  ==================================================================
+subpackage      holds
+==============  ==================================================================
+``systems``     LTI systems (continuous or discrete), generalized plants with named
+                signals, LFT interconnections, peak gains, frequency ranges
+``lmi``         the solver policy, shared cvxpy pieces, GKYP and passivity certificates
+``sof``         static output feedback: problems, goals, synthesis, verification
+``hinf``        full-order H∞ by projected LMIs
+``lpv``         LPV/LFT models, scheduled controllers, LFT gain-scheduled synthesis
+``models``      the applications (the SEA, the two-link arm, COMPleib)
+==============  ==================================================================
+
+Every design returns a :class:`Design` (controller, design level, verified value,
+``certified``, ``stable``, poles, solver statistics, time, closed loop, notes).
+
+Examples
+--------
+A static output-feedback H∞ design on a plant given by named blocks:
+
+>>> import hinfblocks.synthesis as hs
+>>> plant = hs.GeneralizedPlant.from_blocks(
+...     [[0.0, 1.0], [-2.0, -0.5]], B={"w": [[0.0], [1.0]], "u": [[0.0], [1.0]]},
+...     C={"z": [[1.0, 0.0], [0.0, 0.0]], "y": [[1.0, 0.0]]}, D={("z", "u"): [[0.0], [0.1]]},
+...     inputs=[("w", 1), ("u", 1)], outputs=[("z", 2), ("y", 1)])
+>>> problem = hs.SofProblem(plant, hs.GainBound("z", "w", hs.FrequencyRange.full()))
+>>> design = hs.refined_synthesis(problem)
+>>> design.certified, design.stable, design.verified_value <= design.design_level
+(True, True, True)
 """
+
+from importlib.metadata import PackageNotFoundError, version
+
+from . import hinf, lmi, lpv, models, sof, systems
+from .errors import SynthesisError, VerificationError
+from .hinf import HinfDesign, StandardForm, hinf_lmi_synthesis
+from .lmi import (
+    GkypAnalysis,
+    GkypCertificate,
+    InequalityCertificate,
+    PassivityAnalysis,
+    SdpFailure,
+    SmallestBound,
+    SolverFault,
+    SolverStats,
+    certify,
+    certify_inequality,
+    certify_passivity,
+    positive_real_supply,
+    smallest_bound,
+)
+from .lpv import (
+    FrozenGridCheck,
+    LftDesign,
+    LPVModel,
+    ParameterLFT,
+    RobustLtiDesign,
+    ScheduledController,
+    SchedulingParameter,
+    SymbolicModel,
+    frozen_grid_check,
+    lft_synthesis,
+    linearize_family,
+    lpv_to_lft,
+    robust_lti_synthesis,
+)
+from .results import Design, jsonable
+from .sof import (
+    DecayMargin,
+    GainBound,
+    PassivityBound,
+    PerturbationMargin,
+    RobustSofResult,
+    SofProblem,
+    SofResult,
+    full_frequency_synthesis,
+    perturbation_margin,
+    refined_synthesis,
+    robust_synthesis,
+    sampled_problem,
+    sof_design,
+    two_step_synthesis,
+    verify_gain,
+)
+from .systems import (
+    FrequencyRange,
+    GeneralizedPlant,
+    PeakGain,
+    StateSpace,
+    frequency_grid,
+    hinf_norm,
+    is_stable,
+    lft_lower,
+    lft_upper,
+    peak_gain,
+    transfer_function_to_state_space,
+    zoh_discretization,
+)
+
+try:
+    __version__ = version("hinfblocks")
+except PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = "0+unknown"
+
+__all__ = [
+    # subpackages
+    "hinf", "lmi", "lpv", "models", "sof", "systems",
+    # systems, plants, norms
+    "FrequencyRange", "GeneralizedPlant", "PeakGain", "StateSpace", "frequency_grid",
+    "hinf_norm", "is_stable", "lft_lower", "lft_upper", "peak_gain",
+    "transfer_function_to_state_space", "zoh_discretization",
+    # problems and goals
+    "DecayMargin", "GainBound", "PassivityBound", "SofProblem", "StandardForm",
+    "sampled_problem",
+    # synthesis
+    "full_frequency_synthesis", "hinf_lmi_synthesis", "lft_synthesis", "refined_synthesis",
+    "robust_lti_synthesis", "robust_synthesis", "sof_design", "two_step_synthesis",
+    # LPV / LFT models
+    "LPVModel", "ParameterLFT", "ScheduledController", "SchedulingParameter", "SymbolicModel",
+    "linearize_family", "lpv_to_lft",
+    # results
+    "Design", "FrozenGridCheck", "HinfDesign", "LftDesign", "PerturbationMargin",
+    "RobustLtiDesign", "RobustSofResult", "SofResult", "jsonable",
+    # analysis and certificates
+    "GkypAnalysis", "GkypCertificate", "InequalityCertificate", "PassivityAnalysis",
+    "SmallestBound", "SolverStats", "certify", "certify_inequality", "certify_passivity",
+    "frozen_grid_check", "perturbation_margin", "positive_real_supply", "smallest_bound",
+    "verify_gain",
+    # errors
+    "SdpFailure", "SolverFault", "SynthesisError", "VerificationError",
+]

@@ -39,6 +39,19 @@ def _public(module_name):
     return module, names
 
 
+def _sources(module):
+    """The source texts of ``module`` and, for a package, of every module below it."""
+    root = Path(module.__file__)
+    return [root.read_text(encoding="utf-8")] + (
+        [p.read_text(encoding="utf-8") for p in root.parent.rglob("*.py")]
+        if root.name == "__init__.py" else [])
+
+
+def _constant_is_documented(module, name):
+    pattern = re.compile(rf"^#:.*\n(?:#:.*\n)*{re.escape(name)}\b[^\n=]*=", flags=re.M)
+    return any(pattern.search(text) for text in _sources(module))
+
+
 @pytest.mark.parametrize("module_name", FRONT_DOORS)
 def test_every_exported_name_imports_and_has_a_docstring(module_name):
     module, names = _public(module_name)
@@ -47,6 +60,11 @@ def test_every_exported_name_imports_and_has_a_docstring(module_name):
     for name in names:
         obj = getattr(module, name)  # AttributeError = a name in __all__ that is not there
         if inspect.ismodule(obj):
+            continue
+        if not (inspect.isclass(obj) or callable(obj)):
+            # a constant: documented by a ``#:`` comment where it is assigned
+            if not _constant_is_documented(module, name):
+                undocumented.append(name)
             continue
         doc = inspect.getdoc(obj) or ""
         # dataclasses without a docstring get "Name(field, ...)" generated: not documentation

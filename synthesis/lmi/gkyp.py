@@ -56,7 +56,7 @@ import numpy as np
 
 from ..errors import VerificationError
 from ..systems.fixed_modes import movable_part
-from ..systems.frequency_range import RANGE_KINDS, FrequencyRange, RangeParameters
+from ..systems.frequency_range import FrequencyRange, RangeParameters
 from ..systems.lti import StateSpace, balanced_coordinates
 from ..systems.norms import PeakGain, grid_peak, peak_gain
 from .blocks import add_terms, embed, hermitian_value, hermitian_variable, kyp_form, q_positive
@@ -71,8 +71,9 @@ from .sdp import (
 )
 
 __all__ = [
-    "RANGE_KINDS", "FrequencyRange", "RangeParameters", "GkypAnalysis", "GkypCertificate",
-    "certify", "certify_inequality", "smallest_bound", "gkyp_matrix", "positive_real_supply",
+    "FrequencyRange", "RangeParameters", "GkypAnalysis", "GkypCertificate",
+    "InequalityCertificate", "SmallestBound", "certify", "certify_inequality", "smallest_bound",
+    "gkyp_matrix", "positive_real_supply",
     "gain_supply", "range_peak", "range_grid_peak", "in_range_domain", "reciprocal_system",
     "reciprocal_scale", "well_conditioned",
 ]
@@ -567,8 +568,51 @@ def _solve_with_retry(system, rng, supply, bound, stats):
     return status, certificate
 
 
+@dataclass(frozen=True)
+class InequalityCertificate:
+    """The outcome of :func:`certify_inequality`.
+
+    Attributes
+    ----------
+    certificate : GkypCertificate or None
+        The (P, Q) pair that passed the strict NumPy re-check, or None.
+    status : str
+        The solver status of the attempt that decided.
+    """
+
+    certificate: GkypCertificate | None
+    status: str
+
+    @property
+    def certified(self) -> bool:
+        """A certificate passed the NumPy re-check."""
+        return self.certificate is not None
+
+
+@dataclass(frozen=True)
+class SmallestBound:
+    """The outcome of :func:`smallest_bound`.
+
+    Attributes
+    ----------
+    gamma : float
+        The smallest level at which the GKYP LMI is feasible (to solver accuracy).
+    certificate : GkypCertificate or None
+        The NumPy-checked certificate at ``gamma * (1 + SMALLEST_BOUND_SLACK)``, or None
+        when that re-check failed (then ``gamma`` is the solver's value only).
+    """
+
+    gamma: float
+    certificate: GkypCertificate | None
+
+    @property
+    def certified(self) -> bool:
+        """The level ``gamma`` (with its slack) is backed by a NumPy-checked certificate."""
+        return self.certificate is not None
+
+
 def certify_inequality(system: StateSpace, rng: FrequencyRange, supply: np.ndarray,
-                       stats: SolverStats | None = None) -> tuple[GkypCertificate | None, str]:
+                       stats: SolverStats | None = None) -> InequalityCertificate:
     """Certify :math:`[G(\\lambda); I]^*\\Pi[G(\\lambda); I] < 0` on ``rng`` for a Hermitian Π.
 
     Solved in balanced coordinates (and once more on :math:`G(c/s)` when that
@@ -580,7 +624,7 @@ def certify_inequality(system: StateSpace, rng: FrequencyRange, supply: np.ndarr
     :func:`~hinfblocks.synthesis.passivity.certify_passivity`). The domain is
     the system's (:func:`in_range_domain`).
 
-    Returns ``(certificate or None, solver status)``.
+    Returns an :class:`InequalityCertificate` (the certificate or None, and the solver status).
 
     Raises
     ------
@@ -591,7 +635,8 @@ def certify_inequality(system: StateSpace, rng: FrequencyRange, supply: np.ndarr
     system, rng = in_range_domain(system, rng)
     supply = np.asarray(supply)
     split_supply(system, supply)  # validates the shape and symmetry
-    return _solve_with_retry(system, rng, supply, None, stats)[::-1]
+    status, certificate = _solve_with_retry(system, rng, supply, None, stats)
+    return InequalityCertificate(certificate, status)
 
 
 @dataclass(frozen=True)
@@ -704,10 +749,10 @@ def certify(system: StateSpace, rng: FrequencyRange, bound: float,
 
 
 def smallest_bound(system: StateSpace, rng: FrequencyRange,
-                   stats: SolverStats | None = None) -> tuple[float, GkypCertificate | None]:
+                   stats: SolverStats | None = None) -> SmallestBound:
     """The smallest :math:`\\gamma` for which the GKYP LMI is feasible (one SDP).
 
-    Returns ``(gamma, certificate)``; for an exact solver ``gamma`` equals the
+    Returns a :class:`SmallestBound`; for an exact solver ``gamma`` equals the
     band peak (the lemma is lossless). Raises :class:`VerificationError` if the
     solver fails (:class:`~hinfblocks.synthesis.lmi.sdp.SolverFault` if it raised).
     """
@@ -728,5 +773,5 @@ def smallest_bound(system: StateSpace, rng: FrequencyRange,
     gamma = reference * float(np.sqrt(problem.t.value))
     P = hermitian_value(problem.P)
     Q = hermitian_value(problem.Q) if problem.Q is not None else None
-    return gamma, check_certificate(system, rng, gamma * (1 + SMALLEST_BOUND_SLACK), P, Q,
-                                    margin=0.0)
+    return SmallestBound(gamma, check_certificate(system, rng, gamma * (1 + SMALLEST_BOUND_SLACK),
+                                                  P, Q, margin=0.0))

@@ -196,7 +196,8 @@ def certify_passivity(impedance: StateSpace, rng=None, stats=None) -> PassivityA
                                  f"Z(0) = {dc:.6g} N·m/rad < 0: the port pushes away at rest")
     if lossless:
         return PassivityAnalysis(True, True, dc, None, grid, rng, "solved", "")
-    certificate, status = certify_inequality(remainder, rng, positive_real_supply(1), stats)
+    outcome = certify_inequality(remainder, rng, positive_real_supply(1), stats)
+    certificate, status = outcome.certificate, outcome.status
     if certificate is not None and grid.min_real < -GRID_CONSISTENCY_RTOL * size:
         raise VerificationError(
             f"a positive-real certificate on the {rng.describe()} contradicts the grid: "

@@ -69,7 +69,12 @@ SCS_TOLERANCE = 1e-7
 #: hundred iterations when they converge at all), short enough not to stall a sweep.
 SCS_MAX_ITERATIONS = 5000
 
-SOLVED, INACCURATE, FAILED = "solved", "inaccurate", "failed"
+#: Outcome of a solve: solved to tolerance.
+SOLVED = "solved"
+#: Outcome of a solve: the solver reports reduced accuracy (usable only after the caller's check).
+INACCURATE = "inaccurate"
+#: Outcome of a solve: no usable point (infeasible, unbounded, stalled or raised).
+FAILED = "failed"
 
 #: Clarabel tolerances tried in turn by :func:`solve_or_raise`. First ten times
 #: tighter than :data:`SOLVER_TOLERANCE`: the H∞ reconstructions invert the LMI

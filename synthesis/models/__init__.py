@@ -1,0 +1,12 @@
+"""The applications: each paper's model, plants, problems and published data, in one place.
+
+``sea`` (Yu & Zou 2019, the cable-driven SEA), ``arm`` (Yu & Chen 2002, the two-link
+direct-drive arm) and ``compleib`` (the COMPleib benchmark problems, read from a file the
+caller names). A new plant goes in a module or subpackage of its own here; the engine
+(:mod:`~hinfblocks.synthesis.systems`, ``lmi``, ``sof``, ``hinf``, ``lpv``) never imports it.
+"""
+
+from . import arm, sea
+from .compleib import compleib_plant, compleib_problem, load_compleib
+
+__all__ = ["arm", "compleib_plant", "compleib_problem", "load_compleib", "sea"]

@@ -33,6 +33,8 @@ import numpy as np
 
 __all__ = ["RANGE_KINDS", "FrequencyRange", "RangeParameters"]
 
+#: The four range kinds of the generalized KYP lemma (Iwasaki & Hara): |ω| ≤ ω_l,
+#: ω₁ ≤ ω ≤ ω₂, |ω| ≥ ω_h, and every frequency.
 RANGE_KINDS = ("low", "middle", "high", "full")
 
 

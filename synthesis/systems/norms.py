@@ -90,6 +90,7 @@ LOCAL_SEARCH_XATOL = 1e-10
 #: highest when the band is unbounded: the band responses of the plants here
 #: (poles from ~1e-2 to ~1e4 rad/s) are flat beyond both.
 GRID_FLOOR = 1e-4
+#: The highest grid frequency (rad/s) on an unbounded band (see :data:`GRID_FLOOR`).
 GRID_CEILING = 1e6
 
 #: ``PeakGain.method`` of a peak bracketed by the level-set test.

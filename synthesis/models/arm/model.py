@@ -48,8 +48,12 @@ __all__ = [
     "scheduling_parameter",
 ]
 
-#: Paper values (Yu & Chen 2002, below eq. 1), kg·m².
-PAPER_A, PAPER_B, PAPER_C = 5.6794, 1.4730, 1.7985
+#: Inertia coefficient a of eq. (1) (Yu & Chen 2002, below eq. 1), kg·m².
+PAPER_A = 5.6794
+#: Coupling coefficient b of eq. (1), kg·m².
+PAPER_B = 1.4730
+#: Inertia coefficient c of eq. (1), kg·m².
+PAPER_C = 1.7985
 
 #: Range of the scheduling parameter r = cos(θ2 − θ1).
 R_RANGE = (-1.0, 1.0)

@@ -72,8 +72,9 @@ __all__ = [
     "arm_symbolic_model",
 ]
 
-#: Paper's weights (section 4): q on the four states, ρ on the two torques.
+#: Paper's weights (section 4): q on the four states.
 PAPER_Q = (2.25, 9.0, 1.0, 16.0)
+#: Paper's weights (section 4): ρ on the two joint torques.
 PAPER_RHO = (1.44, 1.44)
 
 N_STATES = 4

@@ -1,0 +1,44 @@
+"""The cable-driven series elastic actuator of Yu & Zou (2019): its equations and identified
+plant (the one source), generalized plants and plant sets, the paper's published data, the
+design problems and the lab-ready designs (robust, passive, sampled)."""
+
+from .analysis import gain_check, port_verdicts, stable_gain_interval
+from .design import sea_problem
+from .lab import (
+    RobustSeaDesign,
+    SampledSeaDesign,
+    effective_gains,
+    passivity_crossover,
+    robust_sea_design,
+    sampled_loop_response,
+    sampled_sea_design,
+)
+from .model import SeaParameters, characteristic_polynomial, interaction_impedance, weight
+from .paper import TABLE1, implied_gains, table1_row
+from .plant import sea_generalized_plant, sea_loop_plant
+from .plant_set import SeaPlantSet, plants_from_records
+
+__all__ = [
+    "RobustSeaDesign",
+    "SampledSeaDesign",
+    "SeaParameters",
+    "SeaPlantSet",
+    "TABLE1",
+    "characteristic_polynomial",
+    "effective_gains",
+    "gain_check",
+    "implied_gains",
+    "interaction_impedance",
+    "passivity_crossover",
+    "plants_from_records",
+    "port_verdicts",
+    "robust_sea_design",
+    "sampled_loop_response",
+    "sampled_sea_design",
+    "sea_generalized_plant",
+    "sea_loop_plant",
+    "sea_problem",
+    "stable_gain_interval",
+    "table1_row",
+    "weight",
+]

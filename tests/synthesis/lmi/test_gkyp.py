@@ -28,7 +28,8 @@ def random_stable(seed, n=4, m=2, p=2):
 def test_smallest_bound_equals_grid_peak(rng_, seed):
     """The lemma is lossless: min feasible γ = max over the band of σ_max on a dense grid."""
     system = random_stable(seed)
-    gamma, certificate = smallest_bound(system, rng_)
+    found = smallest_bound(system, rng_)
+    gamma, certificate = found.gamma, found.certificate
     grid = grid_peak(system, rng_.band, points=20000)
     assert gamma == pytest.approx(grid, rel=LOSSLESS_RTOL)
     assert gamma >= peak_gain(system, rng_.band).value * (1 - 1e-9)

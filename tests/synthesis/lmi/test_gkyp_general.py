@@ -44,7 +44,8 @@ def test_discrete_psi_describes_the_range_on_the_unit_circle(rng_):
 @pytest.mark.parametrize("rng_", DISCRETE, ids=lambda r: r.kind)
 def test_discrete_lemma_is_lossless_against_a_unit_circle_grid(rng_):
     system = random_discrete(1)
-    gamma, certificate = smallest_bound(system, rng_)
+    found = smallest_bound(system, rng_)
+    gamma, certificate = found.gamma, found.certificate
     grid = range_grid_peak(system, rng_, points=20000)
     assert gamma == pytest.approx(grid, rel=LOSSLESS_RTOL)
     assert certificate is not None
@@ -86,9 +87,9 @@ def third_order_lag() -> StateSpace:
 
 def test_positive_real_certificate_on_all_frequencies_uses_the_equality_form():
     system = spr_system()
-    certificate, status = certify_inequality(system, FrequencyRange.full(),
-                                             positive_real_supply(1))
-    assert certificate is not None and status == "solved"
+    outcome = certify_inequality(system, FrequencyRange.full(), positive_real_supply(1))
+    certificate = outcome.certificate
+    assert outcome.certified and certificate is not None and outcome.status == "solved"
     P = certificate.P
     mapped, _ = certificate.certified_system(system)  # the (balanced) coordinates of P
     # The KYP equality form: P B = C^T exactly, A^T P + P A < 0 (so P > 0 for a stable A).
@@ -100,15 +101,15 @@ def test_positive_real_certificate_on_all_frequencies_uses_the_equality_form():
 def test_positive_real_only_in_band_is_certified_there_and_refused_everywhere():
     system = third_order_lag()
     supply = positive_real_supply(1)
-    in_band, _ = certify_inequality(system, FrequencyRange.low(0.5), supply)
+    in_band = certify_inequality(system, FrequencyRange.low(0.5), supply).certificate
     assert in_band is not None
     # Independent re-check of the band certificate in NumPy, complex arithmetic.
     mapped, mapped_range = in_band.certified_system(system)
     L = gkyp_matrix(mapped, mapped_range, None, in_band.P, in_band.Q, supply)
     assert np.linalg.eigvalsh(L).max() < 0
-    beyond, _ = certify_inequality(system, FrequencyRange.low(0.7), supply)
-    everywhere, _ = certify_inequality(system, FrequencyRange.full(), supply)
-    assert beyond is None and everywhere is None
+    beyond = certify_inequality(system, FrequencyRange.low(0.7), supply)
+    everywhere = certify_inequality(system, FrequencyRange.full(), supply)
+    assert not beyond.certified and not everywhere.certified
     assert (1 / (1j * 0.7 + 1) ** 3).real < 0 < (1 / (1j * 0.5 + 1) ** 3).real
 
 

@@ -202,6 +202,6 @@ def test_cold_solves_give_the_same_answer_whatever_was_solved_before(monkeypatch
     rng = FrequencyRange.low(1.0)
     lag = transfer_function_to_state_space([1.0, 2.0], [1.0, 0.3, 4.0])
     resonance = transfer_function_to_state_space([4.0, 0.0], [1.0, 0.1, 4.0])
-    first = smallest_bound(lag, rng)[0]
+    first = smallest_bound(lag, rng).gamma
     smallest_bound(resonance, rng)
-    assert smallest_bound(lag, rng)[0] == first
+    assert smallest_bound(lag, rng).gamma == first
