@@ -75,6 +75,7 @@ def test_bad_arguments_exit_2_with_a_message(argv, match, capsys):
     assert match in capsys.readouterr().err
 
 
+@pytest.mark.slow  # a fresh interpreter importing Drake (~3 s); test_faults runs the script too
 def test_console_script_is_installed():
     completed = subprocess.run(
         [sys.executable, "-m", "hinfblocks.cli.main", "sea", "simulate", "--gain", "7.293,-370.63",

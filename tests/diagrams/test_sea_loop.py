@@ -66,6 +66,7 @@ def test_paper_gain_chirp_matches_the_paper_but_is_reported_unstable():
     assert 0.15 < result.sum_sq_error < 0.21
 
 
+@pytest.mark.slow  # 30 s of simulated time (~5 s)
 def test_longer_run_of_the_paper_gain_shows_the_growth():
     # Same chirp rate (0.5 Hz/s) for 30 s: the first 10 s are the paper's run.
     paper = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=30.0, end_hz=15.0)

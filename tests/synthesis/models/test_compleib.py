@@ -42,7 +42,8 @@ def data():
 
 
 # HE4 (8 states, 4 measurements) takes ~25 s of refinement alone: it runs with the slow tests.
-@pytest.mark.parametrize("name", ["AC15", pytest.param("HE4", marks=pytest.mark.slow), "HF2D11"])
+@pytest.mark.parametrize("name", ["AC15"] + [pytest.param(name, marks=pytest.mark.slow)
+                                              for name in ("HE4", "HF2D11")])
 def test_within_five_percent_of_published(data, name, assert_certificates_hold):
     problem, result = design(data["problems"][name])
     check(problem, result, assert_certificates_hold)

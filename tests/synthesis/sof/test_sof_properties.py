@@ -31,18 +31,18 @@ def random_plant(seed: int, n: int, ny: int, feedthrough: float = 0.0) -> Genera
     )
 
 
-#: Examples the bound test draws, and how many of them must reach its checks. Every
-#: plant of ``random_plant`` is open-loop stable, so K = 0 meets the specification
-#: and the heuristic returns a design on each (its own gain, or K = 0 certified at
-#: its peak); a solver breakdown may still cost one, which 80 % tolerates.
-BOUND_EXAMPLES = 8
-MIN_REACHED_SHARE = 0.8
+#: Share of the drawn examples that must reach the bound checks. Every plant of
+#: ``random_plant`` is open-loop stable, so K = 0 meets the specification and the
+#: heuristic returns a design on each (its own gain, or K = 0 certified at its peak); a
+#: solver breakdown may still cost one example in four, which 75 % tolerates.
+MIN_REACHED_SHARE = 0.75
 
 
-def test_returned_gains_meet_their_claimed_bounds(assert_certificates_hold):
+@pytest.mark.parametrize("examples", [4, pytest.param(16, marks=pytest.mark.slow)])
+def test_returned_gains_meet_their_claimed_bounds(examples, assert_certificates_hold):
     reached, drawn = [], []
 
-    @settings(SETTINGS, max_examples=BOUND_EXAMPLES)
+    @settings(SETTINGS, max_examples=examples)
     @given(seed=st.integers(0, 10_000), n=st.integers(2, 3), ny=st.integers(1, 2),
            omega_l=st.floats(0.3, 3.0))
     def bounds_hold(seed, n, ny, omega_l):
@@ -67,7 +67,7 @@ def test_returned_gains_meet_their_claimed_bounds(assert_certificates_hold):
         reached.append(seed)
 
     bounds_hold()
-    assert len(drawn) >= BOUND_EXAMPLES
+    assert len(drawn) >= examples
     assert len(reached) >= MIN_REACHED_SHARE * len(drawn), (
         f"only {len(reached)} of {len(drawn)} examples reached the bound checks")
 

@@ -123,7 +123,7 @@ def test_balanced_coordinates_balance_the_gramians():
                                rtol=1e-9)
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", [0] + [pytest.param(s, marks=pytest.mark.slow) for s in (1, 2, 3)])
 def test_discrete_peak_gain_against_a_dense_grid_on_the_unit_circle(seed):
     rng = np.random.default_rng(100 + seed)
     n, p, m = 4, 2, 2

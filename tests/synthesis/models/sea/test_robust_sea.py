@@ -46,6 +46,7 @@ def test_spring_scales_both_paths_and_poles_scale_by_group():
                                rtol=1e-9)
 
 
+@pytest.mark.slow  # the robust design over the 9-plant box and a 256-plant sample (~8 s)
 def test_robust_gain_holds_on_the_sample_and_the_nominal_gain_does_not(
         robust, assert_certificates_hold):
     r = robust.robust
@@ -66,6 +67,7 @@ def test_robust_gain_holds_on_the_sample_and_the_nominal_gain_does_not(
     assert robust.nominal.verified_value < r.verified_value  # robustness costs nominal peak
 
 
+@pytest.mark.slow  # shares the robust design above
 def test_sampled_worst_case_agrees_with_an_independent_grid(robust):
     gain = robust.robust.gain[0]
     params = SeaPlantSet(0.2, 0.1).parameters("sample", SAMPLES, 0)
