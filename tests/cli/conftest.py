@@ -13,8 +13,8 @@ from hinfblocks.cli.commands import arm_design
 from hinfblocks.synthesis.models.arm.design import DEFAULT_ARM_BACKOFF
 
 
-@pytest.fixture(name="shared_arm_design")
-def shared_arm_design_fixture(arm_designs, monkeypatch):
+@pytest.fixture(name="shared_arm_design", scope="module")
+def shared_arm_design_fixture(arm_designs):
     """Patch ``design_arm`` of the arm commands to reuse the session's designs."""
     original = arm_design.design_arm
     cached = functools.cache(lambda exact, backoff: original(exact, backoff))
@@ -24,4 +24,6 @@ def shared_arm_design_fixture(arm_designs, monkeypatch):
             return arm_designs
         return cached(exact, backoff)
 
-    monkeypatch.setattr(arm_design, "design_arm", design_arm)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(arm_design, "design_arm", design_arm)
+        yield

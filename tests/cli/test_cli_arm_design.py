@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import contextlib
-import functools
 import io
 import json
 
 import numpy as np
 import pytest
 
-from hinfblocks.cli.commands import arm_design
 from hinfblocks.cli.main import main
 from hinfblocks.synthesis.models.arm.design import DEFAULT_ARM_BACKOFF, PAPER_GAMMA
 from hinfblocks.synthesis.models.arm.plant import arm_generalized_plant
@@ -18,35 +16,20 @@ from hinfblocks.synthesis.systems.lti import StateSpace
 from hinfblocks.synthesis.systems.norms import hinf_norm
 from hinfblocks.synthesis.systems.plant import lft_lower, lft_upper
 
+pytestmark = pytest.mark.usefixtures("shared_arm_design")
 
-@pytest.fixture(scope="module", autouse=True)
-def shared_designs(arm_designs):
-    """The commands run end to end, but each (exact, backoff) is designed once: the default one
-    is the session's ``arm_designs``, any other is memoized here."""
-    original = arm_design.design_arm
-    cached = functools.cache(lambda exact, backoff: original(exact, backoff))
 
-    def design_arm(exact=False, backoff=DEFAULT_ARM_BACKOFF, with_lti=True, progress=None):
-        if (exact, backoff) == (arm_designs.exact, DEFAULT_ARM_BACKOFF):
-            return arm_designs
-        return cached(exact, backoff)
-
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(arm_design, "design_arm", design_arm)
-        yield
+@pytest.fixture(scope="module")
+def design_json(shared_arm_design):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["arm", "design", "--json"]) == 0
+    return json.loads(out.getvalue())
 
 
 def run_json(capsys, argv):
     assert main(argv) == 0
     return json.loads(capsys.readouterr().out)
-
-
-@pytest.fixture(scope="module")
-def design_json(shared_designs):
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        assert main(["arm", "design", "--json"]) == 0
-    return json.loads(out.getvalue())
 
 
 def frozen_from_json(controller: dict, r: float) -> StateSpace:
