@@ -57,6 +57,7 @@ from ..lmi.gkyp import range_peak
 from ..lmi.passivity import check_passivity
 from ..lmi.sdp import SolverStats
 from ..systems.lti import StateSpace
+from ..systems.norms import frequency_grid
 from ..systems.plant import lft_lower
 from .margins import perturbation_margin
 from .problem import SofProblem
@@ -183,10 +184,8 @@ class _Channel:
         """Frequencies sampling the band, refined around the local maxima at ``K``."""
         lo, hi = self.bound.range.band
         top = hi if np.isfinite(hi) else max(lo, 1.0) * 1e3 + 1e3 * scale
-        grid = np.unique(np.concatenate([
-            np.linspace(lo, top, GRID_POINTS // 2),
-            np.geomspace(max(lo, 1e-4 * scale, 1e-12), top, GRID_POINTS // 2),
-        ]))
+        grid = frequency_grid((lo, top), GRID_POINTS, "log+linear",
+                              floor=max(1e-4 * scale, 1e-12))
         A_cl = self.A + self.Bu @ K @ self.Cy
         eig = np.linalg.eigvals(A_cl)
         if self.bound.range.discrete:

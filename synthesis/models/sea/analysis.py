@@ -26,6 +26,7 @@ from ...lmi.gkyp import range_grid_peak
 from ...lmi.passivity import certify_passivity
 from ...sof.verify import movable_poles, verify_gain
 from ...systems.frequency_range import FrequencyRange
+from ...systems.lti import is_stable
 from ...systems.norms import peak_gain
 from ...systems.plant import lft_lower
 from .design import sea_problem
@@ -232,7 +233,7 @@ def printed_gain_check(stiffness_ratio: float = 0.6, params: SeaParameters | Non
     """
     params = params or SeaParameters()
     roots = np.roots(characteristic_polynomial(PAPER_GAIN, params))
-    return {"gain": list(PAPER_GAIN), "poles": roots, "stable": bool(roots.real.max() < 0),
+    return {"gain": list(PAPER_GAIN), "poles": roots, "stable": is_stable(roots),
             "a": PAPER_GAIN[0] - PAPER_GAIN[1],
             "water_bed": error_peak(PAPER_GAIN, stiffness_ratio * params.spring_stiffness,
                                     params),

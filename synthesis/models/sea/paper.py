@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
+from ...systems.lti import is_stable
 from .model import BAND_HZ, SeaParameters, characteristic_polynomial
 
 __all__ = ["PAPER_FFDS", "PAPER_GAIN", "PAPER_RFDS", "PAPER_WATER_BED", "TABLE1", "TABLE1_GAMMA",
@@ -106,7 +107,7 @@ def _fit(a: float, b: float, kd: float, params: SeaParameters) -> dict:
     k2 = (b - a * params.spring_stiffness) / kd if kd else 0.0
     roots = np.roots(characteristic_polynomial([a + k2, k2], params))
     rightmost = roots[np.argmax(roots.real)]
-    return {"a": float(a), "b": float(b), "stable": bool(roots.real.max() < 0),
+    return {"a": float(a), "b": float(b), "stable": is_stable(roots),
             "rightmost_pole": [float(rightmost.real), float(abs(rightmost.imag))]}
 
 

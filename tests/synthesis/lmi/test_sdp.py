@@ -14,6 +14,7 @@ from hinfblocks.synthesis.lmi.sdp import (
     TOLERANCE_LADDER,
     SdpFailure,
     SolverStats,
+    clarabel_options,
     negative_definite,
     solve_or_raise,
 )
@@ -25,8 +26,22 @@ from hinfblocks.synthesis.lmi.structure import (
 )
 
 
-def test_ladder_is_tied_to_the_margin():
-    assert all(tol < STRICT_MARGIN for tol in TOLERANCE_LADDER)
+@pytest.mark.parametrize("tolerance", TOLERANCE_LADDER)
+def test_a_point_solved_at_each_ladder_tolerance_is_strictly_feasible_in_numpy(tolerance):
+    """The ladder's tolerances stay inside the strictness margin: the point Clarabel returns
+    for ``A - t I << -margin I`` at the loosest tolerance still has ``A - t I < 0`` in NumPy,
+    and ``t`` exceeds λmax(A) by about the margin, not by the tolerance."""
+    rng = np.random.default_rng(7)
+    M = rng.normal(size=(6, 6))
+    A = M + M.T  # O(1) data, as the LMIs are posed (balanced, time-scaled): residuals are
+    # relative to the data, so a 1e3-scaled A does leave the margin (2.6e-6 > 1e-6 measured)
+    t = cp.Variable()
+    problem = cp.Problem(cp.Minimize(t), [negative_definite(A - t * np.eye(6))])
+    problem.solve(solver=cp.CLARABEL, **clarabel_options(tolerance))
+    assert problem.status == cp.OPTIMAL
+    lam = np.linalg.eigvalsh(A).max()
+    assert np.linalg.eigvalsh(A - t.value * np.eye(6)).max() < 0
+    assert t.value - lam == pytest.approx(STRICT_MARGIN, rel=0.5)
 
 
 def test_solve_or_raise_returns_a_record_and_counts_the_solve():
