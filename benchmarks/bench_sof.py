@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, sea_problem
+from hinfblocks.synthesis.models.sea.problems import TABLE1_GAMMA, sea_problem
 from hinfblocks.synthesis.sof.methods import sof_design
 
 

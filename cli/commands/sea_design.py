@@ -16,7 +16,7 @@ robust gain for the plant set (key ``robust``), with ``--passive`` the port is
 required passive (``--passive-band band|all``), with ``--rate`` the 2 kHz
 (or other rate) sampled-data design is added (key ``sampled``); the key
 ``passivity`` always gives the gain's passivity verdicts. See
-:mod:`hinfblocks.cli.commands.sea_lab` for these keys.
+:mod:`hinfblocks.cli.commands.sea_sections` for these keys.
 
 ``sea check`` JSON keys: ``stable``, ``poles``, ``band_peak``, ``movable_poles``,
 ``decay_ok``, ``certified``, ``reason``, ``at_band_edge``, ``gain``, ``stiffness_ratio``.
@@ -27,15 +27,15 @@ from __future__ import annotations
 import numpy as np
 
 from ...synthesis.models.sea.analysis import band_edge_gains, gain_check
-from ...synthesis.models.sea.design import (
+from ...synthesis.models.sea.model import BAND_HZ, SAMPLE_RATE_HZ
+from ...synthesis.models.sea.paper import TABLE1_GAMMA
+from ...synthesis.models.sea.problems import (
     DEFAULT_DECAY,
     PASSIVE_BANDS,
     sea_problem,
 )
-from ...synthesis.models.sea.model import BAND_HZ, SAMPLE_RATE_HZ
-from ...synthesis.models.sea.paper import TABLE1_GAMMA
 from ...synthesis.sof.methods import METHODS, sof_design
-from . import sea_lab
+from . import sea_sections
 from .sea_simulate import parse_gain
 
 
@@ -84,14 +84,14 @@ def run_design(args) -> dict:
                    waterbed_bound=args.waterbed_bound, waterbed_hz=args.waterbed_hz,
                    passive=passive)
     if args.rate is not None:
-        sea_lab.check_rate(args.rate, args.band_hz)
+        sea_sections.check_rate(args.rate, args.band_hz)
     gamma = args.gamma
     if gamma is None:
         gamma = TABLE1_GAMMA.get(round(args.stiffness_ratio, 6))
-    plant_set = sea_lab.plant_set_from_args(args)
+    plant_set = sea_sections.plant_set_from_args(args)
     robust = None
     if plant_set is not None:
-        robust, robust_result = sea_lab.robust_section(
+        robust, robust_result = sea_sections.robust_section(
             args.stiffness_ratio, plant_set, args.samples, args.seed,
             "paper" if args.method == "paper" else "refined", gamma, **options)
         result = robust_result.robust.design_results[0]
@@ -100,12 +100,12 @@ def run_design(args) -> dict:
     summary = result_summary(result, args.stiffness_ratio, args.band_hz, not args.no_simulate)
     summary["robust"] = robust
     # A nominal passive design already certified its range (a robust one: on its own plants).
-    summary["passivity"] = sea_lab.passivity_section(
+    summary["passivity"] = sea_sections.passivity_section(
         result.gain[0], args.stiffness_ratio, args.band_hz,
         result.passivity if plant_set is None else ())
     summary["sampled"] = None
     if args.rate is not None:
-        summary["sampled"], _ = sea_lab.sampled_section(
+        summary["sampled"], _ = sea_sections.sampled_section(
             args.stiffness_ratio, args.rate, result, plant_set, args.samples, args.seed,
             **options)
     return summary
@@ -154,7 +154,7 @@ def format_design(summary: dict) -> str:
         lines.append(f"  chirp (2 kHz)       max |e| {chirp['max_abs_error']:.4g} N·m, sum e^2 "
                      f"{chirp['sum_sq_error']:.4g} (N·m)^2 every {chirp['sample_time']:g} s, "
                      f"max |omega_d| {chirp['max_abs_speed']:.4g} rad/s")
-    lines += sea_lab.format_sections(summary)
+    lines += sea_sections.format_sections(summary)
     return "\n".join(lines)
 
 
@@ -202,9 +202,9 @@ def _add_lab_options(parser) -> None:
     robust.add_argument("--plants", default=None,
                         help="JSON file: a list of plants ({'spring_factor': k} or "
                              "{'spring_stiffness', 'g1_numerator', 'g1_denominator'})")
-    robust.add_argument("--samples", type=int, default=sea_lab.DEFAULT_SAMPLES,
+    robust.add_argument("--samples", type=int, default=sea_sections.DEFAULT_SAMPLES,
                         help="random plants of the box the gain is checked on "
-                             f"(default {sea_lab.DEFAULT_SAMPLES})")
+                             f"(default {sea_sections.DEFAULT_SAMPLES})")
     robust.add_argument("--seed", type=int, default=0, help="seed of that sample (default 0)")
     lab = parser.add_argument_group("passivity and sampled-data design")
     lab.add_argument("--passive", action="store_true",

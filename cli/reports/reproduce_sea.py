@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 from ...synthesis.models.sea.analysis import band_edge_gains, error_peak, printed_gain_check
-from ...synthesis.models.sea.design import DEFAULT_DECAY, sea_problem
 from ...synthesis.models.sea.model import BAND_HZ, SAMPLE_RATE_HZ, SPRING_STIFFNESS
 from ...synthesis.models.sea.paper import (
     PAPER_FFDS,
@@ -34,6 +33,7 @@ from ...synthesis.models.sea.paper import (
     implied_gains,
     table1_row,
 )
+from ...synthesis.models.sea.problems import DEFAULT_DECAY, sea_problem
 from ...synthesis.sof.methods import sof_design
 from ...synthesis.sof.refine import refined_synthesis
 from ..commands.sea_design import pairs

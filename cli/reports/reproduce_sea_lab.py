@@ -31,8 +31,7 @@ from ...synthesis.models.sea.analysis import (
     saturation_gaps,
     slowest_pair,
 )
-from ...synthesis.models.sea.design import sea_problem
-from ...synthesis.models.sea.lab import (
+from ...synthesis.models.sea.designs import (
     effective_gains,
     passivity_crossover,
     robust_sea_design,
@@ -42,6 +41,7 @@ from ...synthesis.models.sea.lab import (
 from ...synthesis.models.sea.model import BAND_HZ, SPEED_LIMIT, SPRING_STIFFNESS
 from ...synthesis.models.sea.paper import PAPER_GAIN, TABLE1_GAMMA
 from ...synthesis.models.sea.plant_set import SeaPlantSet
+from ...synthesis.models.sea.problems import sea_problem
 from ...synthesis.sof.methods import sof_design
 from ...synthesis.sof.refine import refined_synthesis
 from ..output import OutputFiles

@@ -3,8 +3,7 @@ plant (the one source), generalized plants and plant sets, the paper's published
 design problems and the lab-ready designs (robust, passive, sampled)."""
 
 from .analysis import gain_check, port_verdicts, stable_gain_interval
-from .design import sea_problem
-from .lab import (
+from .designs import (
     RobustSeaDesign,
     SampledSeaDesign,
     effective_gains,
@@ -17,6 +16,7 @@ from .model import SeaParameters, characteristic_polynomial, interaction_impedan
 from .paper import TABLE1, implied_gains, table1_row
 from .plant import sea_generalized_plant, sea_loop_plant
 from .plant_set import SeaPlantSet, plants_from_records
+from .problems import sea_problem
 
 __all__ = [
     "RobustSeaDesign",

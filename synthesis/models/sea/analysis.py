@@ -29,7 +29,6 @@ from ...systems.frequency_range import FrequencyRange
 from ...systems.lti import is_stable
 from ...systems.norms import peak_gain
 from ...systems.plant import lft_lower
-from .design import sea_problem
 from .model import (
     SeaParameters,
     characteristic_polynomial,
@@ -39,6 +38,7 @@ from .model import (
     interaction_impedance,
 )
 from .paper import PAPER_GAIN
+from .problems import sea_problem
 
 __all__ = ["ERROR_PEAK_GRID", "band_edge_gains", "error_peak", "gain_check",
            "gain_from_effective_gains", "port_verdicts", "printed_gain_check",
@@ -115,7 +115,7 @@ def gain_from_effective_gains(a: float, b: float, desired_stiffness: float,
                               params: SeaParameters | None = None) -> list[float]:
     """The gain :math:`[K_1, K_2]` with :math:`K_1 - K_2 = a` and :math:`aK_s + K_2K_d = b`.
 
-    Inverse of :func:`~hinfblocks.synthesis.models.sea.lab.effective_gains`;
+    Inverse of :func:`~hinfblocks.synthesis.models.sea.designs.effective_gains`;
     with :math:`K_d = 0` only :math:`a` matters and :math:`K_2 = 0` is returned.
     """
     params = params or SeaParameters()

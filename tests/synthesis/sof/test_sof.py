@@ -5,8 +5,8 @@ import pytest
 from scipy.optimize import brentq, minimize_scalar
 
 from hinfblocks.synthesis.errors import SynthesisError, VerificationError
-from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, sea_problem
 from hinfblocks.synthesis.models.sea.model import SeaParameters, closed_loop_responses
+from hinfblocks.synthesis.models.sea.problems import TABLE1_GAMMA, sea_problem
 from hinfblocks.synthesis.sof.methods import sof_design
 from hinfblocks.synthesis.sof.refine import refined_synthesis
 from hinfblocks.synthesis.sof.two_step import (

@@ -12,8 +12,8 @@ import pytest
 from hinfblocks.synthesis.errors import SynthesisError, VerificationError
 from hinfblocks.synthesis.lmi.gkyp import FrequencyRange
 from hinfblocks.synthesis.models.compleib import compleib_problem
-from hinfblocks.synthesis.models.sea.design import sea_problem
 from hinfblocks.synthesis.models.sea.paper import TABLE1_GAMMA
+from hinfblocks.synthesis.models.sea.problems import sea_problem
 from hinfblocks.synthesis.sof import refine
 from hinfblocks.synthesis.sof.margins import perturbation_margin
 from hinfblocks.synthesis.sof.problem import (

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from hinfblocks.synthesis.lmi.gkyp import FrequencyRange
-from hinfblocks.synthesis.models.sea.design import sea_problem
-from hinfblocks.synthesis.models.sea.lab import plant_problems, robust_sea_design
+from hinfblocks.synthesis.models.sea.designs import plant_problems, robust_sea_design
 from hinfblocks.synthesis.models.sea.model import (
     SPRING_STIFFNESS,
     SeaParameters,
@@ -13,6 +12,7 @@ from hinfblocks.synthesis.models.sea.model import (
     closed_loop_responses,
 )
 from hinfblocks.synthesis.models.sea.plant_set import SeaPlantSet, perturbed_parameters, pole_groups
+from hinfblocks.synthesis.models.sea.problems import sea_problem
 from hinfblocks.synthesis.sof.robust import check_sample
 from hinfblocks.synthesis.sof.two_step import check_plant_set
 

@@ -5,9 +5,9 @@ import pytest
 
 from hinfblocks.cli.main import main
 from hinfblocks.diagrams.sea_loop import simulate_chirp
-from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, sea_problem
-from hinfblocks.synthesis.models.sea.lab import sampled_loop_response, sampled_sea_design
+from hinfblocks.synthesis.models.sea.designs import sampled_loop_response, sampled_sea_design
 from hinfblocks.synthesis.models.sea.model import SPEED_LIMIT, SPRING_STIFFNESS
+from hinfblocks.synthesis.models.sea.problems import TABLE1_GAMMA, sea_problem
 from hinfblocks.synthesis.sof.sampled import check_rate, sampled_peak, sampled_problem
 from hinfblocks.synthesis.sof.two_step import two_step_synthesis
 from hinfblocks.synthesis.systems.lti import continuous_equivalent

@@ -7,13 +7,13 @@ from hinfblocks.blocks.human import HumanArmParameters
 from hinfblocks.diagrams.coupled_sea import simulate_coupled
 from hinfblocks.synthesis.lmi.gkyp import FrequencyRange
 from hinfblocks.synthesis.lmi.passivity import certify_passivity
-from hinfblocks.synthesis.models.sea.design import TABLE1_GAMMA, sea_problem
-from hinfblocks.synthesis.models.sea.lab import effective_gains, passivity_crossover
+from hinfblocks.synthesis.models.sea.designs import effective_gains, passivity_crossover
 from hinfblocks.synthesis.models.sea.model import (
     SPRING_STIFFNESS,
     closed_loop_responses,
     interaction_impedance,
 )
+from hinfblocks.synthesis.models.sea.problems import TABLE1_GAMMA, sea_problem
 from hinfblocks.synthesis.sof.methods import sof_design
 from hinfblocks.synthesis.sof.refine import refined_synthesis
 

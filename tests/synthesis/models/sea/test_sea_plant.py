@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_lyapunov
 
-from hinfblocks.synthesis.models.sea import design as design_module
+from hinfblocks.synthesis.models.sea import problems as problems_module
 from hinfblocks.synthesis.models.sea.analysis import (
     error_peak,
     gain_from_effective_gains,
     stable_gain_interval,
 )
-from hinfblocks.synthesis.models.sea.lab import effective_gains
+from hinfblocks.synthesis.models.sea.designs import effective_gains
 from hinfblocks.synthesis.models.sea.model import (
     SeaParameters,
     characteristic_polynomial,
@@ -150,7 +150,7 @@ def test_error_peak_against_a_dense_grid():
 
 def test_table1_is_stored_once_and_its_row_fits_the_printed_gain():
     assert TABLE1_GAMMA == {ratio: row[0] for ratio, row in TABLE1.items()}
-    assert design_module.TABLE1_GAMMA is TABLE1_GAMMA
+    assert problems_module.TABLE1_GAMMA is TABLE1_GAMMA
     row = table1_row(0.6)
     (fit,) = implied_gains(0.6, row["T_we_at_wl"], row["T_wu_at_wl"])
     gain = gain_from_effective_gains(fit["a"], fit["b"], 0.6 * KS)

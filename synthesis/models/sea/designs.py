@@ -10,7 +10,7 @@
 * :func:`sampled_loop_response`: the exact sample-instant recursion of the
   sampled SEA loop (the linear prediction a Drake simulation is compared with).
 
-Passive designs are :func:`~hinfblocks.synthesis.models.sea.design.sea_problem`
+Passive designs are :func:`~hinfblocks.synthesis.models.sea.problems.sea_problem`
 with ``passive="band"`` or ``"all"``. For this plant the answer has a closed
 form: with :math:`G_1 = N_1/D_1` and :math:`a = K_1 - K_2`,
 :math:`b = aK_s + K_2K_d`,
@@ -45,9 +45,9 @@ from ...sof.sampled import check_rate, sampled_peak, sampled_problem
 from ...sof.verify import SofResult
 from ...systems.lti import continuous_equivalent, zoh_discretization
 from ...systems.plant import lft_lower
-from .design import DEFAULT_DECAY, sea_problem
 from .model import BAND_HZ, SeaParameters, check_gain, resolve_desired_stiffness
 from .plant_set import SeaPlantSet
+from .problems import DEFAULT_DECAY, sea_problem
 
 #: Default size of the random sample a robust design is checked on.
 DEFAULT_SAMPLES = 256
@@ -142,7 +142,7 @@ def robust_sea_design(stiffness_ratio: float, plant_set: SeaPlantSet, *,
     The design set is the box's vertices with the nominal first (or the
     user's list); the check set ``samples`` uniform random members of the box
     (seeded; for a list, the list itself). ``problem_options`` go to
-    :func:`~hinfblocks.synthesis.models.sea.design.sea_problem` (band, decay, passive, ...).
+    :func:`~hinfblocks.synthesis.models.sea.problems.sea_problem` (band, decay, passive, ...).
     """
     nominal_params = plant_set.nominal
     kd = resolve_desired_stiffness(stiffness_ratio, None, nominal_params)

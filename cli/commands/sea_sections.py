@@ -28,7 +28,7 @@ import json
 from pathlib import Path
 
 from ...synthesis.models.sea.analysis import port_verdicts, sampled_grid_peak
-from ...synthesis.models.sea.lab import (
+from ...synthesis.models.sea.designs import (
     DEFAULT_SAMPLES,
     passivity_crossover,
     robust_sea_design,
