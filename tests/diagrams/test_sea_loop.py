@@ -1,7 +1,6 @@
 """The stiffness-rendering closed loop: its linearization against the analytic T_we, T_wu,
 the paper's gain (unstable, yet its chirp figures match the paper), and bad input."""
 
-import resource
 import subprocess
 import sys
 import time
@@ -184,13 +183,17 @@ def test_a_long_run_is_decimated_but_its_figures_cover_every_sample(monkeypatch)
 @pytest.mark.slow
 def test_memory_is_flat_in_simulated_time():
     """1000 s of a 2 kHz loop (2e6 samples) stays under 300 MB of resident memory."""
+    # The child reports its own high-water mark (VmHWM of its address space). The parent's
+    # RUSAGE_CHILDREN would not do: it counts the forking parent's pages (a pytest worker that
+    # ran other tests first) before the exec.
     script = ("from hinfblocks.diagrams.sea_loop import simulate_chirp\n"
               "r = simulate_chirp([7.293, -370.63], 0.6, rate_hz=2000.0, duration=1000.0)\n"
-              "assert r.samples == 2000001 and r.time.size <= 200000\n")
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    subprocess.run([sys.executable, "-c", script], check=True)
-    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    assert before / 1024 < 300 and peak_mb < 300
+              "assert r.samples == 2000001 and r.time.size <= 200000\n"
+              "print([l for l in open('/proc/self/status') if l.startswith('VmHWM')][0])\n")
+    out = subprocess.run([sys.executable, "-c", script], check=True, capture_output=True,
+                         text=True).stdout
+    peak_mb = int(out.split()[1]) / 1024  # "VmHWM:  252540 kB"
+    assert 100 < peak_mb < 300
 
 
 @pytest.mark.parametrize(
