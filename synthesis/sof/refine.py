@@ -30,9 +30,11 @@ the spectral abscissa constraints) is solved by SLSQP with analytic gradients,
     \\frac{\\partial \\lambda}{\\partial K} = \\frac{(B_s^T \\bar y)(C_s x)^T}{y^* x},
 
 and the samples are exchanged until the exact (level-set) peak stops
-improving. A start that misses a constraint (a nominal gain on a perturbed
-plant, a non-passive gain) is first moved into the feasible set by the same
-scheme maximizing the smallest constraint slack (phase 1). The search runs in
+improving. A round whose step fails (a worse exact peak, a missed constraint)
+is repeated inside a shrinking box around its start (a trust region). A start
+that misses a constraint (a nominal gain on a perturbed plant, a non-passive
+gain) is first moved into the feasible set by the same scheme maximizing the
+smallest constraint slack (phase 1). The search runs in
 the *effective parameters* of the gain: the coordinates of the range of
 :math:`K \\mapsto (B_u K C_y, B_u K D_{yw}, D_{zu} K C_y, D_{zu} K D_{yw})`
 over all plants, scaled by its singular values (directions of :math:`K` the
@@ -106,6 +108,20 @@ STABILITY_FLOOR = 1e-6
 PASSIVITY_MARGIN_RTOL = 1e-3
 #: Phase-1 rounds (restoring feasibility of a start that misses a constraint).
 PHASE1_ROUNDS = 20
+#: Trust region of a descent round whose step failed. An SLSQP round often ends at
+#: its iteration limit far from the start, where the samples miss a new resonance or
+#: the loop is unstable; which far point it reaches is chaotic (on COMPleib TF1 a
+#: 1e-7 relative change of the peak that scales the objective turned 1.66 into 61).
+#: The round is then repeated inside a box |Δφ|_∞ <= r (φ the effective parameters)
+#: with r this fraction of the failed step, up to TRUST_RETRIES times; after an
+#: accepted step inside a box the next round's box grows by TRUST_GROWTH. A round
+#: whose first, unbounded step is accepted (the SEA designs) is unchanged.
+TRUST_SHRINK = 0.25
+TRUST_RETRIES = 8
+TRUST_GROWTH = 2.0
+#: The box of a retry after a step that diverged to non-finite values (no size to
+#: shrink): a unit in φ moves the closed-loop data by a unit.
+TRUST_RADIUS_AFTER_DIVERGENCE = 1.0
 #: A port passive at all frequencies may have to be lossless (the SEA: Re Ẑ0 changes sign at
 #: 77.5 rad/s for every gain unless Ẑ0 ≡ 0); the descent then ends *near* Ẑ0 = 0, with
 #: |Ẑ0| below this fraction of its size at the start, and Gauss-Newton steps on
@@ -401,13 +417,15 @@ class _Term:
     jac: object
 
 
-def _slsqp(x0, minimize_t: bool, terms) -> np.ndarray:
+def _slsqp(x0, minimize_t: bool, terms, radius: float | None = None) -> np.ndarray:
     """SLSQP over ``x = (φ, t)``: minimize ``t`` or maximize it, subject to ``terms``.
 
     ``terms`` are ``(term, a)`` pairs, each the constraints
     :math:`f(\\varphi) - a\\,t \\ge 0`: ``a = 1`` makes ``t`` the smallest
     slack (phase 1 maximizes it), ``a = -1`` with :math:`f = -\\text{peak}` an
     epigraph of the peak (the descent minimizes it), ``a = 0`` a plain constraint.
+    A ``radius`` keeps φ in the box :math:`|\\varphi - \\varphi_0|_\\infty \\le r`
+    (a trust region); None leaves it free.
     """
     def constraint(term, a):
         def fun(x):
@@ -430,8 +448,11 @@ def _slsqp(x0, minimize_t: bool, terms) -> np.ndarray:
         g[-1] = sign
         return g
 
+    bounds = None
+    if radius is not None:
+        bounds = [(c - radius, c + radius) for c in x0[:-1]] + [(None, None)]
     with np.errstate(all="ignore"):
-        result = minimize(objective, x0, jac=objective_grad,
+        result = minimize(objective, x0, jac=objective_grad, bounds=bounds,
                           constraints=[constraint(t, a) for t, a in terms], method="SLSQP",
                           options={"maxiter": SLSQP_ITERATIONS, "ftol": SLSQP_FTOL})
     return result.x
@@ -666,33 +687,66 @@ class GainRefinement:
             )
         return K
 
-    def descent_round(self, K, best: float) -> np.ndarray:
-        """One exchange round: SLSQP on the samples refined around ``K`` (peak ``best``)."""
+    def descent_round(self, K, best: float, radius: float | None = None) -> np.ndarray:
+        """One exchange round: SLSQP on the samples refined around ``K`` (peak ``best``).
+
+        ``radius`` bounds the step in the effective parameters (``|Δφ|_∞``); None: free.
+        """
         terms = [(self._peak_term(pl.channels[0], pl.channels[0].samples(K, self.scale), best),
                   -1) for pl in self.plants]
         terms += [(t, 0) for t in self.constraint_terms(K)]
-        x = _slsqp(np.concatenate([self.coordinates(K), [1.0 + 1e-9]]), True, terms)
+        x = _slsqp(np.concatenate([self.coordinates(K), [1.0 + 1e-9]]), True, terms, radius)
         return self.gain(x[:-1])
+
+    def accepted_peak(self, K) -> float:
+        """The exact peak at ``K``, or ``inf`` if ``K`` is not finite or misses a constraint."""
+        if not np.all(np.isfinite(K)) or self.violations(K):
+            return np.inf
+        return self.exact_peak(K)
+
+    def trusted_step(self, K, best: float, radius: float | None):
+        """A round from ``K`` that lowers the peak below ``best``, shrinking a trust region.
+
+        The first try uses ``radius`` (None: no region); a failed step (worse,
+        infeasible or not finite) is retried in a box :data:`TRUST_SHRINK` times
+        its size, at most :data:`TRUST_RETRIES` times. Returns ``(K, peak,
+        radius)`` with the next round's radius, or None if every try failed.
+        """
+        phi = self.coordinates(K)
+        for _ in range(TRUST_RETRIES + 1):
+            K_new = self.descent_round(K, best, radius)
+            value = self.accepted_peak(K_new)
+            if value < best:
+                return K_new, value, None if radius is None else TRUST_GROWTH * radius
+            if np.all(np.isfinite(K_new)):
+                step = float(np.abs(self.coordinates(K_new) - phi).max(initial=0.0))
+            else:
+                step = radius or TRUST_RADIUS_AFTER_DIVERGENCE
+            radius = TRUST_SHRINK * step
+            if radius == 0:
+                return None
+        return None
 
     def descent(self, K, max_rounds: int = MAX_ROUNDS) -> tuple[np.ndarray, list[float]]:
         """Exchange rounds from a feasible ``K`` until the exact peak stops improving.
 
-        Returns the best gain and the peak history (start, then each accepted round).
+        Each round is a :meth:`trusted_step`. Returns the best gain and the peak
+        history (start, then each accepted round).
         """
         best_K, best = K, self.exact_peak(K)
         history = [best]
         floor = objective_floor(self.nominal)
+        radius = None
         for _ in range(max_rounds):
             if best <= floor:
                 break
-            K_new = self.descent_round(best_K, best)
-            if not np.all(np.isfinite(K_new)) or self.violations(K_new):
+            step = self.trusted_step(best_K, best, radius)
+            if step is None:
                 break
-            value = self.exact_peak(K_new)
+            best_K, value, radius = step
             improved = value < best * (1 - REFINE_RTOL)
-            if value < best:
-                best_K, best = K_new, value
-                history.append(best)
+            best = value
+            history.append(best)
             if not improved:
                 break
         return best_K, history

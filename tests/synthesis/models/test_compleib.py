@@ -19,6 +19,9 @@ DATA = ROOT.parent / "shared" / "benchmarks" / "compleib" / "compleib_small.json
 PUBLISHED_RTOL = 0.05
 #: Share of problems that must get a stabilizing verified gain (issue 3).
 SUCCESS_SHARE = 0.9
+#: TF1's refined peak before the GainRefinement refactor (from the two-step design's 21.95);
+#: the refactored descent stopped at its start until a failed step got a trust region.
+TF1_REFINED_BEFORE = 1.6566
 
 pytestmark = pytest.mark.skipif(not DATA.is_file(),
                                 reason=f"COMPleib data not found at {DATA} (../shared absent)")
@@ -61,3 +64,15 @@ def test_stabilizing_verified_gain_on_90_percent(data, assert_certificates_hold)
         except SynthesisError as error:
             failures[name] = str(error)
     assert successes >= SUCCESS_SHARE * len(data["problems"]), failures
+
+
+# ~7 s (two-step design and refinement).
+@pytest.mark.slow
+def test_tf1_refinement_moves_from_its_start(data, assert_certificates_hold):
+    problem = compleib_problem(data["problems"]["TF1"])
+    start = two_step_synthesis(problem)
+    result = refined_synthesis(problem, start)
+    check(problem, result, assert_certificates_hold)
+    assert len(result.gamma_history) > 2
+    assert result.verified_value <= TF1_REFINED_BEFORE
+    assert result.verified_value < 0.1 * start.verified_value
