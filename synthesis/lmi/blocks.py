@@ -6,7 +6,7 @@ form :func:`embed`, :math:`[X_r\\ -X_i;\\ X_i\\ X_r]`. :func:`kyp_form` and
 :func:`xi_form` build the generalized KYP terms
 :math:`F^*(\\Phi\\otimes P + \\Psi\\otimes Q)F` and
 :math:`\\Phi\\otimes P + \\Psi\\otimes Q` of one frequency range
-(:class:`~hinfblocks.synthesis.systems.frequency_range.RangeParameters`), in a
+(:class:`RangeParameters`), in a
 form that keeps the problems DPP (data as Parameters, products of two
 Parameter-dependent terms through auxiliary equalities). Shared by the
 analysis LMIs (:mod:`hinfblocks.synthesis.lmi.gkyp`) and the SOF synthesis
@@ -18,11 +18,78 @@ from __future__ import annotations
 import cvxpy as cp
 import numpy as np
 
-from ..systems.frequency_range import RangeParameters
+from ..systems.frequency_range import RANGE_KINDS, FrequencyRange
 from .sdp import STRICT_MARGIN
 
-__all__ = ["hermitian_variable", "embed", "add_terms", "kyp_form", "xi_form", "q_positive",
-           "hermitian_value"]
+__all__ = ["RangeParameters", "hermitian_variable", "embed", "add_terms", "kyp_form",
+           "xi_form", "q_positive", "hermitian_value"]
+
+
+class RangeParameters:
+    """The coefficients of Φ and Ψ for one (kind, domain) as constants and cvxpy Parameters.
+
+    With :math:`\\Phi = [\\phi_{11}\\ \\phi_{12}; \\bar\\phi_{12}\\ \\phi_{22}]` and
+    :math:`\\Psi` likewise, a compiled problem serves any band of its kind:
+    what is fixed by the kind is a float, what the band sets is a Parameter.
+    ``psi12`` is :math:`\\alpha + j\\beta`; ``alpha``/``beta`` are floats or
+    Parameters. Products with plant data (``alpha * [A B]``) must themselves be
+    Parameters for DPP: :meth:`scaled` registers them and :meth:`refresh`
+    recomputes their values after the data or the band changes.
+    """
+
+    def __init__(self, kind: str, discrete: bool = False):
+        if kind not in RANGE_KINDS:
+            raise ValueError(f"kind must be one of {RANGE_KINDS}; got {kind!r}")
+        self.kind, self.discrete = kind, bool(discrete)
+        self.phi11, self.phi12, self.phi22 = (1.0, 0.0, -1.0) if discrete else (0.0, 1.0, 0.0)
+        self.psi22 = cp.Parameter(name="psi22")
+        self.alpha_value, self.beta_value = 0.0, 0.0
+        if discrete:
+            self.psi11 = 0.0
+            self.alpha = {"low": 1.0, "high": -1.0, "full": 0.0}.get(kind)
+            self.beta = 0.0
+            if kind == "middle":
+                self.alpha = cp.Parameter(name="psi12_re")
+                self.beta = cp.Parameter(name="psi12_im")
+        else:
+            self.psi11 = {"low": -1.0, "middle": -1.0, "high": 1.0, "full": 0.0}[kind]
+            self.alpha = 0.0
+            self.beta = cp.Parameter(nonneg=True, name="omega_c") if kind == "middle" else 0.0
+        self._scaled = []
+
+    @property
+    def key(self) -> tuple[str, bool]:
+        return self.kind, self.discrete
+
+    def set(self, rng: FrequencyRange):
+        if (rng.kind, rng.discrete) != self.key:
+            raise ValueError(
+                f"compiled for a {'discrete' if self.discrete else 'continuous'} {self.kind} "
+                f"range; got a {rng.describe()}"
+            )
+        psi = rng.psi()
+        self.psi22.value = float(psi[1, 1].real)
+        self.alpha_value, self.beta_value = float(psi[0, 1].real), float(psi[0, 1].imag)
+        for coefficient, value in ((self.alpha, self.alpha_value), (self.beta, self.beta_value)):
+            if isinstance(coefficient, cp.Parameter):
+                coefficient.value = value
+        self.refresh()
+
+    def scaled(self, data: cp.Parameter, which: str):
+        """``alpha * data`` or ``beta * data`` as an expression that keeps the problem DPP."""
+        coefficient = self.alpha if which == "alpha" else self.beta
+        if not isinstance(coefficient, cp.Parameter):
+            return coefficient * data if coefficient else None
+        product = cp.Parameter(data.shape, name=f"{which}_{data.name()}")
+        self._scaled.append((product, data, which))
+        return product
+
+    def refresh(self):
+        """Recompute the registered products from their data's current values."""
+        for product, data, which in self._scaled:
+            value = self.alpha_value if which == "alpha" else self.beta_value
+            if data.value is not None:
+                product.value = value * data.value
 
 
 def hermitian_variable(n: int, complex_: bool, name: str):

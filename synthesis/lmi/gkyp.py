@@ -56,10 +56,18 @@ import numpy as np
 
 from ..errors import VerificationError
 from ..systems.fixed_modes import movable_part
-from ..systems.frequency_range import FrequencyRange, RangeParameters
+from ..systems.frequency_range import FrequencyRange
 from ..systems.lti import StateSpace, balanced_coordinates
 from ..systems.norms import PeakGain, grid_peak, peak_gain
-from .blocks import add_terms, embed, hermitian_value, hermitian_variable, kyp_form, q_positive
+from .blocks import (
+    RangeParameters,
+    add_terms,
+    embed,
+    hermitian_value,
+    hermitian_variable,
+    kyp_form,
+    q_positive,
+)
 from .sdp import (
     FAILED,
     STRICT_MARGIN,

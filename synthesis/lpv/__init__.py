@@ -5,12 +5,16 @@ family, LFTs in the parameters, scheduled controllers, their synthesis and verif
 LTI baseline (parameters unmeasured) as a :class:`RobustLtiDesign`.
 """
 
-from .lft import ParameterLFT, check_lft, descriptor_lft, lpv_to_lft
-from .linearize import LPVModel, SchedulingParameter, SymbolicModel, linearize_family
-from .robust_lti import RobustLtiDesign, ScalingSearch, robust_lti_synthesis
-from .scheduled import ParameterBlocks, ScheduledController, WellPosedness, well_posedness
-from .synthesis import LftDesign, augmented_plant, lft_synthesis, scheduled_closed_loop
-from .verify import FrozenGridCheck, frozen_closed_loop, frozen_grid_check
+from .._lazy import lazy_exports
+
+_SOURCES = {
+    ".lft": ("ParameterLFT", "check_lft", "descriptor_lft", "lpv_to_lft"),
+    ".linearize": ("LPVModel", "SchedulingParameter", "SymbolicModel", "linearize_family"),
+    ".robust_lti": ("RobustLtiDesign", "ScalingSearch", "robust_lti_synthesis"),
+    ".scheduled": ("ParameterBlocks", "ScheduledController", "WellPosedness", "well_posedness"),
+    ".synthesis": ("LftDesign", "augmented_plant", "lft_synthesis", "scheduled_closed_loop"),
+    ".verify": ("FrozenGridCheck", "frozen_closed_loop", "frozen_grid_check"),
+}
 
 __all__ = [
     "FrozenGridCheck",
@@ -36,3 +40,5 @@ __all__ = [
     "scheduled_closed_loop",
     "well_posedness",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _SOURCES)

@@ -6,7 +6,14 @@ caller names). A new plant goes in a module or subpackage of its own here; the e
 (:mod:`~hinfblocks.synthesis.systems`, ``lmi``, ``sof``, ``hinf``, ``lpv``) never imports it.
 """
 
-from . import arm, sea
-from .compleib import compleib_plant, compleib_problem, load_compleib
+from .._lazy import lazy_exports
+
+_SOURCES = {
+    ".arm": ("",),
+    ".sea": ("",),
+    ".compleib": ("compleib_plant", "compleib_problem", "load_compleib"),
+}
 
 __all__ = ["arm", "compleib_plant", "compleib_problem", "load_compleib", "sea"]
+
+__getattr__, __dir__ = lazy_exports(__name__, _SOURCES)

@@ -66,7 +66,7 @@ from __future__ import annotations
 import cvxpy as cp
 import numpy as np
 
-from ..lmi.blocks import embed, hermitian_variable, kyp_form, q_positive, xi_form
+from ..lmi.blocks import RangeParameters, embed, hermitian_variable, kyp_form, q_positive, xi_form
 from ..lmi.sdp import (
     STRICT_MARGIN,
     CompiledCache,
@@ -75,7 +75,6 @@ from ..lmi.sdp import (
     positive_definite,
     solve,
 )
-from ..systems.frequency_range import RangeParameters
 
 __all__ = ["FullInformationLmi", "IterationLmi", "BoundParameters", "SolveSession",
            "full_information_lmi", "iteration_lmi", "structure", "decay_parameter",

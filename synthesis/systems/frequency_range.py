@@ -28,10 +28,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 
-__all__ = ["RANGE_KINDS", "FrequencyRange", "RangeParameters"]
+__all__ = ["RANGE_KINDS", "FrequencyRange"]
 
 #: The four range kinds of the generalized KYP lemma (Iwasaki & Hara): |ω| ≤ ω_l,
 #: ω₁ ≤ ω ≤ ω₂, |ω| ≥ ω_h, and every frequency.
@@ -220,70 +219,3 @@ class FrequencyRange:
         lo, hi = self.band
         text = f"{self.kind} range [{lo:.6g}, {hi:.6g}] rad/s"
         return text + (f" (discrete, T = {self.sample_time:.6g} s)" if self.discrete else "")
-
-
-class RangeParameters:
-    """The coefficients of Φ and Ψ for one (kind, domain) as constants and cvxpy Parameters.
-
-    With :math:`\\Phi = [\\phi_{11}\\ \\phi_{12}; \\bar\\phi_{12}\\ \\phi_{22}]` and
-    :math:`\\Psi` likewise, a compiled problem serves any band of its kind:
-    what is fixed by the kind is a float, what the band sets is a Parameter.
-    ``psi12`` is :math:`\\alpha + j\\beta`; ``alpha``/``beta`` are floats or
-    Parameters. Products with plant data (``alpha * [A B]``) must themselves be
-    Parameters for DPP: :meth:`scaled` registers them and :meth:`refresh`
-    recomputes their values after the data or the band changes.
-    """
-
-    def __init__(self, kind: str, discrete: bool = False):
-        if kind not in RANGE_KINDS:
-            raise ValueError(f"kind must be one of {RANGE_KINDS}; got {kind!r}")
-        self.kind, self.discrete = kind, bool(discrete)
-        self.phi11, self.phi12, self.phi22 = (1.0, 0.0, -1.0) if discrete else (0.0, 1.0, 0.0)
-        self.psi22 = cp.Parameter(name="psi22")
-        self.alpha_value, self.beta_value = 0.0, 0.0
-        if discrete:
-            self.psi11 = 0.0
-            self.alpha = {"low": 1.0, "high": -1.0, "full": 0.0}.get(kind)
-            self.beta = 0.0
-            if kind == "middle":
-                self.alpha = cp.Parameter(name="psi12_re")
-                self.beta = cp.Parameter(name="psi12_im")
-        else:
-            self.psi11 = {"low": -1.0, "middle": -1.0, "high": 1.0, "full": 0.0}[kind]
-            self.alpha = 0.0
-            self.beta = cp.Parameter(nonneg=True, name="omega_c") if kind == "middle" else 0.0
-        self._scaled = []
-
-    @property
-    def key(self) -> tuple[str, bool]:
-        return self.kind, self.discrete
-
-    def set(self, rng: FrequencyRange):
-        if (rng.kind, rng.discrete) != self.key:
-            raise ValueError(
-                f"compiled for a {'discrete' if self.discrete else 'continuous'} {self.kind} "
-                f"range; got a {rng.describe()}"
-            )
-        psi = rng.psi()
-        self.psi22.value = float(psi[1, 1].real)
-        self.alpha_value, self.beta_value = float(psi[0, 1].real), float(psi[0, 1].imag)
-        for coefficient, value in ((self.alpha, self.alpha_value), (self.beta, self.beta_value)):
-            if isinstance(coefficient, cp.Parameter):
-                coefficient.value = value
-        self.refresh()
-
-    def scaled(self, data: cp.Parameter, which: str):
-        """``alpha * data`` or ``beta * data`` as an expression that keeps the problem DPP."""
-        coefficient = self.alpha if which == "alpha" else self.beta
-        if not isinstance(coefficient, cp.Parameter):
-            return coefficient * data if coefficient else None
-        product = cp.Parameter(data.shape, name=f"{which}_{data.name()}")
-        self._scaled.append((product, data, which))
-        return product
-
-    def refresh(self):
-        """Recompute the registered products from their data's current values."""
-        for product, data, which in self._scaled:
-            value = self.alpha_value if which == "alpha" else self.beta_value
-            if data.value is not None:
-                product.value = value * data.value

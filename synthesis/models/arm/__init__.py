@@ -1,12 +1,16 @@
 """The two-link direct-drive arm of Yu & Chen (2002): its equations (the one source), LPV model
 and generalized plant, the published data, the designs, and the studies of the reproduction."""
 
-from .analysis import reference_r_range, torque_sensitivity, velocity_term_study
-from .bounds import dc_lower_bound, dc_lower_bound_over_range
-from .design import DEFAULT_ARM_BACKOFF, PAPER_GAMMA, ArmDesigns, design_arm, rejects_gamma
-from .model import PAPER_A, PAPER_B, PAPER_C, ArmParameters, arm_dynamics, bias_terms
-from .plant import PAPER_Q, PAPER_RHO, arm_generalized_plant, arm_lft, arm_lpv
-from .simulation import LoopTrajectory, simulate_loop
+from ..._lazy import lazy_exports
+
+_SOURCES = {
+    ".analysis": ("reference_r_range", "torque_sensitivity", "velocity_term_study"),
+    ".bounds": ("dc_lower_bound", "dc_lower_bound_over_range"),
+    ".design": ("DEFAULT_ARM_BACKOFF", "PAPER_GAMMA", "ArmDesigns", "design_arm", "rejects_gamma"),
+    ".model": ("PAPER_A", "PAPER_B", "PAPER_C", "ArmParameters", "arm_dynamics", "bias_terms"),
+    ".plant": ("PAPER_Q", "PAPER_RHO", "arm_generalized_plant", "arm_lft", "arm_lpv"),
+    ".simulation": ("LoopTrajectory", "simulate_loop"),
+}
 
 __all__ = [
     "DEFAULT_ARM_BACKOFF",
@@ -33,3 +37,5 @@ __all__ = [
     "torque_sensitivity",
     "velocity_term_study",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _SOURCES)

@@ -2,21 +2,25 @@
 plant (the one source), generalized plants and plant sets, the paper's published data, the
 design problems and the lab-ready designs (robust, passive, sampled)."""
 
-from .analysis import gain_check, port_verdicts, stable_gain_interval
-from .designs import (
-    RobustSeaDesign,
-    SampledSeaDesign,
-    effective_gains,
-    passivity_crossover,
-    robust_sea_design,
-    sampled_loop_response,
-    sampled_sea_design,
-)
-from .model import SeaParameters, characteristic_polynomial, interaction_impedance, weight
-from .paper import TABLE1, implied_gains, table1_row
-from .plant import sea_generalized_plant, sea_loop_plant
-from .plant_set import SeaPlantSet, plants_from_records
-from .problems import sea_problem
+from ..._lazy import lazy_exports
+
+_SOURCES = {
+    ".analysis": ("gain_check", "port_verdicts", "stable_gain_interval"),
+    ".designs": (
+        "RobustSeaDesign",
+        "SampledSeaDesign",
+        "effective_gains",
+        "passivity_crossover",
+        "robust_sea_design",
+        "sampled_loop_response",
+        "sampled_sea_design",
+    ),
+    ".model": ("SeaParameters", "characteristic_polynomial", "interaction_impedance", "weight"),
+    ".paper": ("TABLE1", "implied_gains", "table1_row"),
+    ".plant": ("sea_generalized_plant", "sea_loop_plant"),
+    ".plant_set": ("SeaPlantSet", "plants_from_records"),
+    ".problems": ("sea_problem",),
+}
 
 __all__ = [
     "RobustSeaDesign",
@@ -42,3 +46,5 @@ __all__ = [
     "table1_row",
     "weight",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _SOURCES)
