@@ -16,29 +16,7 @@ _SOURCES = {
     ".verify": ("FrozenGridCheck", "frozen_closed_loop", "frozen_grid_check"),
 }
 
-__all__ = [
-    "FrozenGridCheck",
-    "LPVModel",
-    "LftDesign",
-    "ParameterBlocks",
-    "ParameterLFT",
-    "RobustLtiDesign",
-    "ScalingSearch",
-    "ScheduledController",
-    "SchedulingParameter",
-    "SymbolicModel",
-    "WellPosedness",
-    "augmented_plant",
-    "check_lft",
-    "descriptor_lft",
-    "frozen_closed_loop",
-    "frozen_grid_check",
-    "lft_synthesis",
-    "linearize_family",
-    "lpv_to_lft",
-    "robust_lti_synthesis",
-    "scheduled_closed_loop",
-    "well_posedness",
-]
+#: Every name of ``_SOURCES`` (a submodule listed with ``""`` exports itself).
+__all__ = [name or module.lstrip(".") for module, names in _SOURCES.items() for name in names]
 
 __getattr__, __dir__ = lazy_exports(__name__, _SOURCES)

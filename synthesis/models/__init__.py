@@ -14,6 +14,7 @@ _SOURCES = {
     ".compleib": ("compleib_plant", "compleib_problem", "load_compleib"),
 }
 
-__all__ = ["arm", "compleib_plant", "compleib_problem", "load_compleib", "sea"]
+#: Every name of ``_SOURCES`` (a submodule listed with ``""`` exports itself).
+__all__ = [name or module.lstrip(".") for module, names in _SOURCES.items() for name in names]
 
 __getattr__, __dir__ = lazy_exports(__name__, _SOURCES)

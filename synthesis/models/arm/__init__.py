@@ -12,30 +12,7 @@ _SOURCES = {
     ".simulation": ("LoopTrajectory", "simulate_loop"),
 }
 
-__all__ = [
-    "DEFAULT_ARM_BACKOFF",
-    "PAPER_A",
-    "PAPER_B",
-    "PAPER_C",
-    "PAPER_GAMMA",
-    "PAPER_Q",
-    "PAPER_RHO",
-    "ArmDesigns",
-    "ArmParameters",
-    "LoopTrajectory",
-    "arm_dynamics",
-    "arm_generalized_plant",
-    "arm_lft",
-    "arm_lpv",
-    "bias_terms",
-    "dc_lower_bound",
-    "dc_lower_bound_over_range",
-    "design_arm",
-    "reference_r_range",
-    "rejects_gamma",
-    "simulate_loop",
-    "torque_sensitivity",
-    "velocity_term_study",
-]
+#: Every name of ``_SOURCES`` (a submodule listed with ``""`` exports itself).
+__all__ = [name or module.lstrip(".") for module, names in _SOURCES.items() for name in names]
 
 __getattr__, __dir__ = lazy_exports(__name__, _SOURCES)

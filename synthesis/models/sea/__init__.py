@@ -22,29 +22,7 @@ _SOURCES = {
     ".problems": ("sea_problem",),
 }
 
-__all__ = [
-    "RobustSeaDesign",
-    "SampledSeaDesign",
-    "SeaParameters",
-    "SeaPlantSet",
-    "TABLE1",
-    "characteristic_polynomial",
-    "effective_gains",
-    "gain_check",
-    "implied_gains",
-    "interaction_impedance",
-    "passivity_crossover",
-    "plants_from_records",
-    "port_verdicts",
-    "robust_sea_design",
-    "sampled_loop_response",
-    "sampled_sea_design",
-    "sea_generalized_plant",
-    "sea_loop_plant",
-    "sea_problem",
-    "stable_gain_interval",
-    "table1_row",
-    "weight",
-]
+#: Every name of ``_SOURCES`` (a submodule listed with ``""`` exports itself).
+__all__ = [name or module.lstrip(".") for module, names in _SOURCES.items() for name in names]
 
 __getattr__, __dir__ = lazy_exports(__name__, _SOURCES)
