@@ -153,18 +153,11 @@ class Design:
 
     def to_dict(self) -> dict:
         """The common fields (and ``extra_summary_fields``) as strict JSON data."""
-        controller = self.controller
-        if isinstance(controller, np.ndarray):
-            controller = jsonable(controller)
-        elif hasattr(controller, "to_dict"):
-            controller = jsonable(controller.to_dict())
-        else:
-            controller = {k: jsonable(getattr(controller, k))
-                          for k in ("A", "B", "C", "D") if hasattr(controller, k)}
         out = {
             "type": type(self).__name__,
             "method": self.method,
-            "controller": controller,
+            # a gain matrix, a StateSpace's fields (A, B, C, D, dt), or the controller's to_dict()
+            "controller": jsonable(self.controller),
             "design_level": jsonable(self.design_level),
             "verified_value": jsonable(self.verified_value),
             "certified": bool(self.certified),

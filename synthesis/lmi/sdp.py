@@ -154,10 +154,10 @@ def clarabel_options(tolerance: float = SOLVER_TOLERANCE) -> dict:
 #: (cvxpy's ``warm_start``; Clarabel then updates its data in place). Never after a fault:
 #: the object a panic left behind panics again ("Option::unwrap() on None"). Reuse makes an
 #: answer depend on what the same problem solved before (measured: 1.4e-10 relative on a
-#: GKYP bound; the two-step heuristic, which iterates, amplifies it: its SEA gains of
-#: ``hinfblocks reproduce`` move by up to 80 % with cold solves). Kept True so that the
-#: published reproduction numbers stay as they are; False gives "same problem, same
-#: process, same answer" (tests/synthesis/lmi/test_solver_faults.py shows both).
+#: GKYP bound; the two-step heuristic, which iterates, amplifies it). Kept True, the
+#: behaviour the verification and H∞ solves were validated with; a synthesis that must not
+#: depend on earlier ones solves each compiled problem cold first (``solve(..., cold=True)``,
+#: as :class:`~hinfblocks.synthesis.sof.lmis.SolveSession` does for every SOF design).
 WARM_START = True
 
 #: Exceptions a solve never swallows: the user's interrupt and an explicit exit.
