@@ -3,18 +3,21 @@ symbolic-) convertible.
 
 Each block is a small Diagram of Drake C++ primitives or a TemplateSystem. The SEA chain
 (:class:`MotorVelocityLoop`, :class:`CableSEA`, :class:`IdentifiedSEA`,
-:class:`DesiredStiffness`), the controllers (:class:`StaticOutputFeedback`,
-:class:`LftScheduledController`), the plants (:class:`TwoLinkDirectDriveArm`, a
-MultibodyPlant of the same arm from :func:`arm_multibody_plant`, :class:`HumanArm`) and the
-sources (:class:`HandMotion`). A new block goes in a module of its own here.
+:class:`DesiredStiffness`), the controllers (:class:`StaticOutputFeedback` for any gain,
+:class:`LtiController` for any designed LTI controller, :class:`LftScheduledController`),
+the plants (:class:`TwoLinkDirectDriveArm`, a MultibodyPlant of the same arm from
+:func:`arm_multibody_plant`, :class:`HumanArm`), the sources (:class:`HandMotion`) and
+:func:`to_drake` (a system or a designed controller as a Drake ``LinearSystem``). A new
+block goes in a module of its own here.
 """
 
 from importlib.metadata import PackageNotFoundError, version
 
 from .arm import TwoLinkDirectDriveArm
 from .arm_multibody import arm_multibody_plant
-from .controllers import StaticOutputFeedback
+from .controllers import LtiController, StaticOutputFeedback
 from .human import HumanArm, HumanArmParameters
+from .interop import to_drake
 from .lft_controller import LftScheduledController
 from .sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
 from .sources import HandMotion
@@ -32,8 +35,10 @@ __all__ = [
     "HumanArmParameters",
     "IdentifiedSEA",
     "LftScheduledController",
+    "LtiController",
     "MotorVelocityLoop",
     "StaticOutputFeedback",
     "TwoLinkDirectDriveArm",
     "arm_multibody_plant",
+    "to_drake",
 ]

@@ -1,6 +1,7 @@
 """Factories that wire :mod:`hinfblocks.blocks` into closed loops, and their simulations.
 
-The SEA stiffness loop (:func:`make_sea_loop`, :func:`simulate_chirp`), the SEA coupled to
+The SEA stiffness loop (:func:`make_sea_loop`, :func:`simulate_chirp`; a gain unstable at the
+controller's rate is refused, :func:`check_loop_stable`), the SEA coupled to
 a human arm (:func:`simulate_coupled`), the scheduled arm loop (:class:`ArmLoop`,
 :func:`simulate_arm`) and the linearization of a diagram at rest
 (:func:`linearize_at_rest`). A new loop or simulation goes in a module of its own here.
@@ -16,6 +17,7 @@ from .sea_loop import (
     ChirpResult,
     SeaLoopPorts,
     add_sea_loop,
+    check_loop_stable,
     linearize_loop,
     loop_stability,
     make_sea_loop,
@@ -36,6 +38,7 @@ __all__ = [
     "JointMetrics",
     "SeaLoopPorts",
     "add_sea_loop",
+    "check_loop_stable",
     "joint_metrics",
     "linearize_at_rest",
     "linearize_loop",

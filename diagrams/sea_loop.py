@@ -37,6 +37,7 @@ from ..blocks.sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocit
 from ..blocks.sources import HandMotion
 from ..synthesis.models.sea.model import (
     SeaParameters,
+    characteristic_polynomial,
     resolve_desired_stiffness,
     sampled_loop_poles,
 )
@@ -48,7 +49,8 @@ __all__ = ["CHUNK_GROWTH", "CHUNK_SAMPLES", "DEFAULT_LOG_RATE_HZ", "DIVERGENCE_F
            "INTEGRATION_ACCURACY", "INTEGRATORS", "LOGGED_SIGNALS", "MAX_LOGGED_SAMPLES",
            "MAX_SIMULATED_SAMPLES", "RUN_VERDICTS", "SEA_MODELS",
            "ChirpLog", "ChirpResult", "SeaLoopPorts", "add_sea_loop", "check_chirp_timing",
-           "divergence_threshold", "guard_interval", "linearize_loop", "loop_stability",
+           "check_loop_stable", "divergence_threshold", "guard_interval", "linearize_loop",
+           "loop_stability",
            "make_sea_loop", "simulate_chirp", "uncontrollable_poles"]
 
 #: The SEA models a loop can be built with.
@@ -162,11 +164,48 @@ def add_sea_loop(builder: DiagramBuilder, gain, desired_stiffness: float, *,
     )
 
 
+def check_loop_stable(gain, rate_hz: float | None = None,
+                      params: SeaParameters | None = None,
+                      override: str = "allow_unstable=True") -> None:
+    """Refuse a gain whose loop is unstable at the controller's rate (a ValueError).
+
+    With a rate, the loop behind the zero-order hold: its poles :math:`z` are those
+    of :func:`~hinfblocks.synthesis.models.sea.model.sampled_loop_poles`, stable when
+    the spectral radius :math:`\\max|z| < 1`. Without one, the continuous loop: the
+    roots of :math:`D_1(s) - (K_1 - K_2)N_1(s)`, stable when every
+    :math:`\\operatorname{Re} s < 0` (the cable chain's unreachable mode at the
+    origin aside). The message names the rate and the spectral radius (abscissa), and
+    ``override``, the option that lets such a gain through.
+    """
+    params = params or SeaParameters()
+    rate = check_rate(rate_hz)
+    advice = f"pass {override} to build it anyway (for a demonstration), or design for this rate"
+    if rate is None:
+        poles = np.roots(characteristic_polynomial(gain, params))
+        if not is_stable(poles):
+            rightmost = poles[int(np.argmax(poles.real))]
+            raise ValueError(
+                f"the gain {np.asarray(gain, float).tolist()} closes an unstable loop with a "
+                f"continuous controller: spectral abscissa {rightmost.real:.6g} 1/s >= 0 "
+                f"(pole {rightmost:.6g}); {advice}")
+        return
+    poles = sampled_loop_poles(gain, rate, params)
+    if not is_stable(poles, 1.0 / rate):
+        raise ValueError(
+            f"the gain {np.asarray(gain, float).tolist()} closes an unstable loop at "
+            f"{rate:g} Hz (zero-order hold): spectral radius max|z| = "
+            f"{np.max(np.abs(poles)):.6g} >= 1; {advice} (sea design --rate {rate:g})")
+
+
 def make_sea_loop(gain, stiffness_ratio: float | None = None, *,
                   desired_stiffness: float | None = None, model: str = "identified",
                   rate_hz: float | None = None, speed_limit: float | None = None,
-                  params: SeaParameters | None = None, discrete_plant: bool = False) -> Diagram:
+                  params: SeaParameters | None = None, discrete_plant: bool = False,
+                  allow_unstable: bool = False) -> Diagram:
     """Build the closed loop of Fig. 2 as a Diagram with named, exported ports.
+
+    A gain whose loop is unstable at ``rate_hz`` (or in continuous time without one)
+    is refused (:func:`check_loop_stable`) unless ``allow_unstable``.
 
     Parameters
     ----------
@@ -183,6 +222,8 @@ def make_sea_loop(gain, stiffness_ratio: float | None = None, *,
         Commanded-speed saturation in rad/s (the experiment's 44 rad/s).
     discrete_plant : bool
         See :func:`add_sea_loop`.
+    allow_unstable : bool
+        Build an unstable loop anyway (to show what it does, e.g. the paper's gain).
 
     Returns
     -------
@@ -196,13 +237,22 @@ def make_sea_loop(gain, stiffness_ratio: float | None = None, *,
     --------
     The paper's printed gain closes an unstable loop (a pole pair at +0.38 ± 77.9j):
 
-    >>> loop = make_sea_loop([7.4, -1779.3], 0.6)
+    >>> loop = make_sea_loop([7.4, -1779.3], 0.6, allow_unstable=True)
     >>> poles = linearize_loop(loop).poles()
     >>> round(float(poles.real.max()), 3)
     0.385
+
+    Without ``allow_unstable`` it is refused:
+
+    >>> make_sea_loop([7.4, -1779.3], 0.6, rate_hz=2000)
+    Traceback (most recent call last):
+    ...
+    ValueError: the gain [7.4, -1779.3] closes an unstable loop at 2000 Hz ... max|z| = 1.00039 ...
     """
     params = params or SeaParameters()
     kd = resolve_desired_stiffness(stiffness_ratio, desired_stiffness, params)
+    if not allow_unstable:
+        check_loop_stable(gain, rate_hz, params)
     builder = DiagramBuilder()
     ports = add_sea_loop(builder, gain, kd, model=model, rate_hz=rate_hz,
                          speed_limit=speed_limit, params=params, discrete_plant=discrete_plant)
@@ -475,7 +525,7 @@ def _run_guarded(diagram, logger, log: ChirpLog, integrator: str, duration: floa
 def _linear_verdicts(gain, kd, model, rate, params):
     """``(continuous linearization, its verdict, sampled poles or None, verdict, growth 1/s)``."""
     linear = linearize_loop(make_sea_loop(gain, desired_stiffness=kd, model=model, rate_hz=None,
-                                          params=params))
+                                          params=params, allow_unstable=True))
     continuous_stable = loop_stability(linear)
     if rate is None:
         reachable = np.setdiff1d(linear.poles(), uncontrollable_poles(linear))
@@ -494,7 +544,8 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
                    speed_limit: float | None = None,
                    params: SeaParameters | None = None,
                    integrator: str = "runge_kutta3",
-                   discrete_plant: bool | None = None) -> ChirpResult:
+                   discrete_plant: bool | None = None,
+                   allow_unstable: bool = False) -> ChirpResult:
     """Simulate the hand's chirp (section 4.1) through the closed loop with Drake's Simulator.
 
     The run ends early when :math:`|e|` passes :func:`divergence_threshold`
@@ -522,6 +573,9 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
         identified plant (see :func:`add_sea_loop`): the same samples (to
         ~1e-8 N·m, tested), with nothing to integrate. ``None`` (default)
         chooses it whenever it applies (identified model and a rate).
+    allow_unstable : bool
+        Simulate a gain whose loop is unstable at ``rate_hz`` (refused otherwise, as
+        by :func:`make_sea_loop`); the result's ``stable`` then says so.
 
     Returns
     -------
@@ -531,6 +585,8 @@ def simulate_chirp(gain, stiffness_ratio: float | None = None, *,
     rate, duration, sample_time, samples = check_chirp_timing(rate_hz, duration, end_hz,
                                                               integrator)
     kd = resolve_desired_stiffness(stiffness_ratio, desired_stiffness, params)
+    if not allow_unstable:
+        check_loop_stable(gain, rate, params)
     if discrete_plant is None:
         discrete_plant = model == "identified" and rate is not None
     hand = HandMotion(amplitude, 0.0, end_hz, duration)

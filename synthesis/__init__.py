@@ -15,6 +15,7 @@ subpackage      holds
 ``sof``         static output feedback: problems, goals, synthesis, verification
 ``hinf``        full-order H∞ by projected LMIs
 ``lpv``         LPV/LFT models, scheduled controllers, LFT gain-scheduled synthesis
+``structured``  structured H∞: controller structures, a multi-start nonsmooth engine
 ``models``      the applications (the SEA, the two-link arm, COMPleib)
 ==============  ==================================================================
 
@@ -66,6 +67,7 @@ _SOURCES = {
     ".lpv": (
         "",
         "FrozenGridCheck",
+        "normalize_channel",
         "LftDesign",
         "LPVModel",
         "ParameterLFT",
@@ -89,19 +91,26 @@ _SOURCES = {
         "RobustSofResult",
         "SofProblem",
         "SofResult",
+        "LabChecks",
         "full_frequency_synthesis",
+        "lab_checks",
         "perturbation_margin",
         "refined_synthesis",
         "robust_synthesis",
         "sampled_problem",
         "sof_design",
+        "sof_problem",
+        "sof_synthesis",
         "two_step_synthesis",
         "verify_gain",
     ),
+    ".structured": ("", "Pid", "StructuredDesign", "fixed_order", "static_gain",
+                    "structured_synthesis"),
     ".systems": (
         "",
         "FrequencyRange",
         "GeneralizedPlant",
+        "ParameterChannel",
         "PeakGain",
         "StateSpace",
         "frequency_grid",

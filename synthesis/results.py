@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from .lmi.sdp import SolverStats
+from .systems.lti import StateSpace
 
 __all__ = ["Design", "jsonable"]
 
@@ -124,6 +125,44 @@ class Design:
     #: Fields shown by :meth:`summary` and exported by :meth:`to_dict`, besides
     #: the common ones; subclasses extend it.
     extra_summary_fields = ()
+
+    def controller_system(self) -> StateSpace:
+        """The controller as an LTI :class:`StateSpace` from measurement to control.
+
+        A static gain :math:`u = K y` becomes a system with no states and :math:`D = K`
+        (in the closed loop's domain: with its sample time when the design is discrete);
+        an LTI controller is returned as it is. A scheduled controller is not LTI: freeze
+        it at parameter values first (``design.controller.frozen(p)``).
+
+        Raises
+        ------
+        TypeError
+            For a controller that is neither a gain matrix nor a :class:`StateSpace`.
+        """
+        controller = self.controller
+        if isinstance(controller, StateSpace):
+            return controller
+        if isinstance(controller, np.ndarray) and controller.ndim == 2:
+            return StateSpace.static(controller, self._closed_loop_dt())
+        freeze = (": freeze it at parameter values, design.controller.frozen(p), to get one"
+                  if callable(getattr(controller, "frozen", None)) else "")
+        raise TypeError(f"the {type(self).__name__}'s controller is a "
+                        f"{type(controller).__name__}, not an LTI system{freeze}")
+
+    def _closed_loop_dt(self) -> float | None:
+        """The design's sample time (s): a ``sample_time`` field, else the closed loop's ``dt``."""
+        if getattr(self, "sample_time", None) is not None:
+            return self.sample_time
+        system = getattr(self.closed_loop, "system", self.closed_loop)
+        return system.dt if isinstance(system, StateSpace) else None
+
+    def to_control(self):
+        """The controller as a python-control ``StateSpace`` (see :meth:`controller_system`)."""
+        return self.controller_system().to_control()
+
+    def to_scipy(self):
+        """The controller as a SciPy ``StateSpace`` (see :meth:`controller_system`)."""
+        return self.controller_system().to_scipy()
 
     def summary(self) -> str:
         """A few lines: method, levels, verdicts, slowest pole, solver work, time, notes."""

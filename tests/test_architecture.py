@@ -14,7 +14,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ENGINE = ["synthesis/systems", "synthesis/lmi", "synthesis/sof", "synthesis/hinf",
-          "synthesis/lpv", "synthesis/results.py", "synthesis/errors.py"]
+          "synthesis/lpv", "synthesis/structured", "synthesis/results.py", "synthesis/errors.py"]
 #: Folder (or file) -> import targets it must not reach (dotted prefixes after resolution).
 FORBIDDEN = {
     **{part: ("pydrake", "hinfblocks.synthesis.models", "hinfblocks.blocks",

@@ -21,6 +21,7 @@ FRONT_DOORS = [
     "hinfblocks.synthesis.sof",
     "hinfblocks.synthesis.hinf",
     "hinfblocks.synthesis.lpv",
+    "hinfblocks.synthesis.structured",
     "hinfblocks.synthesis.models",
     "hinfblocks.synthesis.models.sea",
     "hinfblocks.synthesis.models.arm",

@@ -9,7 +9,19 @@
 paper's Table 1 rows), ``constraints`` (per extra bound: claimed, peak),
 ``solver`` (SDP count, time in Clarabel vs cvxpy) and ``chirp`` (the chirp
 simulation: ``max_abs_error`` N·m, ``sum_sq_error`` (N·m)², ``sample_time``
-s, ``max_abs_speed`` rad/s, ``stable``), or ``null`` with ``--no-simulate``.
+s, ``max_abs_speed`` rad/s, ``stable``), or ``null`` with ``--no-simulate``;
+``plant`` (the SEA designed for, in the format of the ``--plant`` file, plus
+``source``) and ``lab`` (:meth:`~hinfblocks.synthesis.sof.lab.LabChecks.summary`:
+``min_damping_ratio``, ``least_damped_pole``, ``slowest_decay_rate`` 1/s,
+``slowest_pole``, ``out_of_band_peak`` and ``out_of_band_frequency`` rad/s of
+:math:`|T_{w\\tilde e}|` beyond the band, ``rate_hz`` (``--rate``, else 2000),
+``sampled_spectral_radius``, ``sampled_stable``, ``warnings``).
+
+``--plant FILE.json`` designs for your SEA
+(:mod:`~hinfblocks.synthesis.models.sea.plant_file`: spring, G₁, weight, band,
+speed limit): the design, chirp, passivity, robust and sampled sections all run
+on that plant; ``--plants``/the tolerances then describe a set around it.
+Every section of ``--plants`` without ``--plant`` runs on the list's first plant.
 
 With ``--spring-tolerance``/``--pole-tolerance``/``--plants`` the gain is one
 robust gain for the plant set (key ``robust``), with ``--passive`` the port is
@@ -19,21 +31,31 @@ required passive (``--passive-band band|all``), with ``--rate`` the 2 kHz
 :mod:`hinfblocks.cli.commands.sea_sections` for these keys.
 
 ``sea check`` JSON keys: ``stable``, ``poles``, ``band_peak``, ``movable_poles``,
-``decay_ok``, ``certified``, ``reason``, ``at_band_edge``, ``gain``, ``stiffness_ratio``.
+``decay_ok``, ``certified``, ``reason``, ``at_band_edge``, ``gain``, ``stiffness_ratio``,
+``plant`` and ``lab`` (at ``--rate``, default 2000 Hz).
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ...synthesis.models.sea.analysis import band_edge_gains, gain_check
-from ...synthesis.models.sea.model import BAND_HZ, SAMPLE_RATE_HZ
+from ...synthesis.models.sea.model import (
+    BAND_HZ,
+    SAMPLE_RATE_HZ,
+    WEIGHT_DENOMINATOR,
+    WEIGHT_NUMERATOR,
+    SeaParameters,
+)
 from ...synthesis.models.sea.paper import TABLE1_GAMMA
 from ...synthesis.models.sea.problems import (
     DEFAULT_DECAY,
     PASSIVE_BANDS,
     sea_problem,
 )
+from ...synthesis.sof.lab import lab_checks
 from ...synthesis.sof.methods import METHODS, sof_design
 from . import sea_sections
 from .sea_simulate import parse_gain
@@ -43,16 +65,19 @@ def pairs(values) -> list[list[float]]:
     return [[float(np.real(v)), float(np.imag(v))] for v in values]
 
 
-def chirp_summary(gain, ratio: float) -> dict:
-    """The chirp simulation of the lead's SEA diagram (2 kHz controller, 10 s, 0 → 5 Hz)."""
+def chirp_summary(gain, ratio: float, params: SeaParameters | None = None) -> dict:
+    """The chirp simulation of the SEA diagram on ``params`` (2 kHz controller, 10 s, 0 → 5 Hz,
+    linear: no speed limit); a loop unstable at 2 kHz is run and reported (``stable``)."""
     from ...diagrams.sea_loop import simulate_chirp
 
-    result = simulate_chirp(list(gain), ratio, rate_hz=SAMPLE_RATE_HZ)
+    result = simulate_chirp(list(gain), ratio, rate_hz=SAMPLE_RATE_HZ, params=params,
+                            allow_unstable=True)
     return {key: result.summary()[key] for key in
             ("max_abs_error", "sum_sq_error", "sample_time", "max_abs_speed", "stable")}
 
 
-def result_summary(result, ratio: float, band_hz: float, simulate: bool) -> dict:
+def result_summary(result, ratio: float, band_hz: float, simulate: bool,
+                   params: SeaParameters | None = None) -> dict:
     return {
         "method": result.method,
         "stiffness_ratio": ratio,
@@ -71,24 +96,38 @@ def result_summary(result, ratio: float, band_hz: float, simulate: bool) -> dict
                         for c in result.checks[1:]],
         "solver": result.solver_stats.summary(),
         "perturbation_margin": result.margins.summary(),
-        "chirp": chirp_summary(result.gain[0], ratio) if simulate else None,
+        "chirp": chirp_summary(result.gain[0], ratio, params) if simulate else None,
     }
 
 
-def run_design(args) -> dict:
+def _design_options(args, setup) -> dict:
+    """The :func:`sea_problem` options of ``sea design``'s arguments and plant."""
     passive = args.passive_band if args.passive else None
     if passive is not None and args.method != "refined":
         raise ValueError(f"--passive needs --method refined (the passivity bound is imposed by "
                          f"the refinement); got --method {args.method}")
-    options = dict(band_hz=args.band_hz, decay=args.decay, effort_bound=args.effort_bound,
-                   waterbed_bound=args.waterbed_bound, waterbed_hz=args.waterbed_hz,
-                   passive=passive)
+    spec = setup.specification
+    return dict(band_hz=spec.band_hz, decay=args.decay, effort_bound=args.effort_bound,
+                waterbed_bound=args.waterbed_bound, waterbed_hz=args.waterbed_hz,
+                passive=passive, weight=(spec.weight_numerator, spec.weight_denominator))
+
+
+def run_design(args) -> dict:
+    setup = sea_sections.setup_from_args(args)
+    band_hz = setup.specification.band_hz
+    options = _design_options(args, setup)
     if args.rate is not None:
-        sea_sections.check_rate(args.rate, args.band_hz)
+        sea_sections.check_rate(args.rate, band_hz)
+    plant_set = sea_sections.plant_set_from_args(args, setup.params if args.plant else None)
+    if plant_set is not None and plant_set.nominal != setup.params:  # a list's first plant
+        setup = dataclasses.replace(setup, params=plant_set.nominal,
+                                    source=f"{args.plants} (first plant)")
+    params = setup.params
     gamma = args.gamma
-    if gamma is None:
+    if gamma is None and setup.params == SeaParameters() and options["weight"] == (
+            WEIGHT_NUMERATOR, WEIGHT_DENOMINATOR):  # Table 1's levels: the paper's SEA and W_e
         gamma = TABLE1_GAMMA.get(round(args.stiffness_ratio, 6))
-    plant_set = sea_sections.plant_set_from_args(args)
+    problem = sea_problem(args.stiffness_ratio, params=params, **options)
     robust = None
     if plant_set is not None:
         robust, robust_result = sea_sections.robust_section(
@@ -96,29 +135,36 @@ def run_design(args) -> dict:
             "paper" if args.method == "paper" else "refined", gamma, **options)
         result = robust_result.robust.design_results[0]
     else:
-        result = sof_design(sea_problem(args.stiffness_ratio, **options), args.method, gamma)
-    summary = result_summary(result, args.stiffness_ratio, args.band_hz, not args.no_simulate)
+        result = sof_design(problem, args.method, gamma)
+    summary = result_summary(result, args.stiffness_ratio, band_hz, not args.no_simulate,
+                             params)
+    summary["plant"] = setup.to_dict()
+    summary["lab"] = lab_checks(problem, result.gain, args.rate or SAMPLE_RATE_HZ).summary()
     summary["robust"] = robust
     # A nominal passive design already certified its range (a robust one: on its own plants).
     summary["passivity"] = sea_sections.passivity_section(
-        result.gain[0], args.stiffness_ratio, args.band_hz,
-        result.passivity if plant_set is None else ())
+        result.gain[0], args.stiffness_ratio, band_hz,
+        result.passivity if plant_set is None else (), params)
     summary["sampled"] = None
     if args.rate is not None:
         summary["sampled"], _ = sea_sections.sampled_section(
             args.stiffness_ratio, args.rate, result, plant_set, args.samples, args.seed,
-            **options)
+            params=params, **options)
     return summary
 
 
 def run_check(args) -> dict:
     gain = parse_gain(args.gain)
-    check = gain_check(gain, args.stiffness_ratio, args.band_hz, args.decay)
+    setup = sea_sections.setup_from_args(args)
+    spec = setup.specification
+    check = gain_check(gain, args.stiffness_ratio, spec.band_hz, args.decay, setup.params,
+                       (spec.weight_numerator, spec.weight_denominator), args.rate)
     return {
         "gain": gain,
         "stiffness_ratio": args.stiffness_ratio,
-        "band_hz": args.band_hz,
+        "band_hz": spec.band_hz,
         "decay": args.decay,
+        "plant": setup.to_dict(),
         **check,
         "poles": pairs(check["poles"]),
         "movable_poles": pairs(check["movable_poles"]),
@@ -155,6 +201,8 @@ def format_design(summary: dict) -> str:
                      f"{chirp['sum_sq_error']:.4g} (N·m)^2 every {chirp['sample_time']:g} s, "
                      f"max |omega_d| {chirp['max_abs_speed']:.4g} rad/s")
     lines += sea_sections.format_sections(summary)
+    lines += format_lab(summary["lab"])
+    lines += format_plant(summary["plant"])
     return "\n".join(lines)
 
 
@@ -172,16 +220,49 @@ def format_check(summary: dict) -> str:
         f"  decay margin {summary['decay']:g}   {'met' if summary['decay_ok'] else 'MISSED'}",
         f"  certified          {'yes' if summary['certified'] else 'no: ' + summary['reason']}",
     ]
+    lines += format_lab(summary["lab"])
+    lines += format_plant(summary["plant"])
     if not summary["stable"]:
         lines.append("  warning: an unstable loop's band peak says nothing about its behaviour")
     return "\n".join(lines)
 
 
+def format_plant(plant: dict) -> list[str]:
+    """One line naming the SEA used when it is not the paper's."""
+    if plant["source"] == "paper":
+        return []
+    g1, we = plant["g1"], plant["weight"]
+    return [f"  plant               {plant['source']}: K_s {plant['spring_stiffness']:g} N·m/rad, "
+            f"G1 {g1['num']}/{g1['den']}, W_e {we['num']}/{we['den']}"]
+
+
+def format_lab(lab: dict) -> list[str]:
+    """The lab checks (:meth:`~hinfblocks.synthesis.sof.lab.LabChecks.summary`) as lines."""
+    re, im = lab["least_damped_pole"]
+    lines = [f"  lab: damping       min zeta {lab['min_damping_ratio']:.3g} at {re:.4g}{im:+.4g}j, "
+             f"slowest decay {lab['slowest_decay_rate']:.4g} 1/s"]
+    if lab["out_of_band_peak"] is not None:
+        where = ("" if lab["out_of_band_frequency"] is None
+                 else f" at {lab['out_of_band_frequency']:.4g} rad/s")
+        lines.append(f"  lab: out of band   |T_we~| peak {lab['out_of_band_peak']:.4g}{where}")
+    if lab["rate_hz"] is not None:
+        lines.append(f"  lab: at {lab['rate_hz']:g} Hz    zero-order-hold loop max|z| = "
+                     f"{lab['sampled_spectral_radius']:.7g} "
+                     f"({'stable' if lab['sampled_stable'] else 'UNSTABLE'})")
+    lines += [f"  warning: {text}" for text in lab["warnings"]]
+    return lines
+
+
 def _common(parser):
     parser.add_argument("--stiffness-ratio", type=float, required=True,
                         help="desired stiffness as Z_d / K_s (e.g. 0.6)")
-    parser.add_argument("--band-hz", type=float, default=BAND_HZ,
-                        help=f"interaction band 0..f in Hz (default {BAND_HZ:g})")
+    parser.add_argument("--plant", metavar="FILE.json", default=None,
+                        help="your SEA: a JSON file with spring_stiffness (N·m/rad), g1 "
+                             "{num, den}, optional weight {num, den}, band_hz, speed_limit "
+                             "(default: the paper's SEA)")
+    parser.add_argument("--band-hz", type=float, default=None,
+                        help=f"interaction band 0..f in Hz (default: the --plant file's, else "
+                             f"{BAND_HZ:g})")
     parser.add_argument("--decay", type=float, default=DEFAULT_DECAY,
                         help="decay margin in rad/s on the SEA loop poles "
                              f"(default {DEFAULT_DECAY:g})")
@@ -248,4 +329,7 @@ def register(groups) -> None:
                        help="static gain K1,K2 on y = [tau_h, e] (write --gain=-1.6,-1705 "
                             "when K1 is negative)")
     _common(check)
+    check.add_argument("--rate", type=float, default=SAMPLE_RATE_HZ,
+                       help="controller rate in Hz at which the lab checks look at the "
+                            f"zero-order-hold loop (default {SAMPLE_RATE_HZ:g})")
     check.set_defaults(func=run_check, format=format_check)

@@ -19,11 +19,13 @@ worst cases the independent checks found:
     ``rate_hz``; the design's gain run sampled (``continuous_sampled_peak``,
     its continuous-equivalent poles) and the discrete design on the ZOH plant
     (``discrete_gain``, ``discrete_band_peak`` verified, ``discrete_claimed_bound``
-    certified by the discrete GKYP lemma, ``discrete_grid_peak``).
+    certified by the discrete GKYP lemma, ``discrete_grid_peak``, ``discrete_lab``: the
+    discrete design's lab checks at its own rate).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -35,14 +37,26 @@ from ...synthesis.models.sea.designs import (
     sampled_sea_design,
 )
 from ...synthesis.models.sea.model import BAND_HZ, SeaParameters
+from ...synthesis.models.sea.plant_file import SeaSetup, load_sea_setup
 from ...synthesis.models.sea.plant_set import SeaPlantSet, plants_from_records
 from ...synthesis.sof.sampled import check_rate
 
 __all__ = ["DEFAULT_SAMPLES", "check_rate", "format_sections", "load_plant_list",
-           "passivity_section", "plant_set_from_args", "robust_section", "sampled_section"]
+           "passivity_section", "plant_set_from_args", "robust_section", "sampled_section",
+           "setup_from_args"]
 
 
-def load_plant_list(path: str) -> list[SeaParameters]:
+def setup_from_args(args) -> SeaSetup:
+    """The SEA of ``--plant FILE`` (else the paper's), with ``--band-hz`` when given."""
+    setup = load_sea_setup(args.plant) if args.plant else SeaSetup()
+    band_hz = getattr(args, "band_hz", None)
+    if band_hz is None:
+        return setup
+    return dataclasses.replace(setup, specification=dataclasses.replace(
+        setup.specification, band_hz=band_hz))
+
+
+def load_plant_list(path: str, nominal: SeaParameters | None = None) -> list[SeaParameters]:
     """Plants from a JSON list file of ``{"spring_factor": k}`` or ``{"spring_stiffness": ..,
     "g1_numerator": [..], "g1_denominator": [..]}`` objects (:func:`plants_from_records`).
 
@@ -55,7 +69,7 @@ def load_plant_list(path: str) -> list[SeaParameters]:
     """
     try:
         records = json.loads(Path(path).read_text(encoding="utf-8"))
-        return plants_from_records(records)
+        return plants_from_records(records, nominal)
     except UnicodeDecodeError as error:
         raise ValueError(f"{path}: not a UTF-8 text file ({error.reason})") from error
     except json.JSONDecodeError as error:
@@ -65,15 +79,24 @@ def load_plant_list(path: str) -> list[SeaParameters]:
         raise ValueError(f"{path}: {error}") from error
 
 
-def plant_set_from_args(args) -> SeaPlantSet | None:
-    """The set of ``--spring-tolerance``/``--pole-tolerance`` or ``--plants`` (None: nominal)."""
+def plant_set_from_args(args, nominal: SeaParameters | None = None) -> SeaPlantSet | None:
+    """The set of ``--spring-tolerance``/``--pole-tolerance`` or ``--plants`` (None: nominal).
+
+    With ``nominal`` (the ``--plant`` file's SEA) the box is around it, a listed
+    ``spring_factor`` scales it, and the list's design set starts with it (so the
+    first design plant, whose verification the report shows, is that nominal).
+    """
     if args.plants:
         if args.spring_tolerance or args.pole_tolerance:
             raise ValueError("give --plants or the tolerances, not both")
-        return SeaPlantSet.from_list(load_plant_list(args.plants))
+        plants = load_plant_list(args.plants, nominal)
+        if nominal is None:
+            return SeaPlantSet.from_list(plants)
+        return SeaPlantSet.from_list((nominal, *(p for p in plants if p != nominal)), nominal)
     if args.spring_tolerance is None and args.pole_tolerance is None:
         return None
-    return SeaPlantSet(args.spring_tolerance or 0.0, args.pole_tolerance or 0.0)
+    return SeaPlantSet(args.spring_tolerance or 0.0, args.pole_tolerance or 0.0,
+                       nominal=nominal or SeaParameters())
 
 
 def robust_section(ratio: float, plant_set: SeaPlantSet, samples: int, seed: int,
@@ -84,25 +107,29 @@ def robust_section(ratio: float, plant_set: SeaPlantSet, samples: int, seed: int
     return result.summary(), result
 
 
-def passivity_section(gain, ratio: float, band_hz: float, known=()) -> dict:
-    """The port of ``gain``: certified (or not) on the band and at all frequencies, with grids.
+def passivity_section(gain, ratio: float, band_hz: float, known=(),
+                      params: SeaParameters | None = None) -> dict:
+    """The port of ``gain`` on ``params`` (default the paper's SEA): certified (or not) on the
+    band and at all frequencies, with grids.
 
     ``known``: verdicts to reuse (:func:`port_verdicts`).
     """
-    out = port_verdicts(gain, ratio, band_hz, known)
-    out["crossover_rad_s"] = passivity_crossover(SeaParameters())
+    params = params or SeaParameters()
+    out = port_verdicts(gain, ratio, band_hz, known, params)
+    out["crossover_rad_s"] = passivity_crossover(params)
     return out
 
 
 def sampled_section(ratio: float, rate_hz: float, continuous, plant_set=None, samples=256,
-                    seed=0, **problem_options):
+                    seed=0, params: SeaParameters | None = None, **problem_options):
     """``(summary, design)``: the discrete design at ``rate_hz`` vs ``continuous`` run sampled."""
     result = sampled_sea_design(ratio, rate_hz, continuous=continuous, plant_set=plant_set,
-                                samples=samples, seed=seed, **problem_options)
+                                samples=samples, seed=seed, params=params, **problem_options)
     summary = result.summary()
     summary["discrete_grid_peak"] = sampled_grid_peak(result.discrete, rate_hz)
     summary["discrete_passivity"] = passivity_section(
-        result.discrete.gain[0], ratio, problem_options.get("band_hz", BAND_HZ))
+        result.discrete.gain[0], ratio, problem_options.get("band_hz", BAND_HZ), (),
+        params or (plant_set.nominal if plant_set is not None else None))
     return summary, result
 
 
@@ -138,4 +165,8 @@ def format_sections(summary: dict) -> list[str]:
             f"{sampled['discrete_claimed_bound']:.6g}); the design run sampled: "
             f"{sampled['continuous_sampled_peak']:.6g}",
         ]
+        lab = sampled["discrete_lab"]
+        lines.append(f"  discrete design     min zeta {lab['min_damping_ratio']:.3g}, max|z| "
+                     f"{lab['sampled_spectral_radius']:.7g} "
+                     f"({'stable' if lab['sampled_stable'] else 'UNSTABLE'})")
     return lines

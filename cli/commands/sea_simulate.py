@@ -9,14 +9,27 @@ else null), ``gain``, ``desired_stiffness``, ``model``, ``rate_hz``,
 limit), ``speed_limit``, ``saturated_time_s``, ``run_verdict`` (``"diverged"``
 when the divergence guard stopped the run, else ``"bounded"``),
 ``time_reached`` (s), ``divergence_threshold`` (N·m), ``samples``,
-``log_decimation`` and, with ``--plot``, ``plot`` (the file written). ``stable``
+``log_decimation``, ``plant`` (the SEA simulated, in the ``--plant`` file's format) and,
+with ``--plot``, ``plot`` (the file written). ``stable``
 is the linearized verdict on the loop simulated (the sampled-data loop with
 ``--rate``); ``run_verdict`` the verdict of the run itself.
+
+A gain whose loop is unstable at the controller's rate (continuous without ``--rate``) is
+refused unless ``--allow-unstable``. With ``--plant FILE.json`` the loop is that SEA's
+(:mod:`hinfblocks.synthesis.models.sea.plant_file`), saturated at the file's
+``speed_limit`` unless ``--speed-limit`` says otherwise.
 """
 
 from __future__ import annotations
 
-from ...diagrams.sea_loop import INTEGRATORS, SEA_MODELS, ChirpResult, simulate_chirp
+from ...diagrams.sea_loop import (
+    INTEGRATORS,
+    SEA_MODELS,
+    ChirpResult,
+    check_loop_stable,
+    simulate_chirp,
+)
+from ...synthesis.models.sea.plant_file import SeaSetup, load_sea_setup
 from ..output import OutputFiles
 from ..plots import chirp_figure
 
@@ -33,11 +46,20 @@ def parse_gain(text: str) -> list[float]:
 
 def run(args) -> dict:
     plot = OutputFiles.for_file(args.plot, ".png") if args.plot else None  # checked first
+    setup = load_sea_setup(args.plant) if args.plant else SeaSetup()
+    speed_limit = args.speed_limit
+    if speed_limit is None and args.plant:
+        speed_limit = setup.specification.speed_limit
+    gain = parse_gain(args.gain)
+    if not args.allow_unstable:
+        check_loop_stable(gain, args.rate, setup.params, override="--allow-unstable")
     result: ChirpResult = simulate_chirp(
-        parse_gain(args.gain), args.stiffness_ratio, model=args.model, rate_hz=args.rate,
-        duration=args.duration, speed_limit=args.speed_limit, integrator=args.integrator,
+        gain, args.stiffness_ratio, model=args.model, rate_hz=args.rate,
+        duration=args.duration, speed_limit=speed_limit, integrator=args.integrator,
+        params=setup.params, allow_unstable=True,  # checked just above
     )
     summary = result.summary()
+    summary["plant"] = setup.to_dict()
     if plot is not None:
         with plot:
             summary["plot"] = str(plot.save_figure(plot.target.name, chirp_figure(result)))
@@ -84,6 +106,8 @@ def format_summary(summary: dict) -> str:
         lines.append("  warning: the linearized loop is unstable; these figures grow without "
                      "bound with a longer run" + ("" if summary["speed_limit"] is None else
                                                   " or stay bounded only by the saturation"))
+    if summary["plant"]["source"] != "paper":
+        lines.append(f"  plant          {summary['plant']['source']}")
     if "plot" in summary:
         lines.append(f"  plot           {summary['plot']}")
     return "\n".join(lines)
@@ -106,8 +130,15 @@ def register(groups) -> None:
                              "the paper's simulation figures")
     parser.add_argument("--model", choices=SEA_MODELS, default="identified",
                         help="identified G1 (default) or the physical cable chain")
+    parser.add_argument("--plant", metavar="FILE.json", default=None,
+                        help="your SEA: a JSON plant file (spring_stiffness, g1, optional "
+                             "weight, band_hz, speed_limit; see sea design --help)")
     parser.add_argument("--speed-limit", type=float, default=None,
-                        help="saturate the commanded speed at +/- this many rad/s (e.g. 44)")
+                        help="saturate the commanded speed at +/- this many rad/s (e.g. 44; "
+                             "default: the --plant file's speed_limit, else none)")
+    parser.add_argument("--allow-unstable", action="store_true",
+                        help="simulate a gain whose loop is unstable at the controller's rate "
+                             "(refused otherwise), e.g. the paper's printed gain")
     parser.add_argument("--integrator", choices=INTEGRATORS, default=INTEGRATORS[0])
     parser.add_argument("--plot", metavar="FILE.png",
                         help="draw the Fig. 3 panels to this PNG file (.png added when the name "

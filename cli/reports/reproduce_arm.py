@@ -113,7 +113,7 @@ def _exact_section(approx: ArmDesigns, exact: ArmDesigns, params: ArmParameters)
     """The approximate design checked on the exact plant, and both designs' γ."""
     scheduled = approx.scheduled
     cross = frozen_grid_check(arm_generalized_plant(exact=True), scheduled.controller,
-                              scheduled.design_level, scheduled.controller.blocks)
+                              scheduled.design_level)
     return {
         "gamma_optimal_approximate": scheduled.gamma_optimal,
         "gamma_optimal_exact": exact.scheduled.gamma_optimal,
@@ -126,10 +126,10 @@ def _exact_section(approx: ArmDesigns, exact: ArmDesigns, params: ArmParameters)
     }
 
 
-def _conditioning_section(plant, blocks) -> list[dict]:
+def _conditioning_section(plant) -> list[dict]:
     rows = []
     for backoff in BACKOFFS:
-        d = lft_synthesis(plant, blocks, backoff=backoff)
+        d = lft_synthesis(plant, backoff=backoff)
         rows.append({"backoff": backoff, "gamma_design": d.design_level,
                      "frozen_worst_norm": d.frozen.worst_norm,
                      "lmi20_max_eigenvalue": d.controller_lmi_max_eigenvalue,
@@ -137,10 +137,10 @@ def _conditioning_section(plant, blocks) -> list[dict]:
     return rows
 
 
-def _slow_poles(plant, controllers: dict, blocks) -> dict:
+def _slow_poles(plant, controllers: dict) -> dict:
     """Spectral abscissa of each controller's loop frozen at each r of :data:`POLE_R`."""
     return {f"{kind}, r = {r:g}":
-            float(frozen_closed_loop(plant, controller, r, blocks).spectral_abscissa())
+            float(frozen_closed_loop(plant, controller, {"r": r}).spectral_abscissa())
             for kind, controller in controllers.items() for r in POLE_R}
 
 
@@ -180,18 +180,17 @@ def run(args) -> dict:
         designs[name] = design_arm(exact, DEFAULT_ARM_BACKOFF, progress=progress)
     approx = designs["approximate"]
     plant = arm_generalized_plant(exact=False)
-    blocks = approx.scheduled.controller.blocks
     controllers = {"lpv": approx.scheduled.controller, "lti": approx.robust.controller}
     progress("paper's literal form (12)-(15): bisection on γ")
-    paper_form = lft_synthesis(plant, blocks, form="paper", backoff=DEFAULT_ARM_BACKOFF)
+    paper_form = lft_synthesis(plant, form="paper", backoff=DEFAULT_ARM_BACKOFF)
     report = {"settings": _settings(params, len(approx.scheduled.frozen.norms)),
               "gamma": _gamma_section(approx, paper_form), "lti": _lti_section(approx)}
     progress("cross-checking the approximate design on the exact plant")
     report["exact_vs_approximate"] = _exact_section(approx, designs["exact"], params)
     progress("conditioning against back-off")
-    report["backoff_conditioning"] = _conditioning_section(plant, blocks)
+    report["backoff_conditioning"] = _conditioning_section(plant)
     report["slow_poles"] = _slow_poles(
-        plant, {"scheduled": controllers["lpv"], "robust LTI": controllers["lti"]}, blocks)
+        plant, {"scheduled": controllers["lpv"], "robust LTI": controllers["lti"]})
     with outputs:
         report["simulation"], report["figures"], report["sweep_velocity_terms"] = \
             _simulations(plant, controllers, outputs)

@@ -62,7 +62,8 @@ def chirp(gain, ratio):
     """The 2 kHz chirp simulation of a gain (the report's simulation column)."""
     from ...diagrams.sea_loop import simulate_chirp
 
-    return simulate_chirp(list(gain), ratio, rate_hz=SAMPLE_RATE_HZ)
+    # The report shows every gain's run, stable or not (its "stable" says which).
+    return simulate_chirp(list(gain), ratio, rate_hz=SAMPLE_RATE_HZ, allow_unstable=True)
 
 
 def design_summary(result, ratio, sim=None) -> dict:

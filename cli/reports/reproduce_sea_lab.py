@@ -174,7 +174,7 @@ def _saturated_chirp(name, gain, amplitude) -> dict:
     from ...diagrams.sea_loop import simulate_chirp
 
     sim = simulate_chirp(list(gain), RATIO, rate_hz=RATE_HZ, speed_limit=SPEED_LIMIT,
-                         amplitude=amplitude, discrete_plant=False)
+                         amplitude=amplitude, discrete_plant=False, allow_unstable=True)
     linear = sampled_loop_response(gain, RATIO * KS, sim.phi_h, RATE_HZ)
     series = None
     if amplitude == AMPLITUDES[-1] and name == "discrete design":

@@ -2,18 +2,23 @@
 family, LFTs in the parameters, scheduled controllers, their synthesis and verification.
 
 :func:`lft_synthesis` returns a verified :class:`LftDesign`, :func:`robust_lti_synthesis` the
-LTI baseline (parameters unmeasured) as a :class:`RobustLtiDesign`.
+LTI baseline (parameters unmeasured) as a :class:`RobustLtiDesign`. Scheduling parameters keep
+their declared ranges throughout (:class:`ParameterChannel`, from
+:mod:`hinfblocks.synthesis.systems.scheduling`): the library normalizes them itself.
 """
 
 from .._lazy import lazy_exports
 
 _SOURCES = {
-    ".lft": ("ParameterLFT", "check_lft", "descriptor_lft", "lpv_to_lft"),
-    ".linearize": ("LPVModel", "SchedulingParameter", "SymbolicModel", "linearize_family"),
+    "..systems.scheduling": ("ParameterChannel", "SchedulingParameter"),
+    ".lft": ("ParameterLFT", "affine_lft", "check_lft", "descriptor_lft", "lpv_to_lft",
+             "normalize_channel"),
+    ".linearize": ("LPVModel", "SymbolicModel", "linearize_family"),
     ".robust_lti": ("RobustLtiDesign", "ScalingSearch", "robust_lti_synthesis"),
-    ".scheduled": ("ParameterBlocks", "ScheduledController", "WellPosedness", "well_posedness"),
+    ".scheduled": ("ScheduledController", "WellPosedness", "well_posedness"),
     ".synthesis": ("LftDesign", "augmented_plant", "lft_synthesis", "scheduled_closed_loop"),
-    ".verify": ("FrozenGridCheck", "frozen_closed_loop", "frozen_grid_check"),
+    ".verify": ("FrozenGridCheck", "frozen_closed_loop", "frozen_grid_check",
+                "plant_scheduling"),
 }
 
 #: Every name of ``_SOURCES`` (a submodule listed with ``""`` exports itself).

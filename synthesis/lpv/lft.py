@@ -1,14 +1,21 @@
 """Linear fractional representations of parameter-dependent matrices (upper LFTs in Δ).
 
-A matrix function :math:`G(p)` is represented as the upper LFT (Yu & Chen
-2002, section 1; Zhou & Doyle)
+A matrix function :math:`G(p)` of raw parameters :math:`p_i \\in [\\underline p_i,
+\\overline p_i]` is represented, always in the normalized coordinates
+:math:`p_i = c_i + h_i \\delta_i`, :math:`\\delta_i \\in [-1, 1]`
+(:class:`~hinfblocks.synthesis.systems.scheduling.SchedulingParameter`), as the upper LFT
+(Yu & Chen 2002, section 1; Zhou & Doyle)
 
 .. math::
 
     G(p) = F_u(S, \\Delta) = S_{22} + S_{21} \\Delta (I - S_{11} \\Delta)^{-1} S_{12},
-    \\qquad \\Delta = \\operatorname{diag}(p_1 I_{k_1}, \\dots, p_N I_{k_N}),
+    \\qquad \\Delta = \\operatorname{diag}(\\delta_1 I_{k_1}, \\dots, \\delta_N I_{k_N}),
 
-i.e. :math:`z = S_{11} w + S_{12} u`, :math:`y = S_{21} w + S_{22} u`,
+so that :math:`S_{22} = G(c)` is the value at the center of the range. The constructors take
+the raw parameters and normalize them themselves: an affine :math:`G_0 + \\sum_i p_i G_i` is
+:math:`(G_0 + \\sum_i c_i G_i) + \\sum_i \\delta_i (h_i G_i)`; a parameter of zero width is a
+constant and gets no block. :meth:`ParameterLFT.evaluate` and :meth:`ParameterLFT.delta` take
+raw values by name. I.e. :math:`z = S_{11} w + S_{12} u`, :math:`y = S_{21} w + S_{22} u`,
 :math:`w = \\Delta z`. Used on the system matrix
 :math:`G = \\begin{bmatrix} A & B \\\\ C & D \\end{bmatrix}` of an LPV model it
 gives the parameter channel ``w_r = Δ z_r`` of a generalized plant
@@ -46,8 +53,15 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ..systems.lti import as_matrix
-from .linearize import LPVModel, SchedulingParameter, check_parameter_values
+from ..systems.lti import StateSpace, as_matrix
+from ..systems.plant import GeneralizedPlant
+from ..systems.scheduling import (
+    ParameterChannel,
+    SchedulingParameter,
+    as_parameters,
+    check_parameter_values,
+)
+from .linearize import LPVModel
 
 __all__ = [
     "EVALUATION_RTOL",
@@ -62,6 +76,7 @@ __all__ = [
     "lft_inverse",
     "lft_sum",
     "lpv_to_lft",
+    "normalize_channel",
     "normalize_lft",
     "reduce_lft",
 ]
@@ -79,16 +94,17 @@ EVALUATION_RTOL = 1e-10
 
 @dataclass(frozen=True)
 class ParameterLFT:
-    """:math:`G(p) = F_u(S, \\Delta)` with :math:`\\Delta = \\operatorname{diag}(p_i I_{k_i})`.
+    """:math:`G(p) = F_u(S, \\Delta)`, :math:`\\Delta = \\operatorname{diag}(\\delta_i I_{k_i})`.
 
     Parameters
     ----------
     S11, S12, S21, S22 : ndarray
-        The coefficient matrix blocks (see the module docstring).
+        The coefficient matrix blocks in the normalized coordinates
+        :math:`\\delta_i = (p_i - c_i)/h_i` (see the module docstring); :math:`S_{22} = G(c)`.
     blocks : sequence of (name, k)
-        The parameter blocks of :math:`\\Delta` in order; a name may appear once.
+        The parameter blocks of :math:`\\Delta` in declaration order; a name may appear once.
     parameters : sequence of SchedulingParameter
-        Names and ranges of every parameter (also those with ``k = 0``).
+        Names and raw ranges of every parameter (also those with ``k = 0``).
     """
 
     S11: np.ndarray
@@ -127,16 +143,24 @@ class ParameterLFT:
         return {q.name: sizes.get(q.name, 0) for q in self.parameters}
 
     def delta(self, values: Mapping[str, float]) -> np.ndarray:
-        """:math:`\\Delta` at the given values (names and ranges checked)."""
+        """:math:`\\Delta(\\delta(p))` at the given raw values (names and ranges checked)."""
         checked = check_parameter_values(self.parameters, values)
         return self._delta(checked)
 
     def _delta(self, values) -> np.ndarray:
-        diagonal = [np.full(k, values[name]) for name, k in self.blocks]
+        by_name = {q.name: q for q in self.parameters}
+        diagonal = [np.full(k, by_name[name].normalize(values[name])) for name, k in self.blocks]
         return np.diag(np.concatenate(diagonal)) if diagonal else np.zeros((0, 0))
 
+    def channel(self, output: str = "z_r", input: str = "w_r") -> ParameterChannel:
+        """The :class:`ParameterChannel` of this LFT's :math:`\\Delta` on the signals
+        ``(output, input)`` (every parameter, with its :math:`k_i`, 0 included)."""
+        repetitions = self.repetitions
+        return ParameterChannel(self.parameters, tuple(repetitions[q.name] for q in
+                                                       self.parameters), output, input)
+
     def evaluate(self, values: Mapping[str, float] | None = None, **kwargs) -> np.ndarray:
-        """:math:`F_u(S, \\Delta(p))` at the given parameter values (checked)."""
+        """:math:`F_u(S, \\Delta(\\delta(p)))` at the given raw parameter values (checked)."""
         checked = check_parameter_values(self.parameters, {**(values or {}), **kwargs})
         return self._evaluate(checked)
 
@@ -150,9 +174,9 @@ class ParameterLFT:
     def state_space_blocks(self, n_states: int) -> dict[str, np.ndarray]:
         """Split an LFT of :math:`[A, B; C, D]` into the parameter-channel blocks of eq. (5).
 
-        Returns ``A, B, C, D`` (the nominal, :math:`p = 0`), ``B_r`` and
-        ``D_yr`` (rows of :math:`S_{21}`), ``C_r`` and ``D_ru`` (columns of
-        :math:`S_{12}`) and ``D_rr = S11``, so that
+        Returns ``A, B, C, D`` (the nominal: the center :math:`p = c`,
+        :math:`\\delta = 0`), ``B_r`` and ``D_yr`` (rows of :math:`S_{21}`), ``C_r`` and
+        ``D_ru`` (columns of :math:`S_{12}`) and ``D_rr = S11``, so that
         :math:`\\dot x = A x + B_r w_r + B u`, :math:`z_r = C_r x + D_{rr} w_r + D_{ru} u`,
         :math:`y = C x + D_{yr} w_r + D u`.
         """
@@ -160,6 +184,62 @@ class ParameterLFT:
         return {"A": self.S22[:n, :n], "B": self.S22[:n, n:], "C": self.S22[n:, :n],
                 "D": self.S22[n:, n:], "B_r": self.S21[:n], "D_yr": self.S21[n:],
                 "C_r": self.S12[:, :n], "D_ru": self.S12[:, n:], "D_rr": self.S11}
+
+    def generalized_plant(self, n_states: int, inputs, outputs,
+                          parameter: tuple[str, str] = ("z_r", "w_r"),
+                          state_names=None) -> GeneralizedPlant:
+        """The generalized plant of an LFT of :math:`[A, B; C, D]` whose inputs and outputs are
+        the plant's named groups, with the parameter channel prepended.
+
+        ::
+
+            z_r <──┤     ├<── w_r = Δ(δ(p)) z_r
+            out <──┤  P  ├<── in            (the groups of ``outputs``, ``inputs``)
+
+        Parameters
+        ----------
+        n_states : int
+            Number of states (the rows of :math:`A`).
+        inputs, outputs : sequence of (name, size)
+            The groups of the columns of :math:`B` and of the rows of :math:`C`, in order,
+            e.g. ``[("w", 1), ("u", 1)]`` and ``[("z", 2), ("y", 1)]``.
+        parameter : (str, str)
+            Names of the channel's output :math:`z_r` and input :math:`w_r`.
+
+        Returns
+        -------
+        GeneralizedPlant
+            inputs ``[(w_r, k), *inputs]``, outputs ``[(z_r, k), *outputs]``, and
+            ``scheduling`` the :meth:`channel` on ``parameter`` (the raw ranges kept).
+
+        Examples
+        --------
+        :math:`\\dot x = p x + w + u`, :math:`y = x`, :math:`p \\in [2, 4]`:
+
+        >>> lft = affine_lft([[0.0, 1.0, 1.0], [1.0, 0.0, 0.0]],
+        ...                  {"p": [[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]}, {"p": (2.0, 4.0)})
+        >>> plant = lft.generalized_plant(1, inputs=[("w", 1), ("u", 1)], outputs=[("y", 1)])
+        >>> plant.inputs, plant.scheduling.ranges
+        ((('w_r', 1), ('w', 1), ('u', 1)), {'p': (2.0, 4.0)})
+        >>> float(plant.A[0, 0]), plant.scheduling.delta({"p": 4.0}).item()  # A(3); δ(4)
+        (3.0, 1.0)
+        """
+        b = self.state_space_blocks(n_states)
+        k = self.delta_size
+        z_r, w_r = parameter
+        inputs = [(w_r, k), *(inputs.items() if isinstance(inputs, Mapping) else inputs)]
+        outputs = [(z_r, k), *(outputs.items() if isinstance(outputs, Mapping) else outputs)]
+        n_in, n_out = sum(s for _, s in inputs), sum(s for _, s in outputs)
+        if (n_out, n_in) != (k + self.S22.shape[0] - n_states, k + self.S22.shape[1] - n_states):
+            raise ValueError(
+                f"the groups give {n_out - k} outputs and {n_in - k} inputs, but the LFT of "
+                f"[A, B; C, D] has shape {self.S22.shape} with {n_states} states"
+            )
+        system = StateSpace(b["A"], np.hstack([b["B_r"], b["B"]]),
+                            np.vstack([b["C_r"], b["C"]]),
+                            np.block([[b["D_rr"], b["D_ru"]], [b["D_yr"], b["D"]]]))
+        return GeneralizedPlant(system, inputs, outputs, state_names,
+                                scheduling=self.channel(z_r, w_r))
 
 
 def _matrix(value, name, shape):
@@ -196,20 +276,35 @@ def column_factorization(matrix, rtol: float = RANK_RTOL) -> tuple[np.ndarray, n
 
 def affine_lft(constant, coefficients: Mapping[str, np.ndarray], parameters,
                rtol: float = RANK_RTOL) -> ParameterLFT:
-    """:math:`G(p) = G_0 + \\sum_i p_i G_i` as an LFT with :math:`k_i = \\operatorname{rank} G_i`.
+    """:math:`G(p) = G_0 + \\sum_i p_i G_i` (raw :math:`p`) as an LFT in the normalized
+    :math:`\\delta`, with :math:`k_i = \\operatorname{rank} G_i`.
 
+    .. math::
+
+        G(p) = \\Bigl(G_0 + \\sum_i c_i G_i\\Bigr) + \\sum_i \\delta_i\\, h_i G_i,
+
+    so a parameter of zero width (:math:`h_i = 0`) is folded into the constant.
     ``parameters`` is a sequence of :class:`SchedulingParameter` or a
-    ``{name: (lower, upper)}`` mapping; ``coefficients`` must name only those.
+    ``{name: (lower, upper)}`` mapping (raw ranges); ``coefficients`` must name only those.
+
+    Examples
+    --------
+    >>> lft = affine_lft([[1.0]], {"p": [[2.0]]}, {"p": (10.0, 30.0)})
+    >>> float(lft.S22[0, 0]), lft.evaluate(p=10.0).item()
+    (41.0, 21.0)
     """
-    parameters = _as_parameters(parameters)
+    parameters = as_parameters(parameters)
     G0 = as_matrix(constant, "constant")
     _check_names(coefficients, parameters)
+    raw = {q.name: as_matrix(coefficients[q.name], f"coefficient {q.name!r}", G0.shape)
+           for q in parameters if q.name in coefficients}
+    G0 = G0 + sum((q.center * raw[q.name] for q in parameters if q.name in raw),
+                  np.zeros_like(G0))
     blocks, U_list, V_list = [], [], []
     for q in parameters:
-        if q.name not in coefficients:
+        if q.name not in raw:
             continue
-        Gi = as_matrix(coefficients[q.name], f"coefficient {q.name!r}", G0.shape)
-        U, V = column_factorization(Gi, rtol)
+        U, V = column_factorization(q.half_width * raw[q.name], rtol)
         if U.shape[1]:
             blocks.append((q.name, U.shape[1]))
             U_list.append(U)
@@ -220,12 +315,6 @@ def affine_lft(constant, coefficients: Mapping[str, np.ndarray], parameters,
     return ParameterLFT(np.zeros((k, k)), S12, S21, G0, tuple(blocks), parameters)
 
 
-def _as_parameters(parameters) -> tuple[SchedulingParameter, ...]:
-    if isinstance(parameters, Mapping):
-        return tuple(SchedulingParameter(n, *b) for n, b in parameters.items())
-    return tuple(parameters)
-
-
 def _check_names(coefficients: Mapping, parameters):
     known = [q.name for q in parameters]
     unknown = sorted(set(coefficients) - set(known))
@@ -234,7 +323,10 @@ def _check_names(coefficients: Mapping, parameters):
 
 
 def lft_inverse(lft: ParameterLFT) -> ParameterLFT:
-    """:math:`F_u(S, \\Delta)^{-1}` on the same :math:`\\Delta` (needs :math:`S_{22}` invertible).
+    """:math:`F_u(S, \\Delta)^{-1}` on the same :math:`\\Delta`.
+
+    Needs :math:`S_{22}` invertible, i.e. the matrix at the **center** of the parameter range
+    (:math:`\\delta = 0`, :math:`p = c`), not at :math:`p = 0`.
 
     From :math:`y = S_{21} w + S_{22} u`: :math:`u = S_{22}^{-1}(y - S_{21} w)`, so
     :math:`S' = \\begin{bmatrix} S_{11} - S_{12} S_{22}^{-1} S_{21} & S_{12} S_{22}^{-1} \\\\
@@ -243,8 +335,8 @@ def lft_inverse(lft: ParameterLFT) -> ParameterLFT:
     S22 = lft.S22
     if S22.shape[0] != S22.shape[1] or _rank(S22, RANK_RTOL) < S22.shape[0]:
         raise ValueError(
-            f"the LFT can only be inverted when its value at p = 0 (S22, shape {S22.shape}) "
-            "is square and invertible"
+            f"the LFT can only be inverted when its value at the center of the parameter range "
+            f"(S22, shape {S22.shape}) is square and invertible"
         )
     inv = np.linalg.inv(S22)
     return ParameterLFT(lft.S11 - lft.S12 @ inv @ lft.S21, lft.S12 @ inv, -inv @ lft.S21, inv,
@@ -394,14 +486,16 @@ def descriptor_lft(affine_part: tuple, left, denominator: tuple, right, paramete
     left, right : ndarray
         Constant :math:`L`, :math:`R`.
     denominator : (N0, {name: Ni})
-        :math:`N(p) = N_0 + \\sum_i p_i N_i`, square, :math:`N_0` invertible.
+        :math:`N(p) = N_0 + \\sum_i p_i N_i`, square, invertible at the center
+        :math:`p = c` of the range (:func:`lft_inverse`).
     parameters : sequence of SchedulingParameter or {name: (lower, upper)}
+        The raw ranges; the result is in the normalized :math:`\\delta`.
 
     The inverse of an affine LFT needs :math:`k_i = \\operatorname{rank} N_i`
     repetitions; the sum then :math:`+ \\operatorname{rank} G_i`; the reduction
     removes what is not needed.
     """
-    parameters = _as_parameters(parameters)
+    parameters = as_parameters(parameters)
     G = affine_lft(affine_part[0], affine_part[1], parameters, rtol)
     N = affine_lft(denominator[0], denominator[1], parameters, rtol)
     rational = lft_embed(lft_inverse(N), left, right)
@@ -409,25 +503,35 @@ def descriptor_lft(affine_part: tuple, left, denominator: tuple, right, paramete
 
 
 def affine_coefficients(lpv: LPVModel) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """``(G0, {name: Gi})`` of the system matrix of an LPV model, by evaluation at 0 and unit steps.
+    """Raw ``(G0, {name: Gi})``, :math:`G(p) = G_0 + \\sum_i p_i G_i`, of an LPV model's system
+    matrix, by evaluation at the center :math:`c` and at :math:`c + h_i e_i`.
 
-    Uses the model's CasADi function directly (0 need not be in the ranges).
-    Whether the model is affine is checked by :func:`lpv_to_lft`.
+    .. math::
+
+        G_i = \\bigl(G(c + h_i e_i) - G(c)\\bigr) / h_i, \\qquad
+        G_0 = G(c) - \\sum_i c_i G_i;
+
+    a parameter of zero width gets :math:`G_i = 0` (its value is in :math:`G(c)`). Every
+    evaluation is inside the declared range. Whether the model is affine is checked by
+    :func:`lpv_to_lft`.
     """
-    names = lpv.parameter_names
-    zero = {n: 0.0 for n in names}
+    center = {q.name: q.center for q in lpv.parameters}
 
     def system(values):
         m = lpv.unchecked_matrices(values)
         return np.block([[m["A"], m["B"]], [m["C"], m["D"]]])
 
-    G0 = system(zero)
-    return G0, {n: system({**zero, n: 1.0}) - G0 for n in names}
+    Gc = system(center)
+    coefficients = {q.name: (system({**center, q.name: q.upper}) - Gc) / q.half_width
+                    if q.half_width > 0 else np.zeros_like(Gc) for q in lpv.parameters}
+    G0 = Gc - sum((q.center * coefficients[q.name] for q in lpv.parameters), np.zeros_like(Gc))
+    return G0, coefficients
 
 
 def lpv_to_lft(lpv: LPVModel, rtol: float = RANK_RTOL, samples: int = 20,
                seed: int = 0, eval_rtol: float = EVALUATION_RTOL) -> ParameterLFT:
-    """The LFT of an LPV model that is affine in its parameters, checked at random values.
+    """The LFT (normalized :math:`\\delta`) of an LPV model that is affine in its raw parameters,
+    checked against the model at seeded random raw values in the declared ranges.
 
     Raises
     ------
@@ -464,3 +568,64 @@ def check_lft(lft: ParameterLFT, reference: Callable[[dict], np.ndarray], sample
             )
         worst = max(worst, error)
     return worst
+
+
+def normalize_channel(plant: GeneralizedPlant, parameters, repetitions,
+                      parameter: tuple[str, str] = ("z_r", "w_r")) -> GeneralizedPlant:
+    """A plant whose channel closes the **raw** :math:`w_r = \\operatorname{diag}(p_i I_{k_i})
+    z_r`, rewritten on the normalized :math:`\\delta` with its ``scheduling`` attached.
+
+    With :math:`\\Delta_{raw} = \\Delta_c + H \\Delta_\\delta`,
+    :math:`\\Delta_c = \\operatorname{diag}(c_i I_{k_i})`, :math:`H = \\operatorname{diag}(h_i
+    I_{k_i})`, and :math:`S` the plant seen as an LFT on its channel
+    (:math:`S_{11} = D_{rr}` etc.), closing the center gives, with
+    :math:`M = (I - S_{11} \\Delta_c)^{-1}`,
+
+    .. math::
+
+        S_{11}' = H M S_{11}, \\quad S_{12}' = H M S_{12}, \\quad
+        S_{21}' = S_{21} (I + \\Delta_c M S_{11}), \\quad
+        S_{22}' = S_{22} + S_{21} \\Delta_c M S_{12},
+
+    i.e. the same plant for every :math:`p` in the range (signal order, sample time and
+    state names kept).
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+    parameters : sequence of SchedulingParameter or {name: (lower, upper)}
+        The declared (raw) ranges, in the order of the channel's blocks.
+    repetitions : sequence of int
+        :math:`k_i` per parameter.
+    parameter : (str, str)
+        The channel's output :math:`z_r` and input :math:`w_r`.
+
+    Raises
+    ------
+    ValueError
+        Sizes that do not fit the channel, or :math:`I - D_{rr}\\Delta_c` singular (the
+        raw loop is not well posed at the center of the range).
+    """
+    channel = ParameterChannel(parameters, repetitions, *parameter)
+    plant.with_scheduling(channel)  # checks the channel's sizes against the plant
+    n, system = plant.n_states, plant.system
+    G = np.block([[system.A, system.B], [system.C, system.D]])
+    rows_r = n + np.arange(system.n_outputs)[plant.output_slice(channel.output)]
+    cols_r = n + np.arange(system.n_inputs)[plant.input_slice(channel.input)]
+    rows_o = np.setdiff1d(np.arange(G.shape[0]), rows_r)
+    cols_o = np.setdiff1d(np.arange(G.shape[1]), cols_r)
+    S11, S12 = G[np.ix_(rows_r, cols_r)], G[np.ix_(rows_r, cols_o)]
+    S21, S22 = G[np.ix_(rows_o, cols_r)], G[np.ix_(rows_o, cols_o)]
+    centers = np.diag(np.repeat([q.center for q in channel.parameters], channel.repetitions))
+    widths = np.diag(np.repeat([q.half_width for q in channel.parameters], channel.repetitions))
+    loop = np.eye(channel.size) - S11 @ centers
+    if _rank(loop, RANK_RTOL) < channel.size:
+        raise ValueError(f"the raw parameter loop is not well posed at the center "
+                         f"{channel.denormalize(np.zeros(channel.n_parameters))}: I - D_rr Δ_c "
+                         "is singular")
+    M11, M12 = np.linalg.solve(loop, S11), np.linalg.solve(loop, S12)
+    G[np.ix_(rows_r, cols_r)], G[np.ix_(rows_r, cols_o)] = widths @ M11, widths @ M12
+    G[np.ix_(rows_o, cols_r)] = S21 + S21 @ centers @ M11
+    G[np.ix_(rows_o, cols_o)] = S22 + S21 @ centers @ M12
+    rebuilt = StateSpace(G[:n, :n], G[:n, n:], G[n:, :n], G[n:, n:], system.dt)
+    return GeneralizedPlant(rebuilt, plant.inputs, plant.outputs, plant.state_names, channel)

@@ -16,12 +16,15 @@ so that :math:`\\dot{\\hat x} = A(p) \\hat x + B(p) \\hat u`,
 :math:`\\hat x = x - x_e(p)` etc. (Yu & Chen 2002, eq. 2). The Jacobians are
 asked from CasADi by name (``f.factory("lin", ..., ["jac:xdot:x", ...])``) and
 composed with the family into a :class:`casadi.Function` of the parameters.
+
+The parameters keep their declared ranges in the user's units
+(:class:`~hinfblocks.synthesis.systems.scheduling.SchedulingParameter`, re-exported here); the
+LFT and the synthesis normalize them.
 """
 
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -29,6 +32,7 @@ import casadi as ca
 import numpy as np
 
 from ..systems.lti import StateSpace
+from ..systems.scheduling import SchedulingParameter, as_parameters, check_parameter_values
 
 __all__ = [
     "EQUILIBRIUM_TOLERANCE",
@@ -43,64 +47,6 @@ __all__ = [
 #: sampled parameter values: exact equilibria give rounding-level residuals
 #: (~1e-15 for states of size ~1); anything above 1e-9 is a wrong family.
 EQUILIBRIUM_TOLERANCE = 1e-9
-
-
-@dataclass(frozen=True)
-class SchedulingParameter:
-    """A named scheduling parameter with its closed range ``[lower, upper]``."""
-
-    name: str
-    lower: float
-    upper: float
-
-    def __post_init__(self):
-        if not isinstance(self.name, str) or not self.name.isidentifier():
-            raise ValueError(f"a parameter name must be an identifier; got {self.name!r}")
-        lower, upper = float(self.lower), float(self.upper)
-        if not (math.isfinite(lower) and math.isfinite(upper) and lower <= upper):
-            raise ValueError(
-                f"parameter {self.name!r} needs a finite range lower <= upper; "
-                f"got [{self.lower}, {self.upper}]"
-            )
-        object.__setattr__(self, "lower", lower)
-        object.__setattr__(self, "upper", upper)
-
-    def check(self, value) -> float:
-        """``value`` as a float, or a ValueError naming the parameter and its range."""
-        value = float(value)
-        if not (self.lower <= value <= self.upper):
-            raise ValueError(
-                f"parameter {self.name!r} = {value!r} is outside its range "
-                f"[{self.lower}, {self.upper}]"
-            )
-        return value
-
-
-def _parameters(parameters) -> tuple[SchedulingParameter, ...]:
-    if isinstance(parameters, Mapping):
-        parameters = [SchedulingParameter(name, *bounds) for name, bounds in parameters.items()]
-    parameters = tuple(parameters)
-    names = [p.name for p in parameters]
-    if len(set(names)) != len(names):
-        raise ValueError(f"parameter names must be unique; got {names}")
-    return parameters
-
-
-def check_parameter_values(parameters: Sequence[SchedulingParameter], values) -> dict:
-    """Validate a ``{name: value}`` mapping against named, ranged parameters.
-
-    Raises a ValueError naming any unknown or missing parameter, or a value
-    outside its range; returns the values as floats in declaration order.
-    """
-    values = dict(values)
-    known = [p.name for p in parameters]
-    unknown = sorted(set(values) - set(known))
-    if unknown:
-        raise ValueError(f"unknown scheduling parameter(s) {unknown}; the parameters are {known}")
-    missing = [name for name in known if name not in values]
-    if missing:
-        raise ValueError(f"missing value(s) for scheduling parameter(s) {missing}")
-    return {p.name: p.check(values[p.name]) for p in parameters}
 
 
 class _Symbols(dict):
@@ -138,7 +84,7 @@ class SymbolicModel:
         ``{name: (lower, upper)}`` mapping or a sequence of
         :class:`SchedulingParameter`.
         """
-        parameters = _parameters(parameters)
+        parameters = as_parameters(parameters)
         x, u = ca.SX.sym("x", n_states), ca.SX.sym("u", n_inputs)
         symbols = _symbols(parameters)
         xdot = ca.SX(dynamics(x, u, symbols))
@@ -180,7 +126,7 @@ class LPVModel:
     @classmethod
     def from_expressions(cls, parameters, matrices: Callable) -> LPVModel:
         """An LPV model from ``matrices(p) -> (A, B, C, D)`` written with CasADi operations."""
-        parameters = _parameters(parameters)
+        parameters = as_parameters(parameters)
         symbols = _symbols(parameters)
         A, B, C, D = (ca.SX(M) for M in matrices(symbols))
         return cls(_lpv_function(parameters, symbols, (A, B, C, D)), parameters)

@@ -1,7 +1,8 @@
 """The robust LTI H∞ baseline: r not measured, the parameter block treated as uncertainty.
 
 One LTI controller :math:`u = K y` for every frozen or time-varying
-:math:`\\Delta(p) = \\operatorname{diag}(p_i I_{k_i})`, :math:`|p_i| \\le 1`, certified by a
+:math:`\\Delta = \\operatorname{diag}(\\delta_i I_{k_i})`, :math:`|\\delta_i| \\le 1` (the plant's
+declared ranges, :math:`p_i = c_i + h_i \\delta_i`, from its ``scheduling``), certified by a
 constant scaling :math:`L = \\operatorname{diag}(L_i)`, :math:`L_i \\succ 0` of size
 :math:`k_i` (the commutant of Δ):
 
@@ -56,8 +57,8 @@ from ..hinf.projected import DEFAULT_BACKOFF, HinfDesign, ProjectedLmis, finish_
 from ..hinf.standard_form import StandardForm
 from ..results import Design
 from ..systems.plant import GeneralizedPlant, lft_lower
-from .scheduled import ParameterBlocks
-from .synthesis import check_parameter_blocks
+from ..systems.scheduling import ParameterChannel
+from .synthesis import check_scheduling
 from .verify import FrozenGridCheck, frozen_grid_check
 
 __all__ = [
@@ -142,7 +143,7 @@ class RobustLtiDesign(Design):
     ``design_level`` (the γ it was built for), ``verified_value`` (the worst
     frozen-parameter H∞ norm of :attr:`frozen`; the scaled-norm check that certifies
     the whole range is ``design.verified_value``), ``poles`` (the closed loop's at the
-    **nominal** parameter :math:`p = 0`), ``closed_loop`` (:math:`F_l(P, K)` as a
+    **nominal** parameter, the center :math:`\\delta = 0`), ``closed_loop`` (:math:`F_l(P, K)` as a
     :class:`GeneralizedPlant` that keeps the parameter channel ``(z_r, w_r)``),
     ``solver_stats`` (every SDP: the whole search over L and the final design) and
     ``design_time`` (search, final design and verification, s).
@@ -158,8 +159,9 @@ class RobustLtiDesign(Design):
         The best :math:`L` found on the parameter channel.
     search : ScalingSearch
     frozen : FrozenGridCheck
-        Frozen-parameter check of the LTI controller over the range.
-    blocks : ParameterBlocks
+        Frozen-parameter check of the LTI controller over the declared range (raw units).
+    scheduling : ParameterChannel
+        The plant's parameter channel (names, declared ranges, repetitions).
     """
 
     design: HinfDesign
@@ -167,7 +169,7 @@ class RobustLtiDesign(Design):
     scaling: np.ndarray
     search: ScalingSearch
     frozen: FrozenGridCheck
-    blocks: ParameterBlocks
+    scheduling: ParameterChannel
 
     extra_summary_fields = ("gamma_optimal", "scaling")
 
@@ -181,16 +183,16 @@ class RobustLtiDesign(Design):
                 "could miss a better L")
 
 
-def _block_sizes(blocks: ParameterBlocks) -> list[int]:
-    return [k * (k + 1) // 2 for k in blocks.sizes]
+def _block_sizes(channel: ParameterChannel) -> list[int]:
+    return [k * (k + 1) // 2 for k in channel.repetitions]
 
 
-def scaling_from_coordinates(x, blocks: ParameterBlocks) -> np.ndarray:
+def scaling_from_coordinates(x, channel: ParameterChannel) -> np.ndarray:
     """:math:`L = \\operatorname{diag}(\\operatorname{expm}(S_i))`; ``x`` stacks the upper
     triangles (row by row) of the symmetric :math:`S_i`."""
     x = np.asarray(x, dtype=float)
     parts, start = [], 0
-    for k, m in zip(blocks.sizes, _block_sizes(blocks), strict=True):
+    for k, m in zip(channel.repetitions, _block_sizes(channel), strict=True):
         S = np.zeros((k, k))
         S[np.triu_indices(k)] = x[start:start + m]
         S = S + np.triu(S, 1).T
@@ -211,7 +213,7 @@ def _grid_block(k: int) -> list[np.ndarray]:
     return [(sigma * np.eye(k) + shape)[iu] for sigma in GRID_LOG_SCALES for shape in shapes]
 
 
-def search_scaling(lmis: ProjectedLmis, blocks: ParameterBlocks,
+def search_scaling(lmis: ProjectedLmis, channel: ParameterChannel,
                    progress: Callable[[str], None] | None = None) -> ScalingSearch:
     """Minimize :math:`\\gamma(L)` over constant scalings: coarse grid, then Nelder–Mead.
 
@@ -230,12 +232,12 @@ def search_scaling(lmis: ProjectedLmis, blocks: ParameterBlocks,
     def gamma(x) -> float:
         key = tuple(np.round(np.asarray(x, dtype=float), 12))
         if key not in cache:
-            cache[key] = lmis.gamma_at_scaling(scaling_from_coordinates(x, blocks))
+            cache[key] = lmis.gamma_at_scaling(scaling_from_coordinates(x, channel))
         return cache[key]
 
-    identity = gamma(np.zeros(sum(_block_sizes(blocks))))
+    identity = gamma(np.zeros(sum(_block_sizes(channel))))
     grid = [np.concatenate(parts)
-            for parts in itertools.product(*(_grid_block(k) for k in blocks.sizes))]
+            for parts in itertools.product(*(_grid_block(k) for k in channel.repetitions))]
     values = np.array([gamma(x) for x in grid])
     grid_evaluations = len(cache)
     if not np.any(np.isfinite(values)):
@@ -257,13 +259,12 @@ def search_scaling(lmis: ProjectedLmis, blocks: ParameterBlocks,
     if progress is not None:
         progress(f"robust LTI: best γ {cache[best_key]:.4f} after {len(cache)} scalings "
                  f"({time.perf_counter() - start:.1f} s)")
-    return ScalingSearch(scaling_from_coordinates(best_key, blocks), cache[best_key], len(cache),
+    return ScalingSearch(scaling_from_coordinates(best_key, channel), cache[best_key], len(cache),
                          grid_evaluations, float(values.min()), identity, failed,
                          time.perf_counter() - start)
 
 
-def robust_lti_synthesis(plant: GeneralizedPlant, blocks,
-                         parameter: tuple[str, str] = ("z_r", "w_r"),
+def robust_lti_synthesis(plant: GeneralizedPlant, blocks=None,
                          performance: tuple[str, str] = ("z", "w"), measurement: str = "y",
                          control: str = "u", backoff: float = DEFAULT_BACKOFF,
                          points: int | None = None,
@@ -272,8 +273,9 @@ def robust_lti_synthesis(plant: GeneralizedPlant, blocks,
 
     Parameters
     ----------
-    plant, blocks, parameter, performance, measurement, control
-        As for :func:`hinfblocks.synthesis.lpv.synthesis.lft_synthesis`.
+    plant, blocks, performance, measurement, control
+        As for :func:`hinfblocks.synthesis.lpv.synthesis.lft_synthesis` (the ranges and
+        repetitions from ``plant.scheduling``; a plant without it raises ValueError).
     backoff : float
         Design γ over :math:`\\gamma(L)` at the best scaling.
     points : int, optional
@@ -292,16 +294,17 @@ def robust_lti_synthesis(plant: GeneralizedPlant, blocks,
     start = time.perf_counter()
     if not backoff >= 1:
         raise ValueError(f"backoff must be >= 1; got {backoff}")
-    blocks = check_parameter_blocks(plant, blocks, parameter)
+    channel = check_scheduling(plant, blocks, "the robust LTI synthesis")
+    parameter = (channel.output, channel.input)
     form = StandardForm.from_plant(plant, parameter, performance, measurement, control)
     lmis = ProjectedLmis(form, fixed_scaling=True)
-    search = search_scaling(lmis, blocks, progress)
+    search = search_scaling(lmis, channel, progress)
     lmis.set_scaling(search.scaling)
     optimum = lmis.minimize_gamma("robust LTI: γ at the best scaling found")
     design = finish_lti_design(lmis, form, search.scaling, optimum, backoff, None, start, plant,
                                parameter, performance, measurement, control)
-    frozen = frozen_grid_check(plant, design.controller, design.design_level, blocks, points,
-                               1.0, parameter, performance, measurement, control)
+    frozen = frozen_grid_check(plant, design.controller, design.design_level, points, 1.0,
+                               performance, measurement, control)
     if not frozen.passed:
         raise VerificationError(
             f"the robust LTI controller fails the frozen-parameter check: {frozen.describe()}"
@@ -313,4 +316,4 @@ def robust_lti_synthesis(plant: GeneralizedPlant, blocks,
         solver_stats=lmis.stats, design_time=time.perf_counter() - start, closed_loop=closed,
         notes=("gamma_optimal is an upper bound: the search over L is local (nonconvex)",),
         design=design, gamma_optimal=optimum.gamma, scaling=search.scaling, search=search,
-        frozen=frozen, blocks=blocks)
+        frozen=frozen, scheduling=channel)

@@ -1,8 +1,11 @@
-"""Repeated scalar parameter blocks and the LFT gain-scheduled controller u = F_l(K, Δ) y.
+"""The LFT gain-scheduled controller u = F_l(K, Δ) y and the well-posedness of Δ loops.
 
-The parameter block is :math:`\\Delta(p) = \\operatorname{diag}(p_1 I_{k_1}, \\dots, p_q I_{k_q})`
-with every :math:`p_i` normalized to :math:`[-1, 1]` (or :math:`[-\\rho, \\rho]`).
-The controller is an LTI system with the same parameter channel,
+The parameter block is :math:`\\Delta(p) = \\operatorname{diag}(\\delta_1 I_{k_1}, \\dots,
+\\delta_q I_{k_q})` with the raw parameters normalized, :math:`p_i = c_i + h_i \\delta_i`,
+:math:`\\delta_i \\in [-1, 1]` (or :math:`[-\\rho, \\rho]`), as described by a
+:class:`~hinfblocks.synthesis.systems.scheduling.ParameterChannel`; everything here takes the
+raw values :math:`p` by name (in the user's units) and normalizes them. The controller is
+an LTI system with the same parameter channel,
 
 ::
 
@@ -32,16 +35,15 @@ corrected; eq. 9's bottom row is :math:`[D_{Kr1}\\ D_{Krr}]`):
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..systems.lti import StateSpace, as_matrix
+from ..systems.scheduling import ParameterChannel
 
 __all__ = [
     "WELL_POSEDNESS_TOL",
-    "ParameterBlocks",
     "ScheduledController",
     "WellPosedness",
     "well_posedness",
@@ -53,56 +55,6 @@ WELL_POSEDNESS_TOL = 1e-8
 
 
 @dataclass(frozen=True)
-class ParameterBlocks:
-    """Repetition counts :math:`k_i` of :math:`\\Delta = \\operatorname{diag}(p_i I_{k_i})`.
-
-    Attributes
-    ----------
-    sizes : tuple of int
-        :math:`(k_1, \\dots, k_q)`, each ≥ 1.
-    """
-
-    sizes: tuple[int, ...]
-
-    def __post_init__(self):
-        sizes = tuple(np.atleast_1d(np.asarray(self.sizes)).tolist())
-        if not sizes or any(int(k) != k or k < 1 for k in sizes):
-            raise ValueError(
-                f"parameter block sizes must be positive integers k_i; got {self.sizes!r}"
-            )
-        object.__setattr__(self, "sizes", tuple(int(k) for k in sizes))
-
-    @property
-    def n_parameters(self) -> int:
-        return len(self.sizes)
-
-    @property
-    def size(self) -> int:
-        """:math:`\\sum k_i`, the size of Δ."""
-        return sum(self.sizes)
-
-    @property
-    def groups(self) -> np.ndarray:
-        """Parameter index of each channel of Δ."""
-        return np.repeat(np.arange(self.n_parameters), self.sizes)
-
-    def delta(self, p) -> np.ndarray:
-        """:math:`\\Delta(p)` for a parameter vector ``p`` (a scalar for one parameter)."""
-        p = np.atleast_1d(np.asarray(p, dtype=float)).ravel()
-        if p.size != self.n_parameters:
-            raise ValueError(
-                f"expected {self.n_parameters} parameter value(s) for blocks {self.sizes}; "
-                f"got {p.size}"
-            )
-        return np.diag(np.repeat(p, self.sizes))
-
-    def grid(self, points: int, radius: float = 1.0) -> np.ndarray:
-        """A tensor grid of ``points`` values per parameter on :math:`[-\\rho, \\rho]^q`."""
-        axis = np.linspace(-radius, radius, points)
-        return np.array(list(itertools.product(axis, repeat=self.n_parameters)))
-
-
-@dataclass(frozen=True)
 class WellPosedness:
     """How far :math:`I - D \\Delta(p)` is from singular over a parameter range.
 
@@ -111,39 +63,50 @@ class WellPosedness:
     min_singular_value : float
         Smallest :math:`\\sigma_{\\min}(I - D\\Delta(p))` found.
     worst_parameter : ndarray
-        Where it was found.
+        Where it was found, raw values :math:`p` in declaration order.
     exact : bool
         True for one parameter, where singularity is decided exactly from
         the eigenvalues of :math:`D` (singular iff a real eigenvalue has
-        :math:`|\\lambda| \\ge 1/\\rho`); otherwise from a grid and the vertices.
+        :math:`|\\lambda| \\ge 1/\\rho`, at :math:`\\delta = 1/\\lambda`); otherwise from a
+        grid and the vertices.
     well_posed : bool
+    parameter_names : tuple of str
+        The names of the entries of ``worst_parameter``.
     """
 
     min_singular_value: float
     worst_parameter: np.ndarray
     exact: bool
     well_posed: bool
+    parameter_names: tuple[str, ...]
+
+    @property
+    def worst_values(self) -> dict[str, float]:
+        """``{name: raw value}`` where the smallest singular value is (rounded to 1e-6)."""
+        return {n: round(float(v), 6) for n, v in zip(self.parameter_names,
+                                                      self.worst_parameter, strict=True)}
 
 
-def well_posedness(D: np.ndarray, blocks: ParameterBlocks, radius: float = 1.0,
+def well_posedness(D: np.ndarray, channel: ParameterChannel, radius: float = 1.0,
                    points: int = 41) -> WellPosedness:
-    """Check :math:`I - D \\Delta(p)` for :math:`p \\in [-\\rho, \\rho]^q`."""
+    """Check :math:`I - D \\Delta(\\delta)` for :math:`\\delta \\in [-\\rho, \\rho]^q`, i.e. the
+    raw :math:`p_i \\in [c_i - \\rho h_i, c_i + \\rho h_i]`."""
     D = np.atleast_2d(np.asarray(D, dtype=float))
-    eye = np.eye(blocks.size)
-    grid = blocks.grid(points, radius)
-    sigmas = np.array([np.linalg.svd(eye - D @ blocks.delta(p), compute_uv=False).min()
-                       for p in grid])
+    eye = np.eye(channel.size)
+    grid = channel.normalized_grid(points, radius)
+    sigmas = np.array([np.linalg.svd(eye - D @ channel.normalized_delta(d),
+                                     compute_uv=False).min() for d in grid])
     k = int(np.argmin(sigmas))
     worst, sigma = grid[k], float(sigmas[k])
-    exact = blocks.n_parameters == 1
+    exact = channel.n_parameters == 1
     if exact:
         eig = np.linalg.eigvals(D) if D.size else np.zeros(0)
         real = eig[np.abs(eig.imag) <= 1e-12 * np.maximum(1.0, np.abs(eig))].real
         hits = real[np.abs(real) * radius >= 1.0 - 1e-12]
         if hits.size:
             worst, sigma = np.array([1.0 / hits[np.argmax(np.abs(hits))]]), 0.0
-    return WellPosedness(sigma, np.atleast_1d(worst), exact,
-                         bool(sigma > WELL_POSEDNESS_TOL))
+    raw = np.array(list(channel.denormalize(worst).values()))
+    return WellPosedness(sigma, raw, exact, bool(sigma > WELL_POSEDNESS_TOL), channel.names)
 
 
 @dataclass(frozen=True)
@@ -157,8 +120,20 @@ class ScheduledController:
         (``BK`` is :math:`[B_{K1}, B_{Kr}]`, ``CK`` is :math:`[C_{K1}; C_{Kr}]`).
     n_y, n_u : int
         Sizes of the measurement and of the control signal.
-    blocks : ParameterBlocks
-        Structure of :math:`\\Delta(p)`; ``blocks.size`` is the parameter channel size.
+    scheduling : ParameterChannel
+        The parameters (names, raw ranges) and repetitions of :math:`\\Delta(\\delta(p))`
+        on the controller's channel ``(z_Kr, w_Kr)``; ``scheduling.size`` is its size.
+
+    Examples
+    --------
+    A static controller :math:`u = -(1 + \\delta)\\, y` with :math:`p \\in [10, 30]`:
+
+    >>> from hinfblocks.synthesis.systems.scheduling import ParameterChannel
+    >>> K = ScheduledController(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)),
+    ...                         [[-1.0, -1.0], [1.0, 0.0]], 1, 1,
+    ...                         ParameterChannel({"p": (10.0, 30.0)}, (1,), "z_Kr", "w_Kr"))
+    >>> K.frozen({"p": 30.0}).D
+    array([[-2.]])
     """
 
     AK: np.ndarray
@@ -167,11 +142,14 @@ class ScheduledController:
     DK: np.ndarray
     n_y: int
     n_u: int
-    blocks: ParameterBlocks
+    scheduling: ParameterChannel
 
     def __post_init__(self):
+        if not isinstance(self.scheduling, ParameterChannel):
+            raise TypeError("scheduling must be a ParameterChannel; got "
+                            f"{type(self.scheduling).__name__}")
         n = np.atleast_2d(np.asarray(self.AK)).shape[0] if np.size(self.AK) else 0
-        k = self.blocks.size
+        k = self.scheduling.size
         n_in, n_out = self.n_y + k, self.n_u + k
         object.__setattr__(self, "AK", as_matrix(self.AK, "AK", (n, n)) if n else np.zeros((0, 0)))
         object.__setattr__(self, "BK", as_matrix(self.BK, "BK", (n, n_in)) if n
@@ -187,7 +165,7 @@ class ScheduledController:
     @property
     def n_r(self) -> int:
         """Size of the controller's parameter channel."""
-        return self.blocks.size
+        return self.scheduling.size
 
     @property
     def lti(self) -> StateSpace:
@@ -200,24 +178,28 @@ class ScheduledController:
         return self.DK[self.n_u:, self.n_y:]
 
     def well_posedness(self, radius: float = 1.0, points: int = 41) -> WellPosedness:
-        """:math:`I - D_{Krr} \\Delta(p)` over :math:`[-\\rho, \\rho]^q`."""
-        return well_posedness(self.D_rr, self.blocks, radius, points)
+        """:math:`I - D_{Krr} \\Delta(\\delta)` over :math:`\\delta \\in [-\\rho, \\rho]^q`."""
+        return well_posedness(self.D_rr, self.scheduling, radius, points)
 
-    def frozen(self, p) -> StateSpace:
-        """The LTI controller :math:`F_l(K, \\Delta(p))` from ``y`` to ``u`` (eq. 10).
+    def frozen(self, values) -> StateSpace:
+        """The LTI controller :math:`F_l(K, \\Delta(\\delta(p)))` from ``y`` to ``u`` (eq. 10).
+
+        ``values`` are the raw parameters: ``{name: value}`` (or, for convenience, a scalar
+        or sequence in declaration order), inside their declared ranges.
 
         Raises
         ------
         ValueError
-            When :math:`I - D_{Krr}\\Delta(p)` is singular at ``p``.
+            An unknown, missing or out-of-range parameter; :math:`I - D_{Krr}\\Delta` singular.
         """
-        delta = self.blocks.delta(p)
+        delta = self.scheduling.delta(values)
+        p = list(self.scheduling.values(values).items())
         n, ny, nu = self.n_states, self.n_y, self.n_u
         loop = np.eye(self.n_r) - self.D_rr @ delta
         sigma = np.linalg.svd(loop, compute_uv=False).min()
         if sigma <= WELL_POSEDNESS_TOL:
             raise ValueError(
-                f"the scheduled controller is not well posed at p = {np.ravel(p).tolist()}: "
+                f"the scheduled controller is not well posed at {p}: "
                 f"I - D_Krr Δ is singular (smallest singular value {sigma:.3g})"
             )
         base = np.block([[self.AK, self.BK[:, :ny]], [self.CK[:nu], self.DK[:nu, :ny]]])
@@ -227,16 +209,24 @@ class ScheduledController:
         return StateSpace(M[:n, :n], M[:n, n:], M[n:, :n], M[n:, n:])
 
     def to_dict(self) -> dict:
-        """JSON-ready: ``AK, BK, CK, DK`` (inputs ``[y, w_Kr]``, outputs ``[u, z_Kr]``), sizes."""
+        """JSON-ready: ``AK, BK, CK, DK`` (inputs ``[y, w_Kr]``, outputs ``[u, z_Kr]``), sizes,
+        and ``scheduling`` (the parameters with their raw ranges)."""
         return {"AK": self.AK.tolist(), "BK": self.BK.tolist(), "CK": self.CK.tolist(),
                 "DK": self.DK.tolist(), "n_r": self.n_r, "n_y": self.n_y, "n_u": self.n_u,
-                "parameter_blocks": list(self.blocks.sizes),
+                "parameter_blocks": list(self.scheduling.repetitions),
                 "inputs": ["y", "w_Kr"], "outputs": ["u", "z_Kr"],
-                "parameter_loop": "w_Kr = diag(p_i I_k_i) z_Kr"}
+                "parameter_loop": "w_Kr = diag(delta_i I_k_i) z_Kr, "
+                                  "delta_i = (p_i - c_i) / h_i",
+                "scheduling": self.scheduling.to_dict()}
 
     @classmethod
     def from_dict(cls, data: dict) -> ScheduledController:
-        """Inverse of :meth:`to_dict`."""
-        blocks = ParameterBlocks(tuple(data.get("parameter_blocks", [data["n_r"]])))
+        """Inverse of :meth:`to_dict`; data without ``scheduling`` (written before the ranges
+        were recorded) is read as parameters normalized to [-1, 1]."""
+        if "scheduling" in data:
+            channel = ParameterChannel.from_dict(data["scheduling"])
+        else:
+            channel = ParameterChannel.normalized(
+                tuple(data.get("parameter_blocks", [data["n_r"]])), output="z_Kr", input="w_Kr")
         return cls(np.asarray(data["AK"]), np.asarray(data["BK"]), np.asarray(data["CK"]),
-                   np.asarray(data["DK"]), int(data["n_y"]), int(data["n_u"]), blocks)
+                   np.asarray(data["DK"]), int(data["n_y"]), int(data["n_u"]), channel)

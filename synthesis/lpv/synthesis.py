@@ -2,9 +2,12 @@
 
 After Apkarian & Gahinet (1995) and Packard (1994).
 
-The plant closes a repeated scalar parameter block :math:`w_r = \\Delta(p) z_r`,
-:math:`\\Delta(p) = \\operatorname{diag}(p_i I_{k_i})`, :math:`p_i \\in [-1, 1]`; the
-controller :math:`u = F_l(K, \\Delta(p))\\, y` shares it (see
+The plant closes a repeated scalar parameter block :math:`w_r = \\Delta(\\delta(p)) z_r`,
+:math:`\\Delta = \\operatorname{diag}(\\delta_i I_{k_i})`, with the raw parameters normalized by
+their declared ranges, :math:`p_i = c_i + h_i \\delta_i`, :math:`\\delta_i \\in [-1, 1]`: the
+ranges come from the plant's ``scheduling``
+(:class:`~hinfblocks.synthesis.systems.scheduling.ParameterChannel`), and a plant without it is
+refused. The controller :math:`u = F_l(K, \\Delta(\\delta(p)))\\, y` shares the channel (see
 :mod:`hinfblocks.synthesis.lpv.scheduled`). With :math:`K` seen as an LTI controller
 of the augmented plant :math:`P_a` (Yu & Chen eq. 16-17, Fig. 3; our channel
 order ``[w_r, w_Kr]``)
@@ -28,12 +31,12 @@ such that the scaled bounded-real inequality holds with input weight
 Two forms of the parameter-channel weight :math:`w`:
 
 * ``form="normalized"`` (default): :math:`w = 1`. The LMIs are linear in γ,
-  γ is minimized in one SDP, and the result certifies the whole range
-  :math:`|p_i| \\le 1` (for arbitrarily fast variation of :math:`p(t)`).
+  γ is minimized in one SDP, and the result certifies the whole declared range
+  :math:`|\\delta_i| \\le 1` (for arbitrarily fast variation of :math:`p(t)`).
 * ``form="paper"``: :math:`w = \\gamma`, Yu & Chen's (12)-(13) as printed
   (:math:`\\gamma J_3, \\gamma L_3`). This is bilinear in γ (minimized by
-  bisection), and what it certifies is performance γ for :math:`|p_i| \\le 1/\\gamma`
-  only: :math:`\\|\\operatorname{diag}(\\bar L^{1/2}, I)\\, T
+  bisection), and what it certifies is performance γ for :math:`|\\delta_i| \\le 1/\\gamma`
+  only (:math:`|p_i - c_i| \\le h_i/\\gamma`): :math:`\\|\\operatorname{diag}(\\bar L^{1/2}, I)\\, T
   \\operatorname{diag}(\\bar L^{-1/2}, I)\\|_\\infty < \\gamma` is the small-gain
   condition for :math:`\\|\\Delta\\| \\le 1/\\gamma`.
 
@@ -68,8 +71,9 @@ from ..lmi.sdp import SolverStats
 from ..results import Design
 from ..systems.lti import StateSpace
 from ..systems.plant import GeneralizedPlant, lft_lower
-from .scheduled import ParameterBlocks, ScheduledController, WellPosedness, well_posedness
-from .verify import FrozenGridCheck, frozen_grid_check
+from ..systems.scheduling import ParameterChannel
+from .scheduled import ScheduledController, WellPosedness, well_posedness
+from .verify import FrozenGridCheck, frozen_grid_check, plant_scheduling
 
 __all__ = [
     "BISECTION_RTOL",
@@ -78,7 +82,7 @@ __all__ = [
     "augmented_closed_loop",
     "augmented_groups",
     "augmented_plant",
-    "check_parameter_blocks",
+    "check_scheduling",
     "lft_synthesis",
     "scheduled_closed_loop",
 ]
@@ -103,7 +107,8 @@ class LftDesign(Design):
     norm of :attr:`frozen`; ``nan`` when the check was skipped), ``certified``
     (the frozen-parameter check ran and passed), ``stable`` (every frozen closed loop
     of the grid is stable; without the check, the nominal one), ``poles`` (the
-    closed-loop poles at the **nominal** parameter :math:`p = 0`), ``closed_loop``
+    closed-loop poles at the **nominal** parameter, the center :math:`\\delta = 0`,
+    :math:`p = c`), ``closed_loop``
     (:func:`scheduled_closed_loop`: the LFT closed loop with its scheduling channel
     ``w_d = diag(Δ, Δ) z_d``), ``solver_stats`` (every SDP, the bisection of the
     paper's form included) and ``design_time`` (Steps 1-5 and the check, s).
@@ -115,11 +120,12 @@ class LftDesign(Design):
     form : str
         ``"normalized"`` or ``"paper"``.
     certified_radius : float
-        The parameter range certified: :math:`|p_i| \\le` this (1 for the
-        normalized form, :math:`1/\\gamma_{design}` for the paper's).
+        The normalized range certified: :math:`|\\delta_i| \\le` this (1 for the
+        normalized form, :math:`1/\\gamma_{design}` for the paper's); in raw units
+        :attr:`certified_ranges`.
     frozen : FrozenGridCheck or None
-        The solver-independent frozen-parameter check over the certified range
-        (``None`` with ``verify=False``).
+        The solver-independent frozen-parameter check over the certified range, in raw
+        units (``None`` with ``verify=False``).
     controller_lmi_max_eigenvalue : float
         Largest eigenvalue of LMI (20) at the returned Ω (negative).
     controller_well_posedness, plant_well_posedness : WellPosedness
@@ -132,6 +138,8 @@ class LftDesign(Design):
         :math:`\\bar L` on ``[z_r, z_Kr]``.
     verify_time : float
         Wall time of the frozen-grid check, s (part of ``design_time``).
+    scheduling : ParameterChannel
+        The plant's parameter channel: the parameters with their declared (raw) ranges.
     """
 
     gamma_optimal: float
@@ -145,8 +153,18 @@ class LftDesign(Design):
     lyapunov: np.ndarray
     scaling: np.ndarray
     verify_time: float
+    scheduling: ParameterChannel
 
-    extra_summary_fields = ("gamma_optimal", "form", "certified_radius", "verify_time")
+    extra_summary_fields = ("gamma_optimal", "form", "certified_radius", "certified_ranges",
+                            "verify_time")
+
+    @property
+    def certified_ranges(self) -> dict[str, tuple[float, float]]:
+        """``{name: (lower, upper)}``, raw units: :math:`c_i \\pm h_i \\rho`, ρ the
+        :attr:`certified_radius` (the declared ranges for the normalized form)."""
+        rho = self.certified_radius
+        return {q.name: (q.denormalize(-rho), q.denormalize(rho))
+                for q in self.scheduling.parameters}
 
     @property
     def synthesis_time(self) -> float:
@@ -154,32 +172,36 @@ class LftDesign(Design):
         return self.design_time - self.verify_time
 
 
-def check_parameter_blocks(plant: GeneralizedPlant, blocks, parameter: tuple[str, str]
-                           ) -> ParameterBlocks:
-    """Validate ``blocks`` against the plant's parameter channel sizes."""
-    blocks = blocks if isinstance(blocks, ParameterBlocks) else ParameterBlocks(tuple(blocks))
-    z_r, w_r = parameter
-    k_out, k_in = plant.size(z_r), plant.size(w_r)
-    if not (k_out == k_in == blocks.size):
+def check_scheduling(plant: GeneralizedPlant, blocks=None,
+                     what: str = "the LFT synthesis") -> ParameterChannel:
+    """The plant's parameter channel (:func:`~.verify.plant_scheduling`), and ``blocks``, the
+    repetitions :math:`k_i` of older calls, if given, checked against it."""
+    channel = plant_scheduling(plant, what)
+    if isinstance(blocks, ParameterChannel):
+        raise TypeError("blocks is the old repetition counts k_i; a ParameterChannel belongs to "
+                        "the plant: plant.with_scheduling(channel)")
+    if blocks is not None and tuple(np.atleast_1d(blocks).tolist()) != channel.repetitions:
         raise ValueError(
-            f"parameter block sizes {blocks.sizes} (total {blocks.size}) do not match the plant's "
-            f"parameter channel: {z_r!r} has {k_out} outputs and {w_r!r} has {k_in} inputs"
+            f"parameter block sizes {tuple(np.atleast_1d(blocks).tolist())} do not match the "
+            f"plant's parameter channel: repetitions {channel.repetitions} of "
+            f"{list(channel.names)} (blocks may be omitted: the plant's scheduling has them)"
         )
-    return blocks
+    return channel
 
 
-def augmented_plant(plant: GeneralizedPlant, blocks: ParameterBlocks,
-                    parameter: tuple[str, str] = ("z_r", "w_r"),
-                    performance: tuple[str, str] = ("z", "w"), measurement: str = "y",
-                    control: str = "u") -> GeneralizedPlant:
+def augmented_plant(plant: GeneralizedPlant, performance: tuple[str, str] = ("z", "w"),
+                    measurement: str = "y", control: str = "u") -> GeneralizedPlant:
     """:math:`P_a` of the module docstring, partitioned as
 
     inputs ``[("w_d", 2k), ("w", m), ("u_a", m_u + k)]``, outputs
     ``[("z_d", 2k), ("z", p), ("y_a", p_y + k)]`` with ``w_d = [w_r; w_Kr]``,
-    ``z_d = [z_r; z_Kr]``, ``u_a = [u; z_Kr]``, ``y_a = [y; w_Kr]``.
+    ``z_d = [z_r; z_Kr]``, ``u_a = [u; z_Kr]``, ``y_a = [y; w_Kr]``, the parameter channel
+    ``(z_r, w_r)`` being the plant's ``scheduling``.
     """
-    f = StandardForm.from_plant(plant, parameter, performance, measurement, control)
-    k = blocks.size
+    channel = plant_scheduling(plant, "the augmented plant")
+    f = StandardForm.from_plant(plant, (channel.output, channel.input), performance,
+                                measurement, control)
+    k = channel.size
     n, mp, pp, mu, py = f.n, f.mp, f.pp, f.mu, f.py
     Z = np.zeros
     B_wd = np.hstack([f.Bd, Z((n, k))])
@@ -218,35 +240,36 @@ def _bisect_paper_form(lmis: ProjectedLmis, upper: float) -> float:
     return hi
 
 
-def _plant_well_posedness(form: StandardForm, blocks: ParameterBlocks) -> WellPosedness:
-    """:math:`I - D_{rr}\\Delta(p)` on :math:`[-1, 1]^q`; raises ``ValueError`` if singular."""
-    plant_wp = well_posedness(form.Ddd, blocks)
+def _plant_well_posedness(form: StandardForm, channel: ParameterChannel) -> WellPosedness:
+    """:math:`I - D_{rr}\\Delta` on the declared range; raises ``ValueError`` if singular."""
+    plant_wp = well_posedness(form.Ddd, channel)
     if not plant_wp.well_posed:
         raise ValueError(
-            f"the plant's LFT is not well posed on the parameter range [-1, 1]: I - D_rr Δ(p) is "
-            f"singular at p = {np.round(plant_wp.worst_parameter, 6).tolist()}"
+            f"the plant's LFT is not well posed on the declared parameter range "
+            f"{channel.ranges}: I - D_rr Δ is singular at "
+            f"{plant_wp.worst_values}"
         )
     return plant_wp
 
 
-def _optimal_gamma(lmis: ProjectedLmis, form: StandardForm, blocks: ParameterBlocks) -> float:
+def _optimal_gamma(lmis: ProjectedLmis, form: StandardForm, channel: ParameterChannel) -> float:
     """Theorem 1's smallest γ: one SDP (normalized form) or a bisection (the paper's form,
     bracketed by the normalized optimum). Every SDP is recorded in ``lmis.stats``."""
     if lmis.weight == "normalized":
         return lmis.minimize_gamma("Theorem 1 (normalized form): minimizing γ").gamma
-    normalized = ProjectedLmis(form, groups=blocks.groups, stats=lmis.stats).minimize_gamma(
+    normalized = ProjectedLmis(form, groups=channel.groups, stats=lmis.stats).minimize_gamma(
         "Theorem 1 (normalized form, to bracket the paper's form)")
     return _bisect_paper_form(lmis, normalized.gamma * (1 + 10 * BISECTION_RTOL))
 
 
 def _scheduled_controller(lmis: ProjectedLmis, solution: ProjectedSolution,
                           aug: GeneralizedPlant, gamma_design: float,
-                          performance: tuple[str, str], blocks: ParameterBlocks):
+                          performance: tuple[str, str], channel: ParameterChannel):
     """Steps 2-5: ``(controller, Step-4 solution, X_cl, L_bar)`` from the central solution.
 
     Step 2: the closed-loop Lyapunov matrix; Step 3: the scalings (the same
     construction, eq. 28); Step 4: LMI (20) on the augmented plant ``aug``;
-    Step 5: the scheduled controller.
+    Step 5: the scheduled controller (on the channel ``(z_Kr, w_Kr)``, same parameters).
     """
     f = lmis.form
     X_cl = reconstruct_lyapunov(solution.X, solution.Y)
@@ -259,18 +282,17 @@ def _scheduled_controller(lmis: ProjectedLmis, solution: ProjectedSolution,
                                  lmis.stats)
     n, Omega = f.n, step4.Omega
     controller = ScheduledController(Omega[:n, :n], Omega[:n, n:], Omega[n:, :n], Omega[n:, n:],
-                                     f.py, f.mu, blocks)
+                                     f.py, f.mu, channel.renamed("z_Kr", "w_Kr"))
     return controller, step4, X_cl, L_bar
 
 
 def _controller_well_posedness(controller: ScheduledController, radius: float) -> WellPosedness:
-    """:math:`I - D_{Krr}\\Delta(p)` on the certified range; raises if singular."""
+    """:math:`I - D_{Krr}\\Delta` on the certified range; raises if singular."""
     controller_wp = controller.well_posedness(radius)
     if not controller_wp.well_posed:
         raise VerificationError(
-            f"the scheduled controller is not well posed on |p| <= {radius:.4g}: I - D_Krr Δ(p) "
-            f"is singular at p = {np.round(controller_wp.worst_parameter, 6).tolist()}; "
-            "increase the back-off"
+            f"the scheduled controller is not well posed on |δ| <= {radius:.4g}: I - D_Krr Δ "
+            f"is singular at {controller_wp.worst_values}; increase the back-off"
         )
     return controller_wp
 
@@ -289,10 +311,9 @@ def _check_options(form: str, backoff: float) -> None:
 
 
 def _frozen_check(plant: GeneralizedPlant, controller: ScheduledController, gamma: float,
-                  blocks: ParameterBlocks, points: int | None, radius: float,
-                  *channels) -> FrozenGridCheck:
+                  points: int | None, radius: float, *channels) -> FrozenGridCheck:
     """:func:`frozen_grid_check` over the certified range; raises if it fails."""
-    frozen = frozen_grid_check(plant, controller, gamma, blocks, points, radius, *channels)
+    frozen = frozen_grid_check(plant, controller, gamma, points, radius, *channels)
     if not frozen.passed:
         raise VerificationError(
             f"the rebuilt scheduled controller fails the frozen-parameter check: "
@@ -301,7 +322,7 @@ def _frozen_check(plant: GeneralizedPlant, controller: ScheduledController, gamm
     return frozen
 
 
-def lft_synthesis(plant: GeneralizedPlant, blocks, parameter: tuple[str, str] = ("z_r", "w_r"),
+def lft_synthesis(plant: GeneralizedPlant, blocks=None,
                   performance: tuple[str, str] = ("z", "w"), measurement: str = "y",
                   control: str = "u", form: str = "normalized",
                   backoff: float = DEFAULT_BACKOFF, gamma: float | None = None,
@@ -311,26 +332,28 @@ def lft_synthesis(plant: GeneralizedPlant, blocks, parameter: tuple[str, str] = 
     Parameters
     ----------
     plant : GeneralizedPlant
-        With parameter channel ``parameter = (z_r, w_r)`` (``w_r = Δ z_r``), performance
+        With its parameter channel in ``plant.scheduling`` (signals ``(z_r, w_r)``,
+        ``w_r = Δ(δ(p)) z_r``, the parameters' declared ranges and repetitions; e.g. from
+        :meth:`~hinfblocks.synthesis.lpv.lft.ParameterLFT.generalized_plant`), performance
         channel ``(z, w)``, measurement ``y`` and control ``u`` (:math:`D_{yu} = 0`).
-        Parameters normalized to :math:`[-1, 1]`.
-    blocks : ParameterBlocks or sequence of int
-        Repetition counts :math:`k_i` (summing to the size of ``w_r``).
+    blocks : sequence of int, optional
+        Redundant (older calls): the repetitions :math:`k_i`, checked against the plant's.
     form : {"normalized", "paper"}
         See the module docstring.
     backoff, gamma : float
         ``design_level = backoff * gamma_optimal`` (≥ 1; 1.05-1.1 gives a well-conditioned
         reconstruction), or the explicit design γ ``gamma``.
     points : int, optional
-        Frozen-grid points per parameter (default 41 for one parameter, 9 otherwise).
+        Frozen-grid points per parameter (default 41 for one varying parameter, 9 otherwise).
     verify : bool
         Run the frozen-grid check (raises :class:`VerificationError` on failure).
 
     Raises
     ------
     ValueError
-        Blocks that do not match the plant, a plant LFT not well posed on the range, a bad
-        ``form`` or ``backoff``.
+        A plant without ``scheduling`` (the message says how to state the ranges), blocks
+        that do not match it, a plant LFT not well posed on the range, a bad ``form`` or
+        ``backoff``.
     SynthesisError
         ``gamma`` below the optimum (the message gives it); solver failure.
     VerificationError
@@ -338,42 +361,46 @@ def lft_synthesis(plant: GeneralizedPlant, blocks, parameter: tuple[str, str] = 
 
     Examples
     --------
-    :math:`\\dot x = (1 + p) x + w_1 + u`, :math:`z = [x; u]`, :math:`y = x + w_2`, |p| ≤ 1:
+    :math:`\\dot x = p x + w_1 + u`, :math:`z = [x; u]`, :math:`y = x + w_2`,
+    :math:`p \\in [0, 2]` (normalized: :math:`p = 1 + \\delta`):
 
     >>> plant = GeneralizedPlant.from_blocks(
     ...     [[1.0]], B={"w_r": [[1.0]], "w": [[1.0, 0.0]], "u": [[1.0]]},
     ...     C={"z_r": [[1.0]], "z": [[1.0], [0.0]], "y": [[1.0]]},
     ...     D={("z", "u"): [[0.0], [1.0]], ("y", "w"): [[0.0, 1.0]]},
-    ...     inputs=[("w_r", 1), ("w", 2), ("u", 1)], outputs=[("z_r", 1), ("z", 2), ("y", 1)])
-    >>> design = lft_synthesis(plant, (1,), backoff=1.1)
+    ...     inputs=[("w_r", 1), ("w", 2), ("u", 1)], outputs=[("z_r", 1), ("z", 2), ("y", 1)],
+    ...     scheduling=ParameterChannel({"p": (0.0, 2.0)}, (1,)))
+    >>> design = lft_synthesis(plant, backoff=1.1)
     >>> design.certified, design.verified_value <= design.design_level
     (True, True)
+    >>> design.frozen.parameters[[0, -1], 0].tolist()
+    [0.0, 2.0]
     """
     start = time.perf_counter()
     _check_options(form, backoff)
-    blocks = check_parameter_blocks(plant, blocks, parameter)
-    f = StandardForm.from_plant(plant, parameter, performance, measurement, control)
-    plant_wp = _plant_well_posedness(f, blocks)
-    lmis = ProjectedLmis(f, groups=blocks.groups, weight=form)
-    gamma_opt = _optimal_gamma(lmis, f, blocks)
+    channel = check_scheduling(plant, blocks)
+    f = StandardForm.from_plant(plant, (channel.output, channel.input), performance,
+                                measurement, control)
+    plant_wp = _plant_well_posedness(f, channel)
+    lmis = ProjectedLmis(f, groups=channel.groups, weight=form)
+    gamma_opt = _optimal_gamma(lmis, f, channel)
     gamma_design = design_gamma(gamma_opt, backoff, gamma, f"Theorem 1 ({form} form)")
     solution = lmis.central(max(gamma_design, gamma_opt), "Theorem 1: central solution")
-    aug = augmented_plant(plant, blocks, parameter, performance, measurement, control)
+    aug = augmented_plant(plant, performance, measurement, control)
     controller, step4, X_cl, L_bar = _scheduled_controller(lmis, solution, aug, gamma_design,
-                                                           performance, blocks)
+                                                           performance, channel)
     radius = 1.0 if form == "normalized" else 1.0 / gamma_design
     controller_wp = _controller_well_posedness(controller, radius)
     verify_start = time.perf_counter()
-    frozen = _frozen_check(plant, controller, gamma_design, blocks, points, radius, parameter,
-                           performance, measurement, control) if verify else None
+    frozen = _frozen_check(plant, controller, gamma_design, points, radius, performance,
+                           measurement, control) if verify else None
     end = time.perf_counter()
-    closed = scheduled_closed_loop(plant, controller, parameter, performance, measurement,
-                                   control)
+    closed = scheduled_closed_loop(plant, controller, performance, measurement, control)
     return _lft_design(controller, closed, frozen, lmis.stats, step4, end - start,
                        end - verify_start, gamma_opt=gamma_opt, gamma_design=gamma_design,
                        form=form, radius=radius, controller_wp=controller_wp, plant_wp=plant_wp,
                        conditions=_condition_numbers(solution, X_cl, L_bar), X_cl=X_cl,
-                       L_bar=L_bar)
+                       L_bar=L_bar, channel=channel)
 
 
 def _lft_design(controller: ScheduledController, closed: GeneralizedPlant,
@@ -381,14 +408,14 @@ def _lft_design(controller: ScheduledController, closed: GeneralizedPlant,
                 design_time: float, verify_time: float, *, gamma_opt: float, gamma_design: float,
                 form: str, radius: float, controller_wp: WellPosedness,
                 plant_wp: WellPosedness, conditions: dict, X_cl: np.ndarray,
-                L_bar: np.ndarray) -> LftDesign:
+                L_bar: np.ndarray, channel: ParameterChannel) -> LftDesign:
     """Assemble the :class:`LftDesign` (verdicts, nominal poles and notes)."""
-    nominal = closed.system  # w_d = 0: the loop at p = 0
+    nominal = closed.system  # w_d = 0: the loop at the center δ = 0
     notes = []
     if frozen is None:
         notes.append("frozen-parameter check skipped (verify=False): not certified")
     if form == "paper":
-        notes.append(f"the paper's form certifies |p| <= 1/γ = {radius:.4g} only")
+        notes.append(f"the paper's form certifies |δ| <= 1/γ = {radius:.4g} only")
     stable = bool(np.all(np.isfinite(frozen.norms))) if frozen is not None \
         else nominal.is_stable()
     return LftDesign(
@@ -400,36 +427,48 @@ def _lft_design(controller: ScheduledController, closed: GeneralizedPlant,
         form=form, certified_radius=radius, frozen=frozen,
         controller_lmi_max_eigenvalue=step4.max_eigenvalue,
         controller_well_posedness=controller_wp, plant_well_posedness=plant_wp,
-        condition_numbers=conditions, lyapunov=X_cl, scaling=L_bar, verify_time=verify_time)
+        condition_numbers=conditions, lyapunov=X_cl, scaling=L_bar, verify_time=verify_time,
+        scheduling=channel)
 
 
 def scheduled_closed_loop(plant: GeneralizedPlant, controller: ScheduledController,
-                          parameter: tuple[str, str] = ("z_r", "w_r"),
                           performance: tuple[str, str] = ("z", "w"), measurement: str = "y",
                           control: str = "u") -> GeneralizedPlant:
     """The LFT closed loop :math:`F_l(P_a, K)` with its scheduling channel, by signal names.
 
     Inputs ``[("w_d", 2k), ("w", m)]``, outputs ``[("z_d", 2k), ("z", p)]`` with
     ``w_d = [w_r; w_Kr]``, ``z_d = [z_r; z_Kr]``: closing
-    ``lft_upper(loop, block_diag(Δ(p), Δ(p)), "z_d", "w_d")`` gives the frozen
-    closed loop at ``p``, and its state matrix is the nominal (:math:`p = 0`) loop's.
+    ``lft_upper(loop, block_diag(Δ, Δ), "z_d", "w_d")`` with
+    ``Δ = plant.scheduling.delta(values)`` gives the frozen closed loop at the raw
+    ``values``, and its state matrix is the nominal (center, :math:`\\delta = 0`) loop's.
     """
-    aug = augmented_plant(plant, controller.blocks, parameter, performance, measurement, control)
+    _check_controller_parameters(plant, controller)
+    aug = augmented_plant(plant, performance, measurement, control)
     return lft_lower(aug, controller.lti, "y_a", "u_a")
 
 
+def _check_controller_parameters(plant: GeneralizedPlant, controller: ScheduledController):
+    channel = plant_scheduling(plant, "closing a scheduled controller")
+    theirs = controller.scheduling
+    if (theirs.parameters, theirs.repetitions) != (channel.parameters, channel.repetitions):
+        raise ValueError(
+            f"the controller is scheduled on {theirs.ranges} with repetitions "
+            f"{theirs.repetitions}, the plant on {channel.ranges} with {channel.repetitions}"
+        )
+
+
 def augmented_closed_loop(plant: GeneralizedPlant, controller: ScheduledController,
-                          parameter: tuple[str, str] = ("z_r", "w_r"),
                           performance: tuple[str, str] = ("z", "w"), measurement: str = "y",
                           control: str = "u") -> StateSpace:
     """:math:`F_l(P_a, K)` from ``[w_r, w_Kr, w]`` to ``[z_r, z_Kr, z]`` (for scaled analysis)."""
-    aug = augmented_plant(plant, controller.blocks, parameter, performance, measurement, control)
+    _check_controller_parameters(plant, controller)
+    aug = augmented_plant(plant, performance, measurement, control)
     form_aug = StandardForm.from_plant(aug, ("z_d", "w_d"), performance, "y_a", "u_a")
     Omega = np.block([[controller.AK, controller.BK], [controller.CK, controller.DK]])
     return form_aug.closed_loop(Omega)
 
 
-def augmented_groups(blocks: ParameterBlocks) -> np.ndarray:
+def augmented_groups(channel: ParameterChannel) -> np.ndarray:
     """Parameter index of each channel of ``[z_r, z_Kr]`` (both carry Δ)."""
-    return np.concatenate([blocks.groups, blocks.groups])
+    return np.concatenate([channel.groups, channel.groups])
 

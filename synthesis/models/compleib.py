@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from ..lmi.gkyp import FrequencyRange
-from ..sof.problem import DecayMargin, GainBound, SofProblem
+from ..sof.methods import sof_problem
+from ..sof.problem import GainBound, SofProblem
 from ..systems.plant import GeneralizedPlant
 
 _KEYS = ("A", "B1", "B", "C1", "C", "D11", "D12", "D21")
@@ -32,7 +33,8 @@ def load_compleib(path) -> dict:
 
 
 def compleib_plant(entry: dict) -> GeneralizedPlant:
-    """A problem's plant with signals ``w``, ``u`` -> ``z``, ``y``."""
+    """A problem's plant with signals ``w``, ``u`` -> ``z``, ``y`` (the file's ``B``, ``C`` are
+    :math:`B_2`, :math:`C_2`)."""
     missing = [key for key in _KEYS if key not in entry]
     if missing:
         raise ValueError(f"COMPleib entry lacks {missing}")
@@ -40,16 +42,13 @@ def compleib_plant(entry: dict) -> GeneralizedPlant:
     n = M["A"].shape[0]
     nw, nu = M["B1"].shape[1], M["B"].shape[1]
     nz, ny = M["C1"].shape[0], M["C"].shape[0]
-    return GeneralizedPlant.from_blocks(
-        M["A"], B={"w": M["B1"].reshape(n, nw), "u": M["B"].reshape(n, nu)},
-        C={"z": M["C1"].reshape(nz, n), "y": M["C"].reshape(ny, n)},
-        D={("z", "w"): M["D11"].reshape(nz, nw), ("z", "u"): M["D12"].reshape(nz, nu),
-           ("y", "w"): M["D21"].reshape(ny, nw)},
-        inputs=[("w", nw), ("u", nu)], outputs=[("z", nz), ("y", ny)],
-    )
+    return GeneralizedPlant.from_matrices(
+        M["A"], B1=M["B1"].reshape(n, nw), B2=M["B"].reshape(n, nu),
+        C1=M["C1"].reshape(nz, n), C2=M["C"].reshape(ny, n), D11=M["D11"].reshape(nz, nw),
+        D12=M["D12"].reshape(nz, nu), D21=M["D21"].reshape(ny, nw))
 
 
 def compleib_problem(entry: dict) -> SofProblem:
     """Full-frequency :math:`\\|T_{zw}\\|_\\infty` with ``u = K y`` (strict stability only)."""
-    return SofProblem(compleib_plant(entry), GainBound("z", "w", FrequencyRange.full(), None,
-                                                       "gamma"), decay=DecayMargin(0.0))
+    objective = GainBound("z", "w", FrequencyRange.full(), None, "gamma")
+    return sof_problem(compleib_plant(entry), objective, decay=0.0)

@@ -10,17 +10,22 @@ module                          holds
 :mod:`.refine`                  local refinement of a gain (:class:`GainRefinement`)
 :mod:`.verify`                  NumPy verification and :class:`SofResult`
 :mod:`.margins`                 relative stability margins against K and A
+:mod:`.lab`                     lab checks: damping, decay, out-of-band peak,
+                                the zero-order-hold loop at a controller rate
 :mod:`.robust`                  one gain for a set of plants
 :mod:`.sampled`                 sampled-data (zero-order-hold) problems
-:mod:`.methods`                 :func:`sof_design`: a method chosen by name
+:mod:`.methods`                 :func:`sof_design`: a method chosen by name;
+                                the generic front :func:`sof_synthesis` (any
+                                plant, goals by signal names, D22 loop shifting)
 ==============================  ================================================
 
 A new SOF method goes in a module of its own here, returns a :class:`SofResult` built
 by :func:`sof_result` (which verifies the gain), and gets a name in :data:`METHODS`.
 """
 
+from .lab import LOW_DAMPING_RATIO, LabChecks, lab_checks
 from .margins import PerturbationMargin, perturbation_margin
-from .methods import METHODS, sof_design
+from .methods import METHODS, SHIFT_RTOL, sof_design, sof_problem, sof_synthesis
 from .problem import (
     DEFAULT_DECAY_RTOL,
     DEFAULT_MIN_MARGIN,
@@ -53,5 +58,6 @@ __all__ = [
     "PerturbationMargin", "perturbation_margin",
     "RobustSofResult", "SampleCheck", "robust_synthesis", "check_sample",
     "sampled_problem", "sampled_peak", "zoh_plant",
-    "METHODS", "sof_design",
+    "METHODS", "sof_design", "sof_problem", "sof_synthesis", "SHIFT_RTOL",
+    "LabChecks", "lab_checks", "LOW_DAMPING_RATIO",
 ]

@@ -254,6 +254,12 @@ class SofProblem:
     max_gain: float | None = None
 
     def __post_init__(self):
+        if not isinstance(self.plant, GeneralizedPlant):
+            raise TypeError(f"plant must be a GeneralizedPlant; got {type(self.plant).__name__} "
+                            "(GeneralizedPlant.from_system or .from_matrices builds one)")
+        if not isinstance(self.objective, GainBound):
+            raise TypeError(f"objective must be a GainBound; got {type(self.objective).__name__} "
+                            "(sof_problem takes signal names)")
         object.__setattr__(self, "constraints", tuple(self.constraints))
         object.__setattr__(self, "passivity", tuple(self.passivity))
         self._check_options()
@@ -290,7 +296,8 @@ class SofProblem:
         if np.any(Dyu != 0):
             raise ValueError(
                 f"the plant must be in standard form (8) with D[{self.measured!r},"
-                f"{self.control!r}] = 0; got {Dyu.tolist()}"
+                f"{self.control!r}] = 0; got {Dyu.tolist()} (sof_synthesis designs such a plant "
+                "by loop shifting)"
             )
         for bound in self.bounds:
             for name in bound.output:

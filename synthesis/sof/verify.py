@@ -26,8 +26,9 @@ from ..lmi.gkyp import GkypCertificate, certify, range_peak
 from ..lmi.passivity import PassivityAnalysis, certify_passivity
 from ..lmi.sdp import SolverStats
 from ..results import Design
-from ..systems.lti import StateSpace, continuous_equivalent, is_stable
+from ..systems.lti import StateSpace, as_matrix, continuous_equivalent, is_stable
 from ..systems.plant import GeneralizedPlant, lft_lower
+from .lab import LabChecks, lab_checks
 from .margins import PerturbationMargin, perturbation_margin
 from .problem import SofProblem
 
@@ -96,6 +97,10 @@ class SofResult(Design):
     sample_time : float or None
         The sample time of a discrete-time design (its poles are then
         eigenvalues :math:`z`, not :math:`s`).
+    lab : LabChecks or None
+        Damping and decay of the moved poles, the objective's out-of-band peak and,
+        given a controller rate, the zero-order-hold loop's spectral radius
+        (:func:`~hinfblocks.synthesis.sof.lab.lab_checks`).
     """
 
     checks: tuple[BoundCheck, ...]
@@ -106,8 +111,10 @@ class SofResult(Design):
     gamma_history: tuple[float, ...]
     passivity: tuple[PassivityAnalysis, ...] = ()
     sample_time: float | None = None
+    lab: LabChecks | None = None
 
-    extra_summary_fields = ("gain", "decay_margin", "margins", "iterations", "sample_time")
+    extra_summary_fields = ("gain", "decay_margin", "margins", "iterations", "sample_time",
+                            "lab")
 
     @property
     def gain(self) -> np.ndarray:
@@ -256,23 +263,52 @@ def check_gain_limits(problem: SofProblem, K, loop: StateSpace) -> PerturbationM
     return margins
 
 
-def verify_gain(problem: SofProblem, K, claimed, stats: SolverStats | None = None,
-                loop: StateSpace | None = None, floor: float = 0.0) -> GainVerification:
-    """Verify ``K`` against ``problem`` with the claimed levels (objective first).
+def _claimed_levels(problem: SofProblem, claimed) -> tuple:
+    """One level per bound: ``claimed`` as given, or the objective's (``None`` or a number)
+    followed by the constraints' own bounds."""
+    if claimed is None or isinstance(claimed, (int, float, np.number)):
+        return (claimed, *(bound.bound for bound in problem.constraints))
+    if not isinstance(claimed, (list, tuple, np.ndarray)):
+        raise TypeError(f"claimed must be None, a level or one level per bound; got "
+                        f"{type(claimed).__name__}")
+    if len(claimed) != len(problem.bounds):
+        raise ValueError(f"claimed has {len(claimed)} levels for {len(problem.bounds)} bounds "
+                         f"({', '.join(bound.name for bound in problem.bounds)})")
+    return tuple(claimed)
 
-    ``claimed`` gives one level per bound; ``None`` for the objective means
+
+def verify_gain(problem: SofProblem, K, claimed=None, stats: SolverStats | None = None,
+                loop: StateSpace | None = None, floor: float = 0.0) -> GainVerification:
+    """Verify any gain ``K`` (``n_u x n_y``) against ``problem``, the public check of a gain.
+
+    Closes :math:`F_l(P, K)` and checks, in NumPy: stability, the decay margin
+    :math:`\\operatorname{Re}\\lambda \\le -\\sigma` of the movable poles, the limits
+    on :math:`\\|K\\|_2` and the perturbation margin, and for each bound
+    :math:`\\sigma_{\\max}(T(j\\omega)) \\le \\gamma_k` on its range (level-set peak and
+    a GKYP certificate re-checked).
+
+    ``claimed`` gives one level per bound, or only the objective's (a number or ``None``;
+    the constraints then keep their bounds). ``None`` for the objective means
     "the verified peak plus the smallest slack of :data:`CLAIM_SLACKS` that
     GKYP certifies", but at least ``floor`` (for an objective cancelled up
     to roundoff, whose exact peak is ~1e-16).
 
     Raises
     ------
+    TypeError
+        ``problem`` not a :class:`SofProblem`, ``K`` not a matrix of real numbers.
+    ValueError
+        ``K`` of the wrong shape, or a ``claimed`` of the wrong length.
     VerificationError
         Unstable loop, decay margin missed, a peak above its claimed level, no
         GKYP certificate of a claimed level, a gain above ``problem.max_gain``
         or a perturbation margin below ``problem.required_margin``.
     """
-    K = np.atleast_2d(np.asarray(K, float))
+    if not isinstance(problem, SofProblem):
+        raise TypeError(f"problem must be a SofProblem; got {type(problem).__name__}")
+    K = as_matrix(K, "K", (problem.plant.size(problem.control),
+                           problem.plant.size(problem.measured)))
+    claimed = _claimed_levels(problem, claimed)
     loop = loop if loop is not None else problem.decay_loop()[0]
     closed, poles, moved = check_stability(problem, K, loop)
     margins = check_gain_limits(problem, K, loop)
@@ -288,13 +324,15 @@ def _snapshot(stats: SolverStats) -> SolverStats:
 
 def sof_result(problem: SofProblem, K, claimed, *, method: str, stats: SolverStats,
                iterations: int, history, start_time: float, loop: StateSpace | None = None,
-               notes=(), floor: float = 0.0) -> SofResult:
+               notes=(), floor: float = 0.0, rate_hz: float | None = None) -> SofResult:
     """Verify ``K`` (:func:`verify_gain`, :func:`verify_passivity`); its :class:`SofResult`.
 
     ``claimed`` and ``floor`` are those of :func:`verify_gain`; ``stats`` the
     solver statistics so far (the result keeps a copy, with this
     verification's solves); ``start_time`` the ``time.perf_counter()`` at the
-    start of the design. A problem whose decay margin is its default (not
+    start of the design; ``rate_hz`` the controller rate at which
+    :func:`~hinfblocks.synthesis.sof.lab.lab_checks` checks the sampled loop
+    (``None``: not checked). A problem whose decay margin is its default (not
     stated) gets a note saying so.
     """
     verified = verify_gain(problem, K, claimed, stats, loop, floor=floor)
@@ -314,4 +352,5 @@ def sof_result(problem: SofProblem, K, claimed, *, method: str, stats: SolverSta
         movable_poles=verified.movable_poles, decay_margin=problem.decay.sigma,
         margins=verified.margins, iterations=iterations, gamma_history=tuple(history),
         passivity=passivity, sample_time=problem.sample_time,
+        lab=lab_checks(problem, K, rate_hz),
     )

@@ -10,21 +10,28 @@ module                          holds
                                 the one stability test :func:`is_stable`,
                                 realizations and discretization
 :mod:`.plant`                   :class:`GeneralizedPlant` and the two LFTs
+:mod:`.scheduling`              :class:`SchedulingParameter` (declared ranges,
+                                normalization) and :class:`ParameterChannel`
 :mod:`.norms`                   sound peak gains (:func:`peak_gain`,
                                 :func:`hinf_norm`) and the one frequency-grid
                                 builder (:func:`frequency_grid`)
 :mod:`.frequency_range`         :class:`FrequencyRange` (Φ, Ψ of the GKYP lemma)
 :mod:`.fixed_modes`             the modes a static gain can and cannot move
+:mod:`.interop`                 python-control, SciPy and Drake systems in and
+                                out (:func:`state_space_from`, :func:`to_control`)
 ==============================  ================================================
 """
 
-from . import fixed_modes, frequency_range, lti, norms, plant
+from . import fixed_modes, frequency_range, interop, lti, norms, plant, scheduling
 from .fixed_modes import *  # noqa: F403
 from .frequency_range import *  # noqa: F403
+from .interop import *  # noqa: F403
 from .lti import *  # noqa: F403
 from .norms import *  # noqa: F403
 from .plant import *  # noqa: F403
+from .scheduling import *  # noqa: F403
 
 __all__ = list(dict.fromkeys(
-    name for module in (lti, plant, norms, frequency_range, fixed_modes) for name in module.__all__
+    name for module in (lti, plant, scheduling, norms, frequency_range, fixed_modes, interop)
+    for name in module.__all__
 ))

@@ -25,7 +25,12 @@ from .lti import StateSpace
 #: factorizations of :mod:`hinfblocks.synthesis.lpv.lft`, hence not their 1e-10.)
 REACHABILITY_RTOL = 1e-9
 
-__all__ = ["REACHABILITY_RTOL", "movable_part"]
+#: A Krylov block is projected out of the basis a second time when the first projection
+#: removed more than this fraction of its norm (then its rounding error is no longer small
+#: against what is left; 1/sqrt(2) is the classical threshold of reorthogonalization).
+REORTHOGONALIZE = 0.7071
+
+__all__ = ["REORTHOGONALIZE", "REACHABILITY_RTOL", "movable_part", "pbh_fixed_modes"]
 
 
 def _reachable_basis(A: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
@@ -34,7 +39,12 @@ def _reachable_basis(A: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
     basis = np.zeros((n, 0))
     block = B
     for _ in range(n + 1):
-        block = block - basis @ (basis.T @ block)
+        projected = block - basis @ (basis.T @ block)
+        if np.linalg.norm(projected) < REORTHOGONALIZE * np.linalg.norm(block):
+            # most of the block lay in the basis: one projection leaves rounding there
+            # (Kahan–Parlett, "twice is enough"), which over many steps loses orthogonality
+            projected = projected - basis @ (basis.T @ projected)
+        block = projected
         u, s, _ = np.linalg.svd(block, full_matrices=False)
         new = u[:, s > tol]
         if new.shape[1] == 0:
@@ -79,6 +89,28 @@ def movable_part(A, B, C) -> tuple[StateSpace, np.ndarray, np.ndarray]:
     if Wc.shape[1]:
         fixed.append(np.linalg.eigvals(Wc.T @ Ac @ Wc))
     T = V @ W
-    minimal = StateSpace(T.T @ A @ T, T.T @ B, C @ T, np.zeros((C.shape[0], B.shape[1])))
     fixed = np.concatenate(fixed) if fixed else np.zeros(0, complex)
+    if fixed.size and fixed.size != pbh_fixed_modes(A, B, C, tol).size:
+        # The staircase cut weakly reached directions (a lightly damped chain driven at one
+        # end: its Krylov vectors decay geometrically) that are no mode's: its projections
+        # then have eigenvalues of no mode at all (+0.13 rad/s on a stable 20-state chain).
+        # The modes' own test does not see them: every mode is movable.
+        T, fixed = np.eye(A.shape[0]), np.zeros(0, complex)
+    minimal = StateSpace(T.T @ A @ T, T.T @ B, C @ T, np.zeros((C.shape[0], B.shape[1])))
     return minimal, T, fixed[np.argsort(-fixed.real)]
+
+
+def pbh_fixed_modes(A, B, C, tol: float) -> np.ndarray:
+    """The eigenvalues λ of ``A`` with :math:`\\sigma_{\\min}([A - \\lambda I,\\ B]) \\le` ``tol``
+    or :math:`\\sigma_{\\min}([A - \\lambda I;\\ C]) \\le` ``tol`` (Popov–Belevitch–Hautus):
+    the uncontrollable or unobservable modes, one eigenvalue at a time."""
+    A, B, C = (np.asarray(M, float) for M in (A, B, C))
+    n = A.shape[0]
+    found = []
+    for lam in np.linalg.eigvals(A) if n else []:
+        shifted = A - lam * np.eye(n)
+        controllable = np.linalg.svd(np.hstack([shifted, B]), compute_uv=False)[-1]
+        observable = np.linalg.svd(np.vstack([shifted, C]), compute_uv=False)[-1]
+        if min(controllable, observable) <= tol:
+            found.append(lam)
+    return np.array(found, dtype=complex)

@@ -106,12 +106,47 @@ def is_stable(poles_or_system, dt: float | None = None, margin: float = STABILIT
     return bool(np.all(np.abs(poles) < 1.0 - margin))
 
 
+def _real_array(value, name: str) -> np.ndarray:
+    """``value`` as a float array, or a ``TypeError`` naming ``name`` and what came."""
+    if value is None or isinstance(value, (str, bytes, dict, set)) or _foreign(value):
+        raise TypeError(f"{name} must be a matrix of real numbers (array_like); got "
+                        f"{_describe(value)}")
+    try:
+        array = np.asarray(value)
+    except ValueError as error:  # a ragged nesting
+        raise ValueError(f"{name} must be a rectangular matrix; got {value!r}") from error
+    if array.dtype.kind in "biuf":
+        return np.asarray(array, dtype=float)
+    if array.dtype.kind == "O":  # e.g. a list of Python number objects
+        try:
+            return array.astype(float)
+        except (TypeError, ValueError):
+            pass
+    raise TypeError(f"{name} must be a matrix of real numbers (array_like); got "
+                    f"{_describe(value)} with {array.dtype} entries")
+
+
+def _foreign(value) -> str | None:
+    """The library and class of a python-control, SciPy or Drake system, else ``None``."""
+    if isinstance(value, (np.ndarray, list, tuple, int, float)):
+        return None
+    from .interop import foreign_system_name
+
+    return foreign_system_name(value)
+
+
+def _describe(value) -> str:
+    return _foreign(value) or type(value).__name__
+
+
 def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = None) -> np.ndarray:
     """Return ``value`` as a finite 2-D float array, or raise naming ``name``.
 
-    ``shape`` entries that are ``None`` are not checked.
+    ``shape`` entries that are ``None`` are not checked. A value that is not an array of
+    real numbers (``None``, a string, a system object, complex entries) is a ``TypeError``;
+    a ragged nesting, a wrong shape or a non-finite entry a ``ValueError``.
     """
-    array = np.atleast_2d(np.asarray(value, dtype=float))
+    array = np.atleast_2d(_real_array(value, name))
     if array.ndim != 2:
         raise ValueError(f"{name} must be a 2-D matrix; got an array with shape {array.shape}")
     if shape is not None:
@@ -130,7 +165,12 @@ def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = No
 class StateSpace:
     """An LTI system :math:`G(\\lambda) = C (\\lambda I - A)^{-1} B + D`, continuous or discrete.
 
-    A system with no states (a static gain) has ``A`` of shape ``(0, 0)``.
+    A system with no states (a static gain) has ``A`` of shape ``(0, 0)``. All four
+    matrices are required (``B``, ``C``, ``D`` default to ``None`` only so that
+    ``StateSpace(other_library_system)`` fails with a ``TypeError`` pointing to
+    :meth:`from_system`); a system of python-control, SciPy or Drake comes in through
+    :meth:`from_system` and goes out through :meth:`to_control`, :meth:`to_scipy` (and
+    ``hinfblocks.blocks.to_drake``).
 
     Attributes
     ----------
@@ -149,15 +189,16 @@ class StateSpace:
     """
 
     A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
+    B: np.ndarray = None
+    C: np.ndarray = None
+    D: np.ndarray = None
     dt: float | None = None
 
     def __post_init__(self):
-        D = np.atleast_2d(np.asarray(self.D, dtype=float))
+        self._check_arguments()
+        D = np.atleast_2d(_real_array(self.D, "D"))
         n_out, n_in = D.shape
-        A = np.asarray(self.A, dtype=float)
+        A = _real_array(self.A, "A")
         A = np.atleast_2d(A) if A.size else np.zeros((0, 0))
         n = A.shape[0]
         object.__setattr__(self, "A", as_matrix(A, "A", (n, n)) if n else np.zeros((0, 0)))
@@ -169,6 +210,48 @@ class StateSpace:
         )
         object.__setattr__(self, "D", as_matrix(D, "D"))
         object.__setattr__(self, "dt", check_sample_time(self.dt))
+
+    def _check_arguments(self):
+        """A system object of another library, or missing matrices: a ``TypeError`` that says
+        what ``StateSpace`` takes."""
+        foreign = _foreign(self.A)
+        if foreign is not None:
+            raise TypeError(f"StateSpace(A, B, C, D, dt) takes matrices; got a {foreign}: "
+                            "convert it with StateSpace.from_system(system)")
+        missing = [name for name in "ABCD" if getattr(self, name) is None]
+        if missing:
+            raise TypeError(f"StateSpace(A, B, C, D, dt) needs the four matrices; got no "
+                            f"{', '.join(missing)} (a system of another library goes to "
+                            "StateSpace.from_system)")
+
+    @classmethod
+    def from_system(cls, system) -> StateSpace:
+        """A python-control, SciPy or Drake LTI system as a ``StateSpace`` (same ``dt``).
+
+        See :func:`~hinfblocks.synthesis.systems.interop.state_space_from`.
+
+        Examples
+        --------
+        >>> import control
+        >>> g = StateSpace.from_system(control.tf([1.0], [1.0, 1.0]))
+        >>> g.n_states, g.dt
+        (1, None)
+        """
+        from .interop import state_space_from
+
+        return state_space_from(system)
+
+    def to_control(self):
+        """This system as a python-control ``StateSpace`` (``dt = 0`` in continuous time)."""
+        from .interop import to_control
+
+        return to_control(self)
+
+    def to_scipy(self):
+        """This system as a SciPy ``StateSpace`` (``lti``, or ``dlti`` with this ``dt``)."""
+        from .interop import to_scipy
+
+        return to_scipy(self)
 
     @classmethod
     def static(cls, gain, dt: float | None = None) -> StateSpace:

@@ -38,7 +38,7 @@ from .lti import StateSpace, bilinear_equivalent
 __all__ = [
     "PEAK_RTOL", "GRID_FLOOR", "GRID_CEILING", "PeakGain", "peak_gain", "hinf_norm",
     "grid_peak", "frequency_grid", "discrete_peak_gain", "bilinear_equivalent",
-    "LEVEL_SET", "GRID_RESTART",
+    "LEVEL_SET", "GRID_RESTART", "tracked_peak",
 ]
 
 #: Relative accuracy of a computed peak: the true peak lies in
@@ -168,12 +168,12 @@ def _equilibrated(M: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     system with fast poles in badly scaled coordinates (``B`` ~ 1e-3, ``C`` ~
     1e2, ``A`` ~ 1e6) gave crossings 1e-3 off the axis, 1e-11 with it.
     """
-    size = np.abs(M) + np.abs(N)
+    squared = (np.abs(M) + np.abs(N)) ** 2
     left, right = np.ones(len(M)), np.ones(len(M))
-    for _ in range(EQUILIBRATION_SWEEPS):
-        rows = np.linalg.norm(left[:, None] * size * right[None, :], axis=1)
+    for _ in range(EQUILIBRATION_SWEEPS):  # row and column 2-norms of diag(l) |M| diag(r)
+        rows = left * np.sqrt(squared @ right**2)
         left = left / 2.0 ** np.round(0.5 * np.log2(np.where(rows > 0, rows, 1.0)))
-        cols = np.linalg.norm(left[:, None] * size * right[None, :], axis=0)
+        cols = right * np.sqrt(left**2 @ squared)
         right = right / 2.0 ** np.round(0.5 * np.log2(np.where(cols > 0, cols, 1.0)))
     return left[:, None] * M * right[None, :], left[:, None] * N * right[None, :]
 
@@ -364,6 +364,36 @@ def peak_gain(system: StateSpace, band: tuple[float, float] = (0.0, np.inf),
         value = _sigma_max(system, 0.0)
         return PeakGain(value, value, lo)
     return _continuous_peak(system, lo, hi, rtol, max_iterations)
+
+
+def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
+                 rtol: float = PEAK_RTOL, max_iterations: int = 100) -> PeakGain:
+    """The level-set peak of a continuous system started from given frequencies (rad/s).
+
+    The bracket of :func:`peak_gain` without its cross-check grid: the level-set iteration
+    starts from the best of ``frequencies`` (e.g. the peak frequencies of a previous, nearby
+    system — an optimizer's last iterate), the band edges and the pole frequencies, and its
+    upper end bounds the peak as far as the pencil's crossings are trusted. Cheaper than
+    :func:`peak_gain` by the grid (of up to :data:`CHECK_MAX_POINTS` points and
+    :data:`REFINED_MAXIMA` local searches); meant for the inner loop of an optimizer whose
+    final point :func:`peak_gain` checks.
+    """
+    if system.discrete:
+        raise ValueError("tracked_peak is for continuous-time systems; use peak_gain")
+    lo, hi = _check_band(system, band)
+    if system.n_states == 0:
+        value = _sigma_max(system, 0.0)
+        return PeakGain(value, value, lo)
+    tracked = [w for w in frequencies if lo <= w <= hi]
+    trial = tracked + ([lo] + ([hi] if np.isfinite(hi) else [np.inf]) if tracked
+                       else _trial_frequencies(system, lo, hi))
+    values = [_sigma_max(system, w) for w in trial]
+    best = int(np.argmax(values))
+    if values[best] == 0.0:
+        return PeakGain(0.0, 0.0, trial[best])
+    value, upper, frequency = _level_set(system, lo, hi, values[best], trial[best], rtol,
+                                         max_iterations)
+    return PeakGain(value, upper, frequency)
 
 
 def _discrete_peak(system: StateSpace, band, rtol: float) -> PeakGain:

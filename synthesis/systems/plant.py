@@ -26,12 +26,14 @@ the conventions of Yu & Chen (2002), section 1, which match Zhou & Doyle.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from .lti import StateSpace, as_matrix, common_sample_time
+from .scheduling import ParameterChannel
 
 __all__ = ["WELL_POSEDNESS_RCOND", "GeneralizedPlant", "lft_lower", "lft_upper"]
 
@@ -81,14 +83,29 @@ class GeneralizedPlant:
         ``[("z", 2), ("y", 2)]``.
     state_names : sequence of str, optional
         A label for each state (documentation and reports only).
+    scheduling : ParameterChannel, optional
+        The parameter channel ``w_r = Δ(δ(p)) z_r`` with the parameters' declared ranges
+        (see :mod:`~hinfblocks.synthesis.systems.scheduling`); its signals must be groups of
+        this plant, of size :math:`\\sum k_i`. Needed by the LFT gain-scheduled synthesis.
     """
 
     system: StateSpace
     inputs: Signals
     outputs: Signals
     state_names: tuple[str, ...] | None = None
+    scheduling: ParameterChannel | None = None
 
     def __post_init__(self):
+        if not isinstance(self.system, StateSpace):
+            from .interop import foreign_system_name
+
+            foreign = foreign_system_name(self.system)
+            raise TypeError(
+                "GeneralizedPlant(system, inputs, outputs) needs a hinfblocks StateSpace; got "
+                + (f"a {foreign}: use GeneralizedPlant.from_system(system, nmeas=..., ncon=...) "
+                   "or (..., inputs=..., outputs=...)" if foreign else
+                   f"{type(self.system).__name__}: matrices go to "
+                   "GeneralizedPlant.from_matrices(A, B1, B2, C1, C2, ...)"))
         inputs = _normalize_signals(self.inputs, "input")
         outputs = _normalize_signals(self.outputs, "output")
         object.__setattr__(self, "inputs", inputs)
@@ -106,17 +123,68 @@ class GeneralizedPlant:
                     f"state_names has {len(names)} entries for {self.system.n_states} states"
                 )
             object.__setattr__(self, "state_names", names)
+        self._check_scheduling()
+
+    def _check_scheduling(self):
+        channel = self.scheduling
+        if channel is None:
+            return
+        if not isinstance(channel, ParameterChannel):
+            raise TypeError(f"scheduling must be a ParameterChannel; got {type(channel).__name__}")
+        sizes_out, sizes_in = dict(self.outputs), dict(self.inputs)
+        if sizes_out.get(channel.output) != channel.size or \
+                sizes_in.get(channel.input) != channel.size:
+            raise ValueError(
+                f"the parameter channel needs an output {channel.output!r} and an input "
+                f"{channel.input!r} of size {channel.size} (repetitions {channel.repetitions}); "
+                f"the plant has outputs {list(self.outputs)} and inputs {list(self.inputs)}"
+            )
+
+    def with_scheduling(self, scheduling: ParameterChannel | None) -> GeneralizedPlant:
+        """The same plant with the parameter channel ``scheduling`` (``None``: without)."""
+        return dataclasses.replace(self, scheduling=scheduling)
+
+    @classmethod
+    def from_matrices(cls, A, B1=None, B2=None, C1=None, C2=None, D11=None, D12=None,
+                      D21=None, D22=None, **names) -> GeneralizedPlant:
+        """A plant from the standard-form matrices (zeros by default, sizes inferred).
+
+        .. math::
+
+            \\dot x = A x + B_1 w + B_2 u, \\quad z = C_1 x + D_{11} w + D_{12} u, \\quad
+            y = C_2 x + D_{21} w + D_{22} u.
+
+        Keywords ``dt``, ``exogenous``, ``control``, ``performance``, ``measured``
+        (signal names, default ``w, u -> z, y``) and ``state_names``: see
+        :func:`~hinfblocks.synthesis.systems.interop.plant_from_matrices`.
+        """
+        from .interop import plant_from_matrices
+
+        return plant_from_matrices(A, B1, B2, C1, C2, D11, D12, D21, D22, **names)
+
+    @classmethod
+    def from_system(cls, system, **partition) -> GeneralizedPlant:
+        """A plant from a python-control, SciPy or Drake system: ``nmeas=, ncon=`` (the last
+        outputs and inputs are ``y`` and ``u``, as python-control's ``hinfsyn``) or
+        ``inputs=, outputs=`` (named groups).
+
+        See :func:`~hinfblocks.synthesis.systems.interop.plant_from_system`.
+        """
+        from .interop import plant_from_system
+
+        return plant_from_system(system, **partition)
 
     @classmethod
     def from_blocks(cls, A, B: dict, C: dict, D: dict, inputs, outputs, state_names=None,
-                    dt: float | None = None):
+                    dt: float | None = None, scheduling: ParameterChannel | None = None):
         """Assemble a plant from named blocks.
 
         ``B[name]`` is the input matrix of input group ``name``, ``C[name]``
         the output matrix of output group ``name`` and ``D[(out, in)]`` a
         feedthrough block; missing ``D`` blocks are zero. Every block is
         checked against the sizes in ``inputs`` and ``outputs``. ``dt`` is the
-        sample time in s of a discrete-time plant (``None``: continuous time).
+        sample time in s of a discrete-time plant (``None``: continuous time);
+        ``scheduling`` the parameter channel, if any.
         """
         inputs = _normalize_signals(inputs, "input")
         outputs = _normalize_signals(outputs, "output")
@@ -149,7 +217,8 @@ class GeneralizedPlant:
                            else as_matrix(block, f"D[{(out, inp)!r}]", (p, m)))
             rows.append(np.hstack(row) if row else np.zeros((p, 0)))
         D_full = np.vstack(rows) if rows else np.zeros((0, B_full.shape[1]))
-        return cls(StateSpace(A, B_full, C_full, D_full, dt), inputs, outputs, state_names)
+        return cls(StateSpace(A, B_full, C_full, D_full, dt), inputs, outputs, state_names,
+                   scheduling)
 
     # -- access by name -------------------------------------------------------------
     def input_slice(self, name: str) -> slice:
@@ -204,14 +273,17 @@ class GeneralizedPlant:
 
     def similarity(self, T: np.ndarray) -> GeneralizedPlant:
         """The same plant in the state coordinates ``x = T x_new``."""
-        return GeneralizedPlant(self.system.similarity(T), self.inputs, self.outputs, None)
+        return GeneralizedPlant(self.system.similarity(T), self.inputs, self.outputs, None,
+                                self.scheduling)
 
     def select_outputs(self, *names: str) -> GeneralizedPlant:
         """The plant with only the named output groups (in the given order)."""
         rows = np.hstack([np.arange(self.system.n_outputs)[self.output_slice(n)] for n in names])
         sys = self.system.select(outputs=rows.astype(int))
+        kept = self.scheduling if self.scheduling is not None and \
+            self.scheduling.output in names else None
         return GeneralizedPlant(sys, self.inputs, tuple((n, self.size(n)) for n in names),
-                                self.state_names)
+                                self.state_names, kept)
 
 
 def _check_pair(plant: GeneralizedPlant, out_name: str, in_name: str, K: StateSpace, what: str):
@@ -228,7 +300,8 @@ def _close(plant: GeneralizedPlant, K: StateSpace, measured: str, control: str,
     """Close ``control = K measured`` and return the plant on the remaining signals.
 
     The result's state is ``[x_plant; x_K]``; its sample time is the plant's
-    (a dynamic ``K`` must share it, a static one fits either domain).
+    (a dynamic ``K`` must share it, a static one fits either domain). The plant's
+    ``scheduling`` is kept when neither of its signals is closed.
     """
     _check_pair(plant, measured, control, K, what)
     dt = common_sample_time(plant.system.dt, K.dt) if K.n_states else plant.system.dt
@@ -258,7 +331,11 @@ def _close(plant: GeneralizedPlant, K: StateSpace, measured: str, control: str,
     D_cl = Dzw + Dzu @ u_w
     sizes_in = tuple((n, plant.size(n)) for n in rest_in)
     sizes_out = tuple((n, plant.size(n)) for n in rest_out)
-    return GeneralizedPlant(StateSpace(A_cl, B_cl, C_cl, D_cl, dt), sizes_in, sizes_out)
+    channel = plant.scheduling
+    open_channel = channel if channel is not None and \
+        not {channel.output, channel.input} & {measured, control} else None
+    return GeneralizedPlant(StateSpace(A_cl, B_cl, C_cl, D_cl, dt), sizes_in, sizes_out,
+                            scheduling=open_channel)
 
 
 def lft_lower(plant: GeneralizedPlant, controller, measured: str = "y",
@@ -287,7 +364,8 @@ def lft_upper(plant: GeneralizedPlant, delta, parameter_output: str = "z_r",
          z  <─┤ P ├<── w
 
     ``delta`` is a constant matrix (a frozen parameter value, e.g.
-    ``r * np.eye(k)``) mapping ``parameter_output`` to ``parameter_input``.
+    ``plant.scheduling.delta({"p": 12.0})``, which normalizes the raw value by its declared
+    range) mapping ``parameter_output`` to ``parameter_input``.
     """
     D = StateSpace.static(delta)
     return _close(plant, D, parameter_output, parameter_input, "the parameter block Δ")

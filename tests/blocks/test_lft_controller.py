@@ -9,7 +9,8 @@ from pydrake.symbolic import Variable
 from pydrake.systems.primitives import Linearize
 
 from hinfblocks.blocks.lft_controller import LftScheduledController
-from hinfblocks.synthesis.lpv.scheduled import ParameterBlocks, ScheduledController
+from hinfblocks.synthesis.lpv.scheduled import ScheduledController
+from hinfblocks.synthesis.systems.scheduling import ParameterChannel
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +21,8 @@ def controller(arm_designs):
 
 def random_controller(seed: int) -> ScheduledController:
     rng = np.random.default_rng(seed)
-    n, ny, nu, blocks = 3, 2, 1, ParameterBlocks((1, 2))
+    n, ny, nu, blocks = 3, 2, 1, ParameterChannel.normalized((1, 2), output="z_Kr",
+                                                            input="w_Kr")
     k = blocks.size
     return ScheduledController(rng.normal(size=(n, n)), rng.normal(size=(n, ny + k)),
                                rng.normal(size=(nu + k, n)),
@@ -123,3 +125,62 @@ def test_symbolic_conversion_evaluates_to_the_float_block(controller):
 def test_rejects_a_non_scheduled_controller():
     with pytest.raises(TypeError, match="must be a ScheduledController; got ndarray"):
         LftScheduledController(np.eye(2))
+
+
+def ranged_controller() -> ScheduledController:
+    """A random controller scheduled on g/l ∈ [10, 30] 1/s² and m ∈ [0.5, 0.6] kg (raw)."""
+    K = random_controller(3)
+    channel = ParameterChannel({"g_over_l": (10.0, 30.0), "m": (0.5, 0.6)}, (1, 2),
+                               output="z_Kr", input="w_Kr")
+    return ScheduledController(K.AK, K.BK, K.CK, K.DK, K.n_y, K.n_u, channel)
+
+
+def evaluate(block, p, x=(0.3, -0.2, 0.1), y=(0.5, -1.0)):
+    context = block.CreateDefaultContext()
+    context.SetContinuousState(x)
+    block.y_input.FixValue(context, y)
+    block.scheduling_parameter_input.FixValue(context, p)
+    return block.u_output.Eval(context), block.EvalTimeDerivatives(context).CopyToVector()
+
+
+def test_the_block_takes_the_raw_parameters():
+    """u and ẋ_K at raw (g/l, m) equal eq. (10) at the normalized δ = ((p - c)/h)."""
+    K = ranged_controller()
+    block = LftScheduledController(K)
+    x, y = np.array([0.3, -0.2, 0.1]), np.array([0.5, -1.0])
+    for p in ([10.0, 0.5], [17.0, 0.58], [30.0, 0.6]):
+        frozen = K.frozen({"g_over_l": p[0], "m": p[1]})
+        u, xdot = evaluate(block, p)
+        np.testing.assert_allclose(u, frozen.C @ x + frozen.D @ y, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(xdot, frozen.A @ x + frozen.B @ y, rtol=1e-12, atol=1e-12)
+
+
+def test_a_value_outside_the_range_raises_at_evaluation():
+    block = LftScheduledController(ranged_controller())
+    with pytest.raises(ValueError, match=r"parameter 'g_over_l' = 31\.5 is outside its declared "
+                                         r"range \[10\.0, 30\.0\].*out_of_range='saturate'"):
+        evaluate(block, [31.5, 0.55])
+    autodiff = LftScheduledController(ranged_controller()).ToAutoDiffXd()
+    context = autodiff.CreateDefaultContext()
+    autodiff.get_input_port(0).FixValue(context, [AutoDiffXd(0.0), AutoDiffXd(0.0)])
+    autodiff.get_input_port(1).FixValue(context, [AutoDiffXd(20.0), AutoDiffXd(0.4)])
+    with pytest.raises(ValueError, match=r"parameter 'm' = 0\.4 is outside"):
+        autodiff.get_output_port(0).Eval(context)
+
+
+def test_saturation_clips_to_the_range():
+    K = ranged_controller()
+    block = LftScheduledController(K, out_of_range="saturate")
+    assert block.out_of_range == "saturate"
+    clipped, _ = evaluate(block, [45.0, 0.1])
+    at_bounds, _ = evaluate(LftScheduledController(K), [30.0, 0.5])
+    np.testing.assert_allclose(clipped, at_bounds, rtol=1e-12, atol=1e-12)
+    inside, _ = evaluate(block, [12.0, 0.55])
+    np.testing.assert_allclose(inside, evaluate(LftScheduledController(K), [12.0, 0.55])[0])
+    assert block.ToAutoDiffXd().out_of_range == "saturate"
+
+
+def test_rejects_an_unknown_range_policy():
+    with pytest.raises(ValueError, match=r"out_of_range must be one of \('raise', 'saturate'\); "
+                                         r"got 'clip'"):
+        LftScheduledController(ranged_controller(), out_of_range="clip")

@@ -14,7 +14,7 @@ KEYS = {"max_abs_error", "sum_sq_error", "sample_time", "max_abs_speed", "stable
 
 def test_json_output_of_the_paper_gain(capsys):
     assert main(["sea", "simulate", "--gain", "7.4,-1779.3", "--stiffness-ratio", "0.6",
-                 "--json"]) == 0
+                 "--allow-unstable", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert KEYS <= set(result)
     assert result["stable"] is False
@@ -51,7 +51,8 @@ def test_saturation_is_reported(capsys):
 def test_unstable_continuous_loops_end_with_their_verdict(gain, capsys):
     """Both ran for minutes before the divergence guard: now seconds, and they say why."""
     start = time.perf_counter()
-    assert main(["sea", "simulate", f"--gain={gain}", "--stiffness-ratio", "0.6", "--json"]) == 0
+    assert main(["sea", "simulate", f"--gain={gain}", "--stiffness-ratio", "0.6",
+                 "--allow-unstable", "--json"]) == 0
     assert time.perf_counter() - start < 10.0
     result = json.loads(capsys.readouterr().out)
     assert result["stable"] is False and result["run_verdict"] == "diverged"

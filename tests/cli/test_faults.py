@@ -235,6 +235,106 @@ def test_random_malformed_plant_files(capsys, tmp_path, content):
     assert "plant" in line or "not JSON" in line
 
 
+# --- malformed --plant files (your own SEA) -----------------------------------------------
+
+OWN_SEA = {"spring_stiffness": 0.1, "g1": {"num": [-0.2, -500], "den": [1, 120, 8000, 2000]},
+           "weight": {"num": [1, 30], "den": [1, 0.1]}, "band_hz": 8, "speed_limit": 44}
+CHECK = ["sea", "check", "--gain=7.293,-370.63", "--stiffness-ratio", "0.6"]
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"mass": 2.0}, "unknown keys ['mass']"),
+    ({"spring_stiffness": "0.1"}, "'spring_stiffness' must be a number; got \"0.1\""),
+    ({"g1": [[-0.2, -500], [1, 120, 8000, 2000]]}, "'g1' must be an object"),
+    ({"g1": {"num": [-0.2, -500]}}, "'g1' needs exactly the keys 'num' and 'den'"),
+    ({"band_hz": float("inf")}, "'band_hz' must be finite; got inf"),
+    ({"weight": {"num": [1, float("nan")], "den": [1, 0.1]}}, "'weight.num[1]' must be finite"),
+    ({"g1": {"num": [1, 0, 0, 0], "den": [1, 120, 8000, 2000]}}, "G1 must be strictly proper"),
+    ({"weight": {"num": [1, 30], "den": [1, -0.1]}}, "the weight W_e must be stable"),
+    ({"speed_limit": 0}, "speed_limit must be a positive finite rad/s"),
+])
+@pytest.mark.parametrize("command", ["design", "check", "simulate"])
+def test_malformed_sea_files(capsys, tmp_path, monkeypatch, change, match, command):
+    path = tmp_path / "own_sea.json"
+    path.write_text(json.dumps({**OWN_SEA, **change}))  # NaN and Infinity as Python writes them
+    monkeypatch.setattr(sea_design, "sof_design", lambda *a, **k: pytest.fail("designed"))
+    argv = {"design": DESIGN, "check": CHECK, "simulate": SIMULATE}[command]
+    line = failed_with_one_line(capsys, [*argv, "--plant", str(path)], match)
+    assert line.startswith(f"hinfblocks: error: {path}: ")
+
+
+@pytest.mark.parametrize("content, match", [
+    ("[]", "a plant file holds one JSON object; got list"),
+    ('{"spring_stiffness": 0.1}', "missing keys ['g1']"),
+    ('{"spring_stiffness": 0.1,', "not JSON"),
+])
+def test_a_sea_file_that_is_no_plant_file(capsys, tmp_path, content, match):
+    path = tmp_path / "own_sea.json"
+    path.write_text(content)
+    failed_with_one_line(capsys, [*DESIGN, "--plant", str(path)], match)
+    failed_with_one_line(capsys, [*DESIGN, "--plant", str(tmp_path / "none.json")],
+                         "none.json: No such file or directory")
+
+
+#: Random malformed SEA files tried by the hypothesis test.
+RANDOM_SEA_FILES = 30
+
+
+@st.composite
+def malformed_sea_files(draw):
+    """The issue's SEA file with exactly one fault: a wrong type, a missing or an extra key
+    (at the top or in a transfer function), or a document that is no object."""
+    sea = json.loads(json.dumps(OWN_SEA))
+    fault = draw(st.sampled_from(["number", "coefficients", "missing", "extra", "inner",
+                                  "document"]))
+    if fault == "number":
+        sea[draw(st.sampled_from(["spring_stiffness", "band_hz"]))] = draw(NOT_A_NUMBER)
+    elif fault == "coefficients":
+        sea[draw(st.sampled_from(["g1", "weight"]))][draw(st.sampled_from(["num", "den"]))] = \
+            draw(NOT_COEFFICIENTS)
+    elif fault == "missing":
+        del sea[draw(st.sampled_from(["spring_stiffness", "g1"]))]
+    elif fault == "extra":
+        sea[draw(st.text(min_size=1, max_size=5).filter(lambda k: k not in OWN_SEA))] = draw(
+            JSON_VALUES)
+    elif fault == "inner":
+        sea[draw(st.sampled_from(["g1", "weight"]))][draw(st.text(max_size=5).filter(
+            lambda k: k not in ("num", "den")))] = draw(JSON_VALUES)
+    else:
+        return json.dumps(draw(JSON_VALUES.filter(lambda v: not isinstance(v, dict))))
+    return json.dumps(sea)
+
+
+@settings(max_examples=RANDOM_SEA_FILES, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                 HealthCheck.filter_too_much])
+@given(content=malformed_sea_files())
+def test_random_malformed_sea_files(capsys, tmp_path, content):
+    """30 derandomized malformed SEA files: every one a one-line error naming the file."""
+    path = tmp_path / "own_sea.json"
+    path.write_text(content)
+    failed_with_one_line(capsys, [*CHECK, "--plant", str(path)], f"hinfblocks: error: {path}: ")
+
+
+def test_a_bad_sea_file_writes_no_plot(capsys, tmp_path):
+    path = tmp_path / "own_sea.json"
+    path.write_text(json.dumps({**OWN_SEA, "band_hz": -8}))
+    failed_with_one_line(capsys, [*SIMULATE, "--plant", str(path), "--plot",
+                                  str(tmp_path / "fig.png")], "band_hz must be a positive")
+    assert listing(tmp_path) == ["own_sea.json"]
+
+
+@pytest.mark.parametrize("rate, match", [
+    ([], "with a continuous controller: spectral abscissa 0.384553 1/s >= 0"),
+    (["--rate", "2000"], "at 2000 Hz (zero-order hold): spectral radius max|z| = 1.00039 >= 1"),
+])
+def test_an_unstable_gain_is_refused_without_the_flag(capsys, tmp_path, rate, match):
+    argv = ["sea", "simulate", "--gain", "7.4,-1779.3", "--stiffness-ratio", "0.6",
+            "--duration", "0.5", *rate, "--plot", str(tmp_path / "fig.png")]
+    line = failed_with_one_line(capsys, argv, match)
+    assert "pass --allow-unstable" in line and listing(tmp_path) == []
+
+
 # --- solver failures, write failures, interruptions ---------------------------------------
 
 

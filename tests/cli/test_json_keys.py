@@ -202,6 +202,16 @@ SEA_CHECK = frozenset({
     "stiffness_ratio",
 })
 
+#: Keys added with ``--plant`` (issue 11): the SEA used and the lab checks of the gain.
+PLANT_AND_LAB = frozenset({
+    "lab", "lab.min_damping_ratio", "lab.least_damped_pole", "lab.slowest_decay_rate",
+    "lab.slowest_pole", "lab.out_of_band_peak", "lab.out_of_band_frequency", "lab.rate_hz",
+    "lab.sampled_spectral_radius", "lab.sampled_stable", "lab.warnings",
+    "plant", "plant.spring_stiffness", "plant.g1", "plant.g1.num", "plant.g1.den",
+    "plant.weight", "plant.weight.num", "plant.weight.den", "plant.band_hz",
+    "plant.speed_limit", "plant.source",
+})
+
 #: ``arm linearize`` (arm_linearize*.json).
 ARM_LINEARIZE = frozenset({
     "approx_argmax_r",
@@ -721,12 +731,12 @@ def test_sea_simulate_keys(capsys):
     outputs = [run_json(capsys, ["sea", "simulate", *gain]),
                run_json(capsys, ["sea", "simulate", *gain, "--rate", "2000",
                                  "--speed-limit", "44"])]
-    assert_keys(SEA_SIMULATE, outputs)
+    assert_keys(SEA_SIMULATE | {"plant", "plant.g1.num"}, outputs)
 
 
 def test_sea_check_keys(capsys):
     out = run_json(capsys, ["sea", "check", "--gain=7.4,-1779.3", "--stiffness-ratio", "0.6"])
-    assert_keys(SEA_CHECK, [out])
+    assert_keys(SEA_CHECK | PLANT_AND_LAB, [out])
 
 
 def test_sea_design_keys(capsys):
@@ -737,7 +747,7 @@ def test_sea_design_keys(capsys):
                             "0.2", "--samples", "4", "--passive", "--rate", "2000",
                             "--no-simulate"])
     assert plain["chirp"] is not None and lab["robust"] is not None
-    assert_keys(SEA_DESIGN, [plain, lab])
+    assert_keys(SEA_DESIGN | PLANT_AND_LAB, [plain, lab])
 
 
 def test_arm_linearize_keys(capsys):

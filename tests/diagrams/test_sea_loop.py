@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pytest
 from scipy.linalg import expm
+from scipy.signal import cont2discrete, tf2ss
 
 from hinfblocks.diagrams import sea_loop
 from hinfblocks.diagrams.sea_loop import (
@@ -31,7 +32,7 @@ OMEGA = np.geomspace(1e-2, 1e3, 80)
 @pytest.mark.parametrize("model", ["identified", "cable"])
 @pytest.mark.parametrize("gain", [PAPER_GAIN, STABLE_GAIN, [0.0, 0.0], [30.0, 5.0]])
 def test_linearized_loop_equals_analytic_closed_loop(model, gain):
-    loop = make_sea_loop(gain, 0.6, model=model)
+    loop = make_sea_loop(gain, 0.6, model=model, allow_unstable=True)
     linear = linearize_loop(loop, ("torque_error", "commanded_speed"))
     response = linear.frequency_response(OMEGA)
     # Reference from the transfer-function algebra of eq. (6), independent of the diagram.
@@ -41,7 +42,7 @@ def test_linearized_loop_equals_analytic_closed_loop(model, gain):
 
 
 def test_paper_gain_poles_are_unstable():
-    poles = linearize_loop(make_sea_loop(PAPER_GAIN, 0.6)).poles()
+    poles = linearize_loop(make_sea_loop(PAPER_GAIN, 0.6, allow_unstable=True)).poles()
     unstable = poles[poles.real > 0]
     assert unstable.size == 2
     np.testing.assert_allclose(unstable.real, 0.3846, atol=5e-4)
@@ -55,7 +56,7 @@ def test_paper_gain_poles_are_unstable():
 
 def test_paper_gain_chirp_matches_the_paper_but_is_reported_unstable():
     # Continuous controller: this is what reproduces Table 1's simulation column at 0.6 K_s.
-    result = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=10.0)
+    result = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=10.0, allow_unstable=True)
     assert result.max_abs_error == pytest.approx(0.0075, abs=0.0002)
     assert result.max_abs_speed == pytest.approx(13.42, abs=0.1)
     assert not result.stable
@@ -68,7 +69,8 @@ def test_paper_gain_chirp_matches_the_paper_but_is_reported_unstable():
 @pytest.mark.slow  # 30 s of simulated time (~5 s)
 def test_longer_run_of_the_paper_gain_shows_the_growth():
     # Same chirp rate (0.5 Hz/s) for 30 s: the first 10 s are the paper's run.
-    paper = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=30.0, end_hz=15.0)
+    paper = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=30.0, end_hz=15.0,
+                           allow_unstable=True)
     stable = simulate_chirp(STABLE_GAIN, 0.6, rate_hz=None, duration=30.0, end_hz=15.0)
 
     def peak(result, start, stop):
@@ -97,8 +99,10 @@ def test_a_stable_gain(rate_hz, expected):
 # unstable loop its local errors grow with the unstable pair, so compare relatively there.
 @pytest.mark.parametrize("gain, rtol, atol", [(STABLE_GAIN, 0.0, 1e-7), (PAPER_GAIN, 1e-3, 1e-6)])
 def test_discrete_plant_gives_the_samples_of_the_held_loop(gain, rtol, atol):
-    held = simulate_chirp(gain, 0.6, rate_hz=2000.0, duration=5.0, discrete_plant=False)
-    exact = simulate_chirp(gain, 0.6, rate_hz=2000.0, duration=5.0, discrete_plant=True)
+    held = simulate_chirp(gain, 0.6, rate_hz=2000.0, duration=5.0, discrete_plant=False,
+                          allow_unstable=True)
+    exact = simulate_chirp(gain, 0.6, rate_hz=2000.0, duration=5.0, discrete_plant=True,
+                           allow_unstable=True)
     # The continuous plant behind the controller's hold (RK3, 1e-6) and the exact
     # discretization agree at every sample to the integrator's accuracy.
     np.testing.assert_allclose(exact.error, held.error, rtol=rtol, atol=atol)
@@ -141,7 +145,7 @@ def test_saturation_limits_the_command_and_is_reported():
                                            ([0.0, -2500.0], 2000.0)])
 def test_a_diverging_run_stops_early_with_its_verdict(gain, rate_hz):
     start = time.perf_counter()
-    result = simulate_chirp(gain, 0.6, rate_hz=rate_hz, duration=10.0)
+    result = simulate_chirp(gain, 0.6, rate_hz=rate_hz, duration=10.0, allow_unstable=True)
     assert time.perf_counter() - start < 5.0  # unguarded, the first runs past 90 s
     assert not result.stable and result.run_verdict == "diverged"
     assert result.time_reached < 10.0 and result.time[-1] == result.time_reached
@@ -154,15 +158,16 @@ def test_a_diverging_run_stops_early_with_its_verdict(gain, rate_hz):
 def test_the_guard_threshold_bounds_a_saturated_run():
     # The paper's unstable gain behind the 44 rad/s limit: the saturation keeps it bounded,
     # below the threshold the guard derives from the limit.
-    result = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=2000.0, duration=10.0, speed_limit=44.0)
+    result = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=2000.0, duration=10.0, speed_limit=44.0,
+                            allow_unstable=True)
     assert not result.stable and result.run_verdict == "bounded"
     assert result.max_abs_error < result.divergence_threshold / DIVERGENCE_FACTOR
 
 
 def test_chunked_logging_keeps_every_sample(monkeypatch):
-    whole = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=2.0)
+    whole = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=2.0, allow_unstable=True)
     monkeypatch.setattr(sea_loop, "CHUNK_SAMPLES", 333)
-    chunked = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=2.0)
+    chunked = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=None, duration=2.0, allow_unstable=True)
     np.testing.assert_array_equal(chunked.time, whole.time)
     np.testing.assert_allclose(chunked.error, whole.error, rtol=1e-12, atol=1e-15)
     assert chunked.sum_sq_error == pytest.approx(whole.sum_sq_error, rel=1e-12)
@@ -241,7 +246,69 @@ def test_sampled_verdict_describes_the_simulated_loop():
     np.testing.assert_allclose(np.sort_complex(result.sampled_poles), expected, atol=1e-9)
     assert result.stable and result.continuous_stable
     # The paper gain's pair at +0.385 ± 77.9j stays unstable when sampled (|z| > 1).
-    paper = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=2000.0, duration=0.5)
+    paper = simulate_chirp(PAPER_GAIN, 0.6, rate_hz=2000.0, duration=0.5, allow_unstable=True)
     assert not paper.stable and np.max(np.abs(paper.sampled_poles)) > 1.0
     continuous = simulate_chirp(STABLE_GAIN, 0.6, rate_hz=None, duration=0.5)
     assert continuous.sampled_poles is None and continuous.stable
+
+
+# --- a gain that a lab would regret (issue 11): refused at the diagram's rate --------------
+
+#: The SEA of the issue: G1 = (-0.2s - 500)/(s³ + 120s² + 8000s + 2000), K_s = 0.1.
+OWN_SEA = SeaParameters(0.1, (-0.2, -500.0), (1.0, 120.0, 8000.0, 2000.0))
+#: Its refined design (W_e = (s + 30)/(s + 0.1), band 8 Hz, decay 0.5, Z_d = 0.6 K_s), as
+#: ``sof_design(..., "refined")`` returns it (recomputed by the slow test below).
+OWN_SEA_REFINED_GAIN = [-0.1327684662, -1965.355349]
+
+
+def held_radius(gain, rate_hz, params) -> float:
+    """max |z| of the G1 loop behind a zero-order hold, by SciPy's ``cont2discrete``."""
+    Ad, Bd, Cd, _, _ = cont2discrete(tf2ss(params.g1_numerator, params.g1_denominator),
+                                     1.0 / rate_hz, "zoh")
+    return float(np.max(np.abs(np.linalg.eigvals(Ad + (gain[0] - gain[1]) * Bd @ Cd))))
+
+
+def assert_refused_at_1khz_and_built_with_the_flag(gain):
+    radius = held_radius(gain, 1000.0, OWN_SEA)
+    assert 1.0005 < radius < 1.001  # the issue's |z| = 1.0008
+    with pytest.raises(ValueError, match=rf"unstable loop at 1000 Hz \(zero-order hold\): "
+                                         rf"spectral radius max\|z\| = {radius:.6g} >= 1"):
+        make_sea_loop(gain, 0.6, rate_hz=1000.0, params=OWN_SEA)
+    with pytest.raises(ValueError, match="allow_unstable=True"):
+        simulate_chirp(gain, 0.6, rate_hz=1000.0, params=OWN_SEA, duration=0.1)
+    loop = make_sea_loop(gain, 0.6, rate_hz=1000.0, params=OWN_SEA, allow_unstable=True)
+    assert loop.get_input_port().get_name() == "handle_angle"
+    # Continuous, the same gain is stable (its pair sits on the decay margin at -0.5 ± 91j).
+    poles = linearize_loop(make_sea_loop(gain, 0.6, params=OWN_SEA)).poles()
+    assert poles.real.max() == pytest.approx(-0.5, abs=1e-6)
+
+
+def test_the_issues_design_is_refused_at_1khz():
+    assert_refused_at_1khz_and_built_with_the_flag(OWN_SEA_REFINED_GAIN)
+
+
+def test_an_unstable_continuous_loop_is_refused():
+    with pytest.raises(ValueError, match=r"with a continuous controller: spectral abscissa "
+                                         r"0.384\d+ 1/s >= 0"):
+        make_sea_loop(PAPER_GAIN, 0.6)
+
+
+@pytest.mark.slow
+def test_the_refined_design_for_the_issues_sea_is_refused_and_its_lab_says_why():
+    from hinfblocks.synthesis.models.sea.problems import sea_problem
+    from hinfblocks.synthesis.sof.lab import lab_checks
+    from hinfblocks.synthesis.sof.methods import sof_design
+
+    problem = sea_problem(0.6, params=OWN_SEA, weight=([1, 30], [1, 0.1]), band_hz=8.0)
+    design = sof_design(problem, "refined")
+    np.testing.assert_allclose(design.gain[0], OWN_SEA_REFINED_GAIN, rtol=1e-6)
+    assert_refused_at_1khz_and_built_with_the_flag(design.gain[0])
+    lab = lab_checks(problem, design.gain, 1000.0)
+    roots = np.roots(np.polysub(OWN_SEA.g1_denominator,
+                                (design.gain[0, 0] - design.gain[0, 1])
+                                * np.asarray(OWN_SEA.g1_numerator)))
+    zeta = -roots.real / np.abs(roots)
+    assert lab.min_damping_ratio == pytest.approx(zeta.min(), rel=1e-9) and zeta.min() < 0.006
+    assert lab.out_of_band_peak == pytest.approx(3.06, abs=0.01)  # the issue's 3.06
+    assert lab.sampled_stable is False and lab.sampled_spectral_radius > 1.0
+    assert any("lightly damped" in w for w in lab.warnings())

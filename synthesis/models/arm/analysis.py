@@ -82,7 +82,7 @@ def torque_sensitivity(plant: GeneralizedPlant, controller, r: float, omegas) ->
     ``controller`` is a :class:`ScheduledController` (frozen at ``r``) or an LTI
     :class:`~hinfblocks.synthesis.systems.lti.StateSpace`.
     """
-    frozen = lft_upper(plant, r * np.eye(plant.size("w_r")))
+    frozen = lft_upper(plant, plant.scheduling.delta({"r": r}))
     K = controller.frozen(r) if isinstance(controller, ScheduledController) else controller
     loop = lft_lower(_with_torque_disturbance(frozen), K).subsystem(["theta1"], ["d"])
     return [float(abs(loop.evaluate(1j * w)[0, 0])) for w in omegas]

@@ -25,7 +25,7 @@ from ...hinf.projected import design_gamma, hinf_lmi_synthesis
 from ...lpv.robust_lti import RobustLtiDesign, robust_lti_synthesis
 from ...lpv.synthesis import LftDesign, lft_synthesis
 from ...systems.plant import lft_upper
-from .plant import arm_generalized_plant, arm_parameter_block_size
+from .plant import arm_generalized_plant
 
 __all__ = ["DEFAULT_ARM_BACKOFF", "PAPER_GAMMA", "ArmDesigns", "design_arm", "rejects_gamma"]
 
@@ -76,11 +76,10 @@ def design_arm(exact: bool = False, backoff: float = DEFAULT_ARM_BACKOFF,
         Receives the robust LTI search's progress lines.
     """
     plant = arm_generalized_plant(exact=exact)
-    blocks = (arm_parameter_block_size(exact),)
-    scheduled = lft_synthesis(plant, blocks, backoff=backoff)
+    scheduled = lft_synthesis(plant, backoff=backoff)
     if not with_lti:
         return ArmDesigns(exact, scheduled, None, float("nan"))
-    robust = robust_lti_synthesis(plant, blocks, backoff=backoff, progress=progress)
+    robust = robust_lti_synthesis(plant, backoff=backoff, progress=progress)
     k = plant.size("w_r")
     nominal = hinf_lmi_synthesis(lft_upper(plant, np.zeros((k, k)))).gamma_optimal
     return ArmDesigns(exact, scheduled, robust, nominal)

@@ -35,8 +35,8 @@ Both are built by :mod:`hinfblocks.synthesis.lpv.lft` from the LPV models of
 forms above are what that construction returns (pinned by the tests).
 
 Closing :math:`w_r = r z_r` with
-``lft_upper(plant, r * np.eye(k), "z_r", "w_r")`` gives the LPV plant at
-``r`` (the upper LFT :math:`F_u(P, rI)` of eq. 6).
+``lft_upper(plant, plant.scheduling.delta({"r": r}), "z_r", "w_r")`` gives the LPV plant at
+``r`` (the upper LFT :math:`F_u(P, rI)` of eq. 6; r ∈ [-1, 1] is its own normalized δ).
 """
 
 from __future__ import annotations
@@ -225,11 +225,13 @@ def arm_generalized_plant(exact: bool = False, params: ArmParameters | None = No
     -------
     GeneralizedPlant
         inputs ``[("w_r", k), ("w", 2), ("u", 2)]``, outputs
-        ``[("z_r", k), ("z", 6), ("y", 2)]``, ``k = arm_parameter_block_size(exact)``.
+        ``[("z_r", k), ("z", 6), ("y", 2)]``, ``k = arm_parameter_block_size(exact)``,
+        ``scheduling`` the channel of r ∈ [-1, 1] (already normalized: δ = r).
     """
     q = _weights(q, "q", N_STATES)
     rho = _weights(rho, "rho", N_TORQUES)
-    blocks = arm_lft(bool(exact), _params(params)).state_space_blocks(N_STATES)
+    lft = arm_lft(bool(exact), _params(params))
+    blocks = lft.state_space_blocks(N_STATES)
     k = blocks["D_rr"].shape[0]
     C1 = np.vstack([np.diag(np.sqrt(q)), np.zeros((2, N_STATES))])
     D12 = np.vstack([np.zeros((N_STATES, 2)), np.diag(np.sqrt(rho))])
@@ -244,4 +246,5 @@ def arm_generalized_plant(exact: bool = False, params: ArmParameters | None = No
         inputs=[("w_r", k), ("w", 2), ("u", N_TORQUES)],
         outputs=[("z_r", k), ("z", 6), ("y", 2)],
         state_names=("theta1", "theta2", "theta1_dot", "theta2_dot"),
+        scheduling=lft.channel("z_r", "w_r"),
     )

@@ -1,6 +1,7 @@
 """The cable-driven series elastic actuator of Yu & Zou (2019): its equations and identified
-plant (the one source), generalized plants and plant sets, the paper's published data, the
-design problems and the lab-ready designs (robust, passive, sampled)."""
+plant (the one source), generalized plants and plant sets, a user's SEA from a JSON plant file,
+the paper's published data, the design problems and the lab-ready designs (robust, passive,
+sampled)."""
 
 from ..._lazy import lazy_exports
 
@@ -15,9 +16,11 @@ _SOURCES = {
         "sampled_loop_response",
         "sampled_sea_design",
     ),
-    ".model": ("SeaParameters", "characteristic_polynomial", "interaction_impedance", "weight"),
+    ".model": ("SeaParameters", "SeaSpecification", "characteristic_polynomial",
+               "interaction_impedance", "weight", "weight_coefficients"),
     ".paper": ("TABLE1", "implied_gains", "table1_row"),
     ".plant": ("sea_generalized_plant", "sea_loop_plant"),
+    ".plant_file": ("SeaSetup", "load_sea_setup", "sea_setup_from_dict"),
     ".plant_set": ("SeaPlantSet", "plants_from_records"),
     ".problems": ("sea_problem",),
 }

@@ -24,6 +24,7 @@ import numpy as np
 from ...errors import VerificationError
 from ...lmi.gkyp import range_grid_peak
 from ...lmi.passivity import certify_passivity
+from ...sof.lab import lab_checks
 from ...sof.verify import movable_poles, verify_gain
 from ...systems.frequency_range import FrequencyRange
 from ...systems.lti import is_stable
@@ -175,8 +176,14 @@ def saturation_gaps(time, error, linear_error, linear_command, speed_limit: floa
     }
 
 
-def gain_check(gain, stiffness_ratio: float, band_hz: float, decay: float) -> dict:
+def gain_check(gain, stiffness_ratio: float, band_hz: float, decay: float,
+               params: SeaParameters | None = None, weight=None,
+               rate_hz: float | None = None) -> dict:
     """The verdicts on a given gain for the problem of :func:`sea_problem`.
+
+    ``params`` and ``weight`` are those of :func:`sea_problem` (the paper's by
+    default); ``rate_hz`` the controller rate at which the lab checks look at the
+    sampled loop (``None``: not checked).
 
     Returns
     -------
@@ -186,10 +193,12 @@ def gain_check(gain, stiffness_ratio: float, band_hz: float, decay: float) -> di
         ``band_peak`` (level-set peak of :math:`|T_{w\\tilde e}|` on the band;
         ``inf`` when the loop has no finite peak), ``certified`` and
         ``reason`` (the GKYP certificate's verdict), ``at_band_edge``
-        (:func:`band_edge_gains`).
+        (:func:`band_edge_gains`), ``lab``
+        (:meth:`~hinfblocks.synthesis.sof.lab.LabChecks.summary`).
     """
     K = check_gain(gain).reshape(1, 2)
-    problem = sea_problem(stiffness_ratio, band_hz=band_hz, decay=decay)
+    problem = sea_problem(stiffness_ratio, band_hz=band_hz, decay=decay, params=params,
+                          weight=weight)
     closed = lft_lower(problem.plant, K)
     loop, _ = problem.decay_loop()
     moved = movable_poles(loop, K)
@@ -211,6 +220,7 @@ def gain_check(gain, stiffness_ratio: float, band_hz: float, decay: float) -> di
         "certified": certified,
         "reason": reason,
         "at_band_edge": band_edge_gains(closed, band_hz),
+        "lab": lab_checks(problem, K, rate_hz).summary(),
     }
 
 

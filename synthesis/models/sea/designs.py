@@ -201,6 +201,7 @@ class SampledSeaDesign:
             "discrete_band_peak": self.discrete.verified_value,
             "discrete_claimed_bound": self.discrete.design_level,
             "discrete_certified": bool(self.discrete.certified),
+            "discrete_lab": None if self.discrete.lab is None else self.discrete.lab.summary(),
             "discrete_poles_continuous_equivalent": pairs(
                 continuous_equivalent(self.discrete.movable_poles, T)),
             "continuous_gain": [float(k) for k in self.continuous.gain[0]],
@@ -221,7 +222,8 @@ class SampledSeaDesign:
 def sampled_sea_design(stiffness_ratio: float, rate_hz: float, *, method: str = "refined",
                        gamma: float | None = None, continuous: SofResult | None = None,
                        plant_set: SeaPlantSet | None = None, samples: int = DEFAULT_SAMPLES,
-                       seed: int = 0, **problem_options) -> SampledSeaDesign:
+                       seed: int = 0, params: SeaParameters | None = None,
+                       **problem_options) -> SampledSeaDesign:
     """Design at ``rate_hz`` on the ZOH plant (discrete GKYP); compare the continuous design.
 
     The discrete design is the same method on the sampled problem: the
@@ -229,13 +231,16 @@ def sampled_sea_design(stiffness_ratio: float, rate_hz: float, *, method: str = 
     then the refinement on the unit circle, verified and certified by the
     discrete GKYP lemma; with ``plant_set``, on every sampled vertex plant
     (:func:`~hinfblocks.synthesis.robust_sof.robust_synthesis`, checked on a
-    sampled random sample). ``problem_options`` go to :func:`sea_problem`
+    sampled random sample). ``params`` is the plant (default the plant set's
+    nominal, else the paper's); ``problem_options`` go to :func:`sea_problem`
     (passivity bounds are continuous-time and not carried over).
     """
     band_hz = problem_options.get("band_hz", BAND_HZ)
     rate = check_rate(rate_hz, band_hz)
     options = {k: v for k, v in problem_options.items() if k != "passive"}
-    problem = sea_problem(stiffness_ratio, **options)
+    if params is None and plant_set is not None:
+        params = plant_set.nominal
+    problem = sea_problem(stiffness_ratio, params=params, **options)
     if continuous is None:
         continuous = sof_design(problem, method, gamma)
     discrete_problem = sampled_problem(problem, rate)

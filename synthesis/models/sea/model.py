@@ -35,13 +35,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...systems.lti import StateSpace, transfer_function_to_state_space, zoh_discretization
+from ...systems.interop import siso_coefficients
+from ...systems.lti import (
+    StateSpace,
+    is_stable,
+    transfer_function_to_state_space,
+    zoh_discretization,
+)
 
 __all__ = ["BAND_HZ", "G1_DENOMINATOR", "G1_NUMERATOR", "SAMPLE_RATE_HZ", "SPEED_LIMIT",
            "SPRING_STIFFNESS", "WEIGHT_DENOMINATOR", "WEIGHT_NUMERATOR", "SeaParameters",
+           "SeaSpecification",
            "characteristic_polynomial", "check_desired_stiffness", "check_gain",
            "closed_loop_responses", "interaction_impedance", "resolve_desired_stiffness",
-           "sampled_loop_poles", "weight"]
+           "sampled_loop_poles", "weight", "weight_coefficients"]
 
 #: Lumped stiffness of the two springs in series, N·m/rad (section 4).
 SPRING_STIFFNESS = 0.0484
@@ -59,6 +66,35 @@ SAMPLE_RATE_HZ = 2000.0
 BAND_HZ = 5.0
 
 
+#: What a TypeError adds when a transfer-function object is passed as coefficients.
+_TF_HINT = (" (a transfer function: use SeaParameters.from_transfer_function(spring_stiffness, "
+            "g1))")
+
+
+def _coefficient_tuple(name: str, value) -> tuple[float, ...]:
+    """``value`` as a tuple of floats, or a TypeError naming what was expected."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
+        raise TypeError(f"{name} must be a sequence of numbers (highest power first); got "
+                        f"{type(value).__name__}{_TF_HINT if hasattr(value, 'den') else ''}")
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be a sequence of numbers (highest power first); got "
+                        f"{value!r}") from error
+    if array.ndim != 1:
+        raise TypeError(f"{name} must be a 1-D sequence of numbers (highest power first); got "
+                        f"shape {array.shape}")
+    return tuple(float(c) for c in array)
+
+
+def _check_positive(name: str, value, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number in {unit}; got {type(value).__name__}")
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a positive finite {unit}; got {value}")
+    return float(value)
+
+
 @dataclass(frozen=True)
 class SeaParameters:
     """Parameters of the SEA model.
@@ -69,7 +105,21 @@ class SeaParameters:
         :math:`K_s` in N·m/rad (> 0).
     g1_numerator, g1_denominator : tuple of float
         The identified :math:`G_1(s)` (N·m per rad/s), highest power first;
-        strictly proper with a monic-able denominator.
+        strictly proper. For a transfer-function object (python-control,
+        SciPy) use :meth:`from_transfer_function`.
+
+    Raises
+    ------
+    TypeError
+        A coefficient argument that is not a sequence of numbers (e.g. a
+        transfer-function object).
+    ValueError
+        A non-positive spring, non-finite coefficients or an improper :math:`G_1`.
+
+    Examples
+    --------
+    >>> SeaParameters(0.1, (-0.2, -500.0), (1.0, 120.0, 8000.0, 2000.0)).g1().n_states
+    3
     """
 
     spring_stiffness: float = SPRING_STIFFNESS
@@ -77,19 +127,42 @@ class SeaParameters:
     g1_denominator: tuple[float, ...] = field(default=G1_DENOMINATOR)
 
     def __post_init__(self):
-        if not (np.isfinite(self.spring_stiffness) and self.spring_stiffness > 0):
-            raise ValueError(
-                f"spring_stiffness must be a positive finite N·m/rad; got {self.spring_stiffness}"
-            )
+        object.__setattr__(self, "spring_stiffness",
+                           _check_positive("spring_stiffness", self.spring_stiffness, "N·m/rad"))
+        for name in ("g1_numerator", "g1_denominator"):
+            object.__setattr__(self, name, _coefficient_tuple(name, getattr(self, name)))
         num = np.trim_zeros(np.asarray(self.g1_numerator, float), "f")
         den = np.trim_zeros(np.asarray(self.g1_denominator, float), "f")
+        if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
+            raise ValueError("G1 coefficients must be finite; got numerator "
+                             f"{self.g1_numerator} and denominator {self.g1_denominator}")
         if den.size < 2 or num.size >= den.size:
             raise ValueError(
                 "G1 must be strictly proper (numerator degree below denominator degree); "
                 f"got numerator {tuple(num)} and denominator {tuple(den)}"
             )
-        if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
-            raise ValueError("G1 coefficients must be finite")
+
+    @classmethod
+    def from_transfer_function(cls, spring_stiffness: float, g1) -> SeaParameters:
+        """The SEA of spring :math:`K_s` (N·m/rad) and identified :math:`G_1(s)` (N·m per rad/s).
+
+        Parameters
+        ----------
+        spring_stiffness : float
+            :math:`K_s` in N·m/rad.
+        g1 : tuple or transfer-function object
+            ``(numerator, denominator)`` (highest power first), a python-control
+            ``TransferFunction`` or a SciPy ``TransferFunction``/``lti``, continuous
+            time, SISO, strictly proper.
+
+        Examples
+        --------
+        >>> sea = SeaParameters.from_transfer_function(0.1, ([-0.2, -500], [1, 120, 8000, 2000]))
+        >>> sea.g1_numerator
+        (-0.2, -500.0)
+        """
+        numerator, denominator = siso_coefficients(g1)
+        return cls(spring_stiffness, tuple(numerator), tuple(denominator))
 
     def g1(self) -> StateSpace:
         """:math:`G_1(s)` (ω_d → τ_h with the handle fixed) in controllable form."""
@@ -118,9 +191,86 @@ class SeaParameters:
         )
 
 
-def weight() -> StateSpace:
-    """The error weight :math:`W_e(s)` of eq. (29)."""
-    return transfer_function_to_state_space(WEIGHT_NUMERATOR, WEIGHT_DENOMINATOR)
+def weight_coefficients(weight) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``(numerator, denominator)`` of an error weight :math:`W_e(s)`, checked proper and stable.
+
+    ``weight`` is a ``(numerator, denominator)`` pair (highest power first), a
+    python-control ``TransferFunction`` or a SciPy ``TransferFunction``/``lti``.
+
+    Raises
+    ------
+    TypeError
+        Not a SISO transfer function.
+    ValueError
+        Non-finite coefficients, an improper weight, or a pole with
+        :math:`\\operatorname{Re} \\ge 0` (the weighted error must stay bounded).
+    """
+    numerator, denominator = siso_coefficients(weight)
+    num = np.trim_zeros(numerator, "f")
+    den = np.trim_zeros(denominator, "f")
+    if den.size == 0 or num.size == 0 or num.size > den.size:
+        raise ValueError(f"the weight W_e must be proper and non-zero (numerator degree <= "
+                         f"denominator degree); got numerator {numerator.tolist()} and "
+                         f"denominator {denominator.tolist()}")
+    poles = np.roots(den)
+    if not is_stable(poles):
+        raise ValueError(f"the weight W_e must be stable; its poles are "
+                         f"{np.round(poles, 6).tolist()} (numerator {numerator.tolist()}, "
+                         f"denominator {denominator.tolist()})")
+    return tuple(float(c) for c in num), tuple(float(c) for c in den)
+
+
+@dataclass(frozen=True)
+class SeaSpecification:
+    """What a design for an SEA asks beside its plant: the error weight, band and speed limit.
+
+    The one source of these settings (the paper's values by default), read by
+    :func:`~hinfblocks.synthesis.models.sea.problems.sea_problem` and the plant
+    files of :mod:`~hinfblocks.synthesis.models.sea.plant_file`.
+
+    Attributes
+    ----------
+    weight_numerator, weight_denominator : tuple of float
+        :math:`W_e(s)` of eq. (29), highest power first; proper and stable
+        (default :math:`(s + 60)/(s + 0.3)`).
+    band_hz : float
+        Interaction band :math:`\\omega_l / 2\\pi` in Hz (default 5).
+    speed_limit : float or None
+        Commanded-speed saturation of the motor in rad/s (default 44); ``None``
+        for none.
+    """
+
+    weight_numerator: tuple[float, ...] = WEIGHT_NUMERATOR
+    weight_denominator: tuple[float, ...] = WEIGHT_DENOMINATOR
+    band_hz: float = BAND_HZ
+    speed_limit: float | None = SPEED_LIMIT
+
+    def __post_init__(self):
+        num, den = weight_coefficients((self.weight_numerator, self.weight_denominator))
+        object.__setattr__(self, "weight_numerator", num)
+        object.__setattr__(self, "weight_denominator", den)
+        object.__setattr__(self, "band_hz", _check_positive("band_hz", self.band_hz, "Hz"))
+        if self.speed_limit is not None:
+            object.__setattr__(self, "speed_limit",
+                               _check_positive("speed_limit", self.speed_limit, "rad/s"))
+
+    @classmethod
+    def from_weight(cls, weight=None, band_hz: float = BAND_HZ,
+                    speed_limit: float | None = SPEED_LIMIT) -> SeaSpecification:
+        """The specification with ``weight`` given as a transfer function (see
+        :func:`weight_coefficients`; ``None``: the paper's)."""
+        num, den = (WEIGHT_NUMERATOR, WEIGHT_DENOMINATOR) if weight is None \
+            else weight_coefficients(weight)
+        return cls(num, den, band_hz, speed_limit)
+
+    def weight(self) -> StateSpace:
+        """:math:`W_e(s)` in controllable form."""
+        return transfer_function_to_state_space(self.weight_numerator, self.weight_denominator)
+
+
+def weight(specification: SeaSpecification | None = None) -> StateSpace:
+    """The error weight :math:`W_e(s)` of ``specification`` (default: eq. (29) of the paper)."""
+    return (specification or SeaSpecification()).weight()
 
 
 def check_gain(gain) -> np.ndarray:

@@ -83,7 +83,8 @@ def sea_generalized_plant(desired_stiffness: float | None = None, *,
         :math:`W_e(s)` (eq. 29), proper and stable.
     balanced : bool
         Return the balanced realization (default) or the canonical one
-        (state ``[x_G1 (controllable form), x_We]``).
+        (state ``[x_G1 (controllable form), x_We]``; always for an unstable
+        :math:`G_1`, which has no balanced realization).
     port : bool
         Add the output ``"port_effort"`` (:math:`-\\tau_h`) for passivity
         bounds. The balancing ignores it (it repeats a row of ``y``), so the
@@ -100,7 +101,7 @@ def sea_generalized_plant(desired_stiffness: float | None = None, *,
     if not we.is_stable():
         raise ValueError(f"the weight W_e must be stable; its poles are {we.poles()}")
     plant = _canonical_plant(params, we, kd, port)
-    if not balanced:
+    if not balanced or not params.g1().is_stable():  # balancing needs a stable plant
         return plant
     # Balanced on every output but the port's (a copy of -τ_h, which y carries already).
     rows = np.ones(plant.system.n_outputs, bool)

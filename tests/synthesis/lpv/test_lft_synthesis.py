@@ -9,7 +9,6 @@ import pytest
 from hinfblocks.synthesis.errors import SynthesisError
 from hinfblocks.synthesis.hinf.projected import hinf_lmi_synthesis
 from hinfblocks.synthesis.hinf.scaled_analysis import scaled_analysis_gamma
-from hinfblocks.synthesis.lpv.scheduled import ParameterBlocks
 from hinfblocks.synthesis.lpv.synthesis import (
     augmented_closed_loop,
     augmented_groups,
@@ -20,6 +19,7 @@ from hinfblocks.synthesis.models.arm.design import PAPER_GAMMA
 from hinfblocks.synthesis.models.arm.model import PAPER_A, PAPER_B, PAPER_C
 from hinfblocks.synthesis.models.arm.plant import arm_generalized_plant
 from hinfblocks.synthesis.systems.plant import GeneralizedPlant, lft_upper
+from hinfblocks.synthesis.systems.scheduling import ParameterChannel
 
 RHO = 1.44  # the paper's torque weight; z_u = sqrt(rho) u
 
@@ -31,12 +31,12 @@ def approx_plant():
 
 @pytest.fixture(scope="module")
 def design(approx_plant):
-    return lft_synthesis(approx_plant, (2,), backoff=1.05)
+    return lft_synthesis(approx_plant, backoff=1.05)
 
 
 @pytest.fixture(scope="module")
 def tight_design(approx_plant):
-    return lft_synthesis(approx_plant, (2,), backoff=1.001)
+    return lft_synthesis(approx_plant, backoff=1.001)
 
 
 def dc_bound(r: float, exact: bool) -> float:
@@ -68,7 +68,7 @@ def test_dc_bound_values():
 def test_dc_bound_is_attained_by_our_closed_loops(approx_plant, design):
     """The bound's premise holds for the rebuilt controller: at DC the torque equals -B(r)^-1 w."""
     for r in (-1.0, 0.0, 0.6):
-        loop = frozen_closed_loop(approx_plant, design.controller, r, design.controller.blocks)
+        loop = frozen_closed_loop(approx_plant, design.controller, r)
         torque = loop.evaluate(0.0)[4:6] / np.sqrt(RHO)
         M0i = np.diag([1 / PAPER_A, 1 / PAPER_C])
         B = M0i - r * M0i @ np.array([[0, PAPER_B], [PAPER_B, 0]]) @ M0i
@@ -96,7 +96,7 @@ def test_second_formulation_agrees_with_the_optimum(approx_plant, tight_design):
     and is at most the design γ = 1.001 γ_opt."""
     d = tight_design
     loop = augmented_closed_loop(approx_plant, d.controller)
-    analysis = scaled_analysis_gamma(loop, augmented_groups(d.controller.blocks), d.scaling)
+    analysis = scaled_analysis_gamma(loop, augmented_groups(d.controller.scheduling), d.scaling)
     assert analysis.gamma >= d.gamma_optimal * (1 - 2e-4)
     assert analysis.gamma <= d.design_level * (1 + 1e-6)
     assert analysis.gamma == pytest.approx(d.gamma_optimal, rel=1.5e-3)
@@ -114,15 +114,14 @@ def test_frozen_grid_check_passes_on_41_points(approx_plant, design):
     r = float(check.worst_parameter[0])
     assert check.worst_norm >= dc_bound(r, exact=False) * (1 - 1e-9)
     # A denser, independent grid passes too.
-    dense = frozen_grid_check(approx_plant, design.controller, design.design_level,
-                              design.controller.blocks, points=101)
+    dense = frozen_grid_check(approx_plant, design.controller, design.design_level, points=101)
     assert dense.passed
 
 
 def test_frozen_norms_cross_checked_with_python_control(approx_plant, design):
     control = pytest.importorskip("control")
     for r in (-1.0, -0.35, 0.8):
-        loop = frozen_closed_loop(approx_plant, design.controller, r, design.controller.blocks)
+        loop = frozen_closed_loop(approx_plant, design.controller, r)
         ours = float(design.frozen.norms[np.argmin(np.abs(design.frozen.parameters[:, 0] - r))]) \
             if np.any(np.isclose(design.frozen.parameters[:, 0], r)) else None
         theirs = control.norm(control.ss(loop.A, loop.B, loop.C, loop.D), p="inf", tol=1e-8)
@@ -162,7 +161,7 @@ def test_frozen_controller_equals_the_lft_of_k(design):
 
 def test_exact_lft_design_runs_and_checks():
     plant = arm_generalized_plant(exact=True)
-    d = lft_synthesis(plant, (2,), backoff=1.05)
+    d = lft_synthesis(plant, backoff=1.05)
     assert d.frozen.passed and d.frozen.parameters.shape[0] >= 41
     bound = max(dc_bound(r, exact=True) for r in np.linspace(-1, 1, 201))
     assert d.gamma_optimal > bound
@@ -172,7 +171,7 @@ def test_exact_lft_design_runs_and_checks():
 
 
 def test_paper_form_certifies_only_one_over_gamma(approx_plant, design):
-    paper = lft_synthesis(approx_plant, (2,), form="paper", backoff=1.05)
+    paper = lft_synthesis(approx_plant, form="paper", backoff=1.05)
     assert paper.certified_radius == pytest.approx(1 / paper.design_level)
     assert paper.frozen.parameters[:, 0].max() == pytest.approx(1 / paper.design_level)
     assert paper.frozen.passed
@@ -186,7 +185,7 @@ def test_paper_form_certifies_only_one_over_gamma(approx_plant, design):
 @pytest.mark.parametrize("form", ["normalized", "paper"])
 def test_papers_gamma_is_infeasible_in_both_forms(approx_plant, form):
     with pytest.raises(SynthesisError, match=r"below the feasible optimum γ_opt = 1[0-9]\."):
-        lft_synthesis(approx_plant, (2,), form=form, gamma=PAPER_GAMMA)
+        lft_synthesis(approx_plant, form=form, gamma=PAPER_GAMMA)
 
 
 def random_lft_plant(seed: int, blocks=(1, 2)) -> GeneralizedPlant:
@@ -201,17 +200,18 @@ def random_lft_plant(seed: int, blocks=(1, 2)) -> GeneralizedPlant:
         D={("z_r", "w_r"): 0.2 * rng.normal(size=(k, k)),
            ("z_r", "u"): 0.3 * rng.normal(size=(k, m2)),
            ("z", "u"): np.array([[0.0], [1.0]]), ("y", "w"): np.eye(1)},
-        inputs=[("w_r", k), ("w", m1), ("u", m2)], outputs=[("z_r", k), ("z", p1), ("y", p2)])
+        inputs=[("w_r", k), ("w", m1), ("u", m2)], outputs=[("z_r", k), ("z", p1), ("y", p2)],
+        scheduling=ParameterChannel.normalized(blocks))
 
 
 @pytest.mark.parametrize("seed", [1, 4])
 def test_random_two_parameter_lft_plant(seed):
     plant = random_lft_plant(seed)
-    d = lft_synthesis(plant, (1, 2), backoff=1.05, points=7)
+    d = lft_synthesis(plant, backoff=1.05, points=7)
     assert d.frozen.passed and d.frozen.parameters.shape == (49, 2)
-    assert d.controller.n_r == 3 and d.controller.blocks.sizes == (1, 2)
+    assert d.controller.n_r == 3 and d.controller.scheduling.repetitions == (1, 2)
     # Scaling structure: zero between channels of different parameters.
-    groups = augmented_groups(d.controller.blocks)
+    groups = augmented_groups(d.controller.scheduling)
     off = groups[:, None] != groups[None, :]
     assert np.all(np.abs(d.scaling[off]) < 1e-9)
     # The vertices, not on a 7-point grid's interior, are included.
@@ -219,11 +219,12 @@ def test_random_two_parameter_lft_plant(seed):
 
 
 def test_mismatched_parameter_blocks(approx_plant):
-    with pytest.raises(ValueError,
-                       match=r"parameter block sizes \(1, 2\) \(total 3\) do not match"):
+    """The redundant ``blocks`` of older calls is checked against the plant's channel."""
+    with pytest.raises(ValueError, match=r"parameter block sizes \(1, 2\) do not match the "
+                                         r"plant's parameter channel: repetitions \(2,\)"):
         lft_synthesis(approx_plant, (1, 2))
-    with pytest.raises(ValueError, match="positive integers"):
-        ParameterBlocks((0,))
+    with pytest.raises(ValueError, match="summing to at least 1"):
+        ParameterChannel.normalized((0,))
 
 
 def test_ill_posed_plant_lft_is_refused():
@@ -233,9 +234,10 @@ def test_ill_posed_plant_lft_is_refused():
         C={"z_r": plant.C("z_r"), "z": plant.C("z"), "y": plant.C("y")},
         D={("z_r", "w_r"): 1.5 * np.eye(2), ("z", "u"): plant.D("z", "u"),
            ("y", "w"): plant.D("y", "w")},
-        inputs=plant.inputs, outputs=plant.outputs)
-    with pytest.raises(ValueError, match=r"not well posed on the parameter range.*p = \[0\.66666"):
-        lft_synthesis(ill, (2,))
+        inputs=plant.inputs, outputs=plant.outputs, scheduling=plant.scheduling)
+    with pytest.raises(ValueError, match=r"not well posed on the declared parameter range "
+                                         r"\{'p1': \(-1\.0, 1\.0\)\}.*\{'p1': 0\.66666"):
+        lft_synthesis(ill)
 
 
 def test_solver_failure_says_what_was_tried():
@@ -244,9 +246,10 @@ def test_solver_failure_says_what_was_tried():
         np.diag([1.0, -1.0]), B={"w_r": [[0.1], [0.0]], "w": [[1.0], [1.0]], "u": [[0.0], [1.0]]},
         C={"z_r": [[0.0, 0.1]], "z": [[1.0, 0.0], [0.0, 0.0]], "y": [[1.0, 1.0]]},
         D={("z", "u"): [[0.0], [1.0]], ("y", "w"): [[1.0]]},
-        inputs=[("w_r", 1), ("w", 1), ("u", 1)], outputs=[("z_r", 1), ("z", 2), ("y", 1)])
+        inputs=[("w_r", 1), ("w", 1), ("u", 1)], outputs=[("z_r", 1), ("z", 2), ("y", 1)],
+        scheduling=ParameterChannel.normalized((1,)))
     with pytest.raises(SynthesisError, match=r"Theorem 1.*status 'infeasible.*tried tol_feas"):
-        lft_synthesis(plant, (1,))
+        lft_synthesis(plant)
 
 
 @pytest.mark.parametrize("kwargs, message", [
@@ -255,7 +258,7 @@ def test_solver_failure_says_what_was_tried():
 ])
 def test_bad_options(approx_plant, kwargs, message):
     with pytest.raises(ValueError, match=message):
-        lft_synthesis(approx_plant, (2,), **kwargs)
+        lft_synthesis(approx_plant, **kwargs)
 
 
 def test_design_closed_loop_carries_the_scheduling_channel(approx_plant, design):
@@ -274,7 +277,7 @@ def test_design_closed_loop_carries_the_scheduling_channel(approx_plant, design)
         frozen = lft_upper(loop, block_diag(r * np.eye(2), r * np.eye(2)), "z_d", "w_d")
         norm = hinf_norm(frozen.subsystem(["z"], ["w"])).upper
         assert norm == pytest.approx(design.frozen.norms[index], rel=1e-6)
-    nominal = frozen_closed_loop(approx_plant, design.controller, 0.0, design.controller.blocks)
+    nominal = frozen_closed_loop(approx_plant, design.controller, 0.0)
     np.testing.assert_allclose(np.sort_complex(design.poles), np.sort_complex(nominal.poles()),
                                rtol=1e-8, atol=1e-8)
     assert design.certified and design.stable
@@ -283,7 +286,7 @@ def test_design_closed_loop_carries_the_scheduling_channel(approx_plant, design)
 
 
 def test_unverified_design_is_not_reported_as_certified(approx_plant):
-    d = lft_synthesis(approx_plant, (2,), backoff=1.1, verify=False)
+    d = lft_synthesis(approx_plant, backoff=1.1, verify=False)
     assert d.frozen is None and not d.certified and np.isnan(d.verified_value)
     assert any("verify=False" in note for note in d.notes)
     assert "not certified" in d.summary()

@@ -18,16 +18,16 @@ from hinfblocks.synthesis.lpv.robust_lti import (
     scaling_from_coordinates,
     search_scaling,
 )
-from hinfblocks.synthesis.lpv.scheduled import ParameterBlocks
 from hinfblocks.synthesis.lpv.synthesis import lft_synthesis
 from hinfblocks.synthesis.models.arm.plant import arm_generalized_plant
 from hinfblocks.synthesis.systems.plant import GeneralizedPlant, lft_lower, lft_upper
+from hinfblocks.synthesis.systems.scheduling import ParameterChannel
 
 #: D-K iteration from L = I, the method this search replaced (commit ae7e1c5), stopped at
 #: 25.054 (approximate LFT) and 27.904 (exact LFT); an earlier Nelder–Mead reached 25.86 (exact).
 DK_APPROXIMATE, DK_EXACT = 25.054, 27.904
 
-BLOCKS = ParameterBlocks((2,))
+CHANNEL = ParameterChannel({"r": (-1.0, 1.0)}, (2,))
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def test_robust_controller_is_verified(plant, robust):
 def test_robust_gamma_is_bracketed_by_independent_bounds(plant, robust):
     """Lower bounds: the scheduled optimum (an LTI controller is a scheduled one ignoring r) and
     the nominal optimum at each frozen r. Upper: what the replaced D-K iteration reached."""
-    scheduled = lft_synthesis(plant, BLOCKS, backoff=1.1, verify=False).gamma_optimal
+    scheduled = lft_synthesis(plant, backoff=1.1, verify=False).gamma_optimal
     frozen = max(hinf_lmi_synthesis(lft_upper(plant, r * np.eye(2))).gamma_optimal
                  for r in (-1.0, 0.0, 1.0))
     assert max(scheduled, frozen) < robust.gamma_optimal < DK_APPROXIMATE
@@ -90,7 +90,7 @@ def test_scaling_found_is_a_local_minimum_and_its_size_matters(robust, lmis):
         for step in (-0.05, 0.05):
             moved = x.copy()
             moved[i] += step
-            assert lmis.gamma_at_scaling(scaling_from_coordinates(moved, BLOCKS)) \
+            assert lmis.gamma_at_scaling(scaling_from_coordinates(moved, CHANNEL)) \
                 >= best * (1 - 1e-4)
     # Not scale-invariant: halving or doubling L costs at least 1%.
     for c in (0.5, 2.0):
@@ -99,7 +99,7 @@ def test_scaling_found_is_a_local_minimum_and_its_size_matters(robust, lmis):
 
 @pytest.mark.slow
 def test_exact_plant_beats_the_dk_iteration():
-    design = robust_lti_synthesis(arm_generalized_plant(exact=True), BLOCKS, backoff=1.1)
+    design = robust_lti_synthesis(arm_generalized_plant(exact=True), backoff=1.1)
     assert design.frozen.passed
     assert 20.0 < design.gamma_optimal < 0.8 * DK_EXACT
     assert "upper bound" in design.bound_statement()
@@ -115,7 +115,7 @@ def test_search_agrees_with_a_dense_search(robust, lmis):
     centre = (vecs @ np.diag(np.log(evals)) @ vecs.T)[np.triu_indices(2)]
 
     def gamma(x):
-        return lmis.gamma_at_scaling(scaling_from_coordinates(x, BLOCKS))
+        return lmis.gamma_at_scaling(scaling_from_coordinates(x, CHANNEL))
 
     axes = [np.linspace(-1.5, 1.5, n) for n in (13, 9, 9)]
     points = np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1).T + centre
@@ -138,12 +138,12 @@ def test_search_reports_infeasibility_everywhere():
         inputs=[("w_r", 1), ("w", 2), ("u", 1)], outputs=[("z_r", 1), ("z", 2), ("y", 1)])
     lmis = ProjectedLmis(StandardForm.from_plant(plant, ("z_r", "w_r")), fixed_scaling=True)
     with pytest.raises(SynthesisError, match=r"infeasible at all 7 scalings of the coarse grid"):
-        search_scaling(lmis, ParameterBlocks((1,)))
+        search_scaling(lmis, ParameterChannel.normalized((1,)))
 
 
 @pytest.mark.parametrize("kwargs, error, message", [
-    (dict(blocks=(1, 2)), ValueError, r"parameter block sizes \(1, 2\) \(total 3\) do not match"),
-    (dict(blocks=(2,), backoff=0.9), ValueError, "backoff must be >= 1"),
+    (dict(blocks=(1, 2)), ValueError, r"parameter block sizes \(1, 2\) do not match"),
+    (dict(backoff=0.9), ValueError, "backoff must be >= 1"),
 ])
 def test_bad_input(plant, kwargs, error, message):
     with pytest.raises(error, match=message):
@@ -151,7 +151,7 @@ def test_bad_input(plant, kwargs, error, message):
 
 
 def test_coordinates_give_the_block_structure():
-    blocks = ParameterBlocks((1, 2))
+    blocks = ParameterChannel.normalized((1, 2))
     L = scaling_from_coordinates([0.3, 0.1, -0.2, 0.4], blocks)
     assert L[0, 1] == L[0, 2] == L[1, 0] == L[2, 0] == 0
     assert L[0, 0] == pytest.approx(np.exp(0.3))

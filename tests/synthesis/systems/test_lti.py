@@ -215,3 +215,28 @@ def test_combining_domains_is_an_error_and_lfts_keep_the_sample_time():
     assert closed.system.A[0, 0] == pytest.approx(0.4)
     with pytest.raises(ValueError, match="different domains"):
         lft_lower(plant, continuous)
+
+
+def test_movable_part_of_a_long_chain_keeps_every_mode():
+    """A 50-body chain driven at one end: its Krylov vectors decay geometrically, and the
+    staircase must still return an orthonormal basis and the chain's own spectrum (before
+    reorthogonalization it lost orthogonality and reported a +0.13 rad/s mode on 20 states)."""
+    from hinfblocks.synthesis.models.chain import mass_spring_chain
+    from hinfblocks.synthesis.systems.fixed_modes import movable_part
+
+    for masses in (10, 50):
+        plant = mass_spring_chain(masses)
+        minimal, T, fixed = movable_part(plant.A, plant.B("u"), plant.C("y"))
+        assert fixed.size == 0 and minimal.n_states == 2 * masses
+        assert np.linalg.norm(T.T @ T - np.eye(T.shape[1])) < 1e-10
+        np.testing.assert_allclose(np.sort_complex(minimal.poles()),
+                                   np.sort_complex(plant.system.poles()), rtol=1e-9, atol=1e-9)
+
+
+def test_pbh_finds_exactly_the_uncontrollable_and_unobservable_modes():
+    from hinfblocks.synthesis.systems.fixed_modes import pbh_fixed_modes
+
+    A = np.diag([-1.0, -2.0, -3.0])
+    B = np.array([[1.0], [0.0], [1.0]])   # mode -2 not reached
+    C = np.array([[1.0, 1.0, 0.0]])       # mode -3 not seen
+    np.testing.assert_allclose(np.sort(pbh_fixed_modes(A, B, C, 1e-9).real), [-3.0, -2.0])

@@ -1,0 +1,321 @@
+"""Structured H∞ synthesis of a controller structure on SOF problems: multi-start, verified.
+
+:func:`structured_synthesis` tunes θ of a :class:`~.structures.ControllerStructure` (a static
+gain with fixed zeros or tied entries, a fixed-order controller, a decentralized PID) for one
+:class:`~hinfblocks.synthesis.sof.problem.SofProblem` or a set of them (one controller for every
+plant): the objective bound is minimized, the constraint bounds are hard goals, the decay margin
+holds on every plant. Several starts — the given ``initial`` θ (or θ = 0), then seeded random
+points — each run :func:`~.engine.local_search`; they are independent, so they run on any
+:class:`concurrent.futures.Executor` (``workers=`` makes a local process pool; a Dask
+``distributed`` client's ``get_executor()`` or Ray's pool run them on a cluster) and give the
+same result for a seed whatever runs them. The best start is verified like every static gain
+of the package, on the plant augmented for the controller's states
+(:func:`~hinfblocks.synthesis.sof.verify.sof_result`: closed-loop stability and decay margin,
+level-set band peaks, GKYP certificates re-checked in NumPy).
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SynthesisError, VerificationError
+from ..lmi.sdp import SolverStats
+from ..results import Design
+from ..sof.problem import DecayMargin, SofProblem
+from ..sof.refine import SPECTRAL_CAP, STABILITY_FLOOR, objective_floor
+from ..sof.verify import SofResult, sof_result
+from ..systems.lti import StateSpace
+from ..systems.plant import GeneralizedPlant
+from .engine import LocalResult, StructuredProblem, local_search
+from .objective import LoopGoal, StructuredLoop
+from .structures import ControllerStructure, augment, static_gain
+
+__all__ = ["DEFAULT_STARTS", "StructuredDesign", "augmented_problem", "structured_synthesis"]
+
+#: Starts of a design: the given (or zero) point and three seeded random ones.
+DEFAULT_STARTS = 4
+
+
+@dataclass(frozen=True, kw_only=True, repr=False)
+class StructuredDesign(Design):
+    """A verified structured design; the common fields of :class:`~.results.Design`.
+
+    ``controller`` is the controller from ``y`` to ``u`` as a :class:`StateSpace` (no states
+    for a static gain); ``design_level`` the objective's certified level, ``verified_value`` its
+    level-set peak (of the worst plant).
+
+    Attributes
+    ----------
+    structure : ControllerStructure
+    theta : ndarray
+        The tuned parameters.
+    starts : tuple of LocalResult
+        Every start's outcome, in start order.
+    verifications : tuple of SofResult
+        The verification on each plant (augmented for the controller's states), with its
+        GKYP checks, moved poles, margins and lab checks.
+    """
+
+    structure: ControllerStructure
+    theta: np.ndarray
+    starts: tuple[LocalResult, ...]
+    verifications: tuple[SofResult, ...]
+
+    extra_summary_fields = ("theta",)
+
+
+def _problems(problem) -> tuple[SofProblem, ...]:
+    problems = (problem,) if isinstance(problem, SofProblem) else tuple(problem)
+    if not problems or not all(isinstance(p, SofProblem) for p in problems):
+        raise TypeError("problem must be a SofProblem or a non-empty sequence of them; got "
+                        f"{type(problem).__name__}")
+    for p in problems:
+        if p.sample_time is not None or p.passivity:
+            raise ValueError("structured_synthesis handles continuous-time gain bounds; this "
+                             "problem is sampled or has passivity bounds: use refined_synthesis")
+    return problems
+
+
+def _groups(plant: GeneralizedPlant, skip: str, inputs: bool) -> list[str]:
+    signals = plant.inputs if inputs else plant.outputs
+    return [name for name, _ in signals if name != skip]
+
+
+def _indices(plant: GeneralizedPlant, chosen, names, inputs: bool) -> np.ndarray:
+    """Positions of the signal groups ``chosen`` inside the stacked ``names``."""
+    offsets, start = {}, 0
+    for name in names:
+        offsets[name] = np.arange(start, start + plant.size(name))
+        start += plant.size(name)
+    return np.concatenate([offsets[name] for name in chosen]).astype(int)
+
+
+def _loop_matrices(plant: GeneralizedPlant, measured: str, control: str) -> dict:
+    ins, outs = _groups(plant, control, True), _groups(plant, measured, False)
+    n = plant.n_states
+    B1 = plant.B(*ins) if ins else np.zeros((n, 0))
+    C1 = plant.C(*outs) if outs else np.zeros((0, n))
+    return dict(A=plant.A, B1=B1, B2=plant.B(control), C1=C1, C2=plant.C(measured),
+                D11=plant.D(outs, ins) if outs and ins else np.zeros((C1.shape[0], B1.shape[1])),
+                D12=plant.D(outs, control) if outs else np.zeros((0, plant.size(control))),
+                D21=plant.D(measured, ins) if ins else np.zeros((plant.size(measured), 0)))
+
+
+def _goals(problem: SofProblem) -> list[LoopGoal]:
+    plant = problem.plant
+    ins, outs = _groups(plant, problem.control, True), _groups(plant, problem.measured, False)
+    goals = []
+    for k, bound in enumerate(problem.bounds):
+        hard = k > 0
+        goals.append(LoopGoal(_indices(plant, bound.output, outs, False),
+                              _indices(plant, bound.input, ins, True), bound.range.band,
+                              bound.bound if hard else 1.0, bound.name, hard))
+    return goals
+
+
+def _decay_loop(problem: SofProblem, structure: ControllerStructure) -> StructuredLoop:
+    loop, _ = problem.decay_loop()
+    n, m, p = loop.n_states, loop.n_inputs, loop.n_outputs
+    matrices = dict(A=loop.A, B1=np.zeros((n, 0)), B2=loop.B, C1=np.zeros((0, n)), C2=loop.C,
+                    D11=np.zeros((0, 0)), D12=np.zeros((0, m)), D21=np.zeros((p, 0)))
+    return StructuredLoop(matrices, structure, ())
+
+
+def _structured_problem(problems, structure: ControllerStructure) -> StructuredProblem:
+    loops = tuple(StructuredLoop(_loop_matrices(p.plant, p.measured, p.control), structure,
+                                 _goals(p)) for p in problems)
+    decay = tuple(_decay_loop(p, structure) for p in problems)
+    sigma = max(p.decay.sigma for p in problems)
+    speed = max(p.natural_frequency() for p in problems)
+    return StructuredProblem(loops, decay, float(sigma), STABILITY_FLOOR * speed,
+                             SPECTRAL_CAP * speed)
+
+
+def _check_structure(problems, structure) -> ControllerStructure:
+    p = problems[0]
+    n_u, n_y = p.plant.size(p.control), p.plant.size(p.measured)
+    if structure is None:
+        return static_gain(n_u, n_y)
+    if not isinstance(structure, ControllerStructure):
+        raise TypeError(f"structure must be a ControllerStructure; got {type(structure).__name__}")
+    if (structure.n_u, structure.n_y) != (n_u, n_y):
+        raise ValueError(f"the structure maps {structure.n_y} measurements to {structure.n_u} "
+                         f"controls; the plant has {n_y} ({p.measured!r}) and {n_u} "
+                         f"({p.control!r})")
+    return structure
+
+
+def start_points(structured: StructuredProblem, count: int, seed: int, initial=None):
+    """``[(kind, θ0)]``: the given point (or zero), then seeded random ones.
+
+    The random scale is :math:`\\max(1, \\rho(A)) / (\\|B_2\\|\\,\\|C_2\\|)` of the first
+    plant, the size of a gain that moves its poles by about their own magnitude.
+    """
+    structure = structured.structure
+    loop = structured.loops[0]
+    first = np.zeros(structure.n_params) if initial is None else \
+        structure.check_theta(initial)
+    points = [("given" if initial is not None else "zero", first)]
+    radius = max(1.0, float(np.abs(np.linalg.eigvals(loop.A)).max(initial=0.0)))
+    scale = radius / max(np.linalg.norm(loop.B2, 2) * np.linalg.norm(loop.C2, 2), 1e-300)
+    for index in range(1, count):
+        rng = np.random.default_rng([seed, index])
+        points.append(("random", first + structure.random_theta(rng, scale)))
+    return points
+
+
+def _run(structured: StructuredProblem, points, workers, executor):
+    args = [(structured, theta, i, kind) for i, (kind, theta) in enumerate(points)]
+    if executor is not None:
+        if not isinstance(executor, Executor):
+            raise TypeError("executor must be a concurrent.futures.Executor; got "
+                            f"{type(executor).__name__}")
+        return [f.result() for f in [executor.submit(local_search, *a) for a in args]]
+    if workers is not None and int(workers) > 1:
+        with ProcessPoolExecutor(max_workers=int(workers)) as pool:
+            return [f.result() for f in [pool.submit(local_search, *a) for a in args]]
+    return [local_search(*a) for a in args]
+
+
+def augmented_problem(problem: SofProblem, order: int) -> SofProblem:
+    """The SOF problem whose static gain :math:`\\Omega` is a controller of the given order.
+
+    The plant gets ``order`` integrator states; ``control`` becomes :math:`[u; \\dot x_K]` and
+    ``measured`` :math:`[y; x_K]` (:func:`~.structures.augment`); bounds and decay margin are
+    the problem's (an explicit decay plant is augmented the same way).
+    """
+    if order == 0:
+        return problem
+    return SofProblem(_augmented_plant(problem.plant, problem, order), problem.objective,
+                      problem.constraints, _augmented_decay(problem, order), problem.measured,
+                      problem.control, min_margin=problem.min_margin, max_gain=problem.max_gain)
+
+
+def _augmented_plant(plant: GeneralizedPlant, problem: SofProblem, order: int
+                     ) -> GeneralizedPlant:
+    m = _loop_matrices(plant, problem.measured, problem.control)
+    A, B1, B2, C1, C2, D11, D12, D21 = augment(*m.values(), order)
+    ins, outs = _groups(plant, problem.control, True), _groups(plant, problem.measured, False)
+    inputs = [(n, plant.size(n)) for n in ins] + [(problem.control, B2.shape[1])]
+    outputs = [(n, plant.size(n)) for n in outs] + [(problem.measured, C2.shape[0])]
+    system = StateSpace(A, np.hstack([B1, B2]), np.vstack([C1, C2]),
+                        np.block([[D11, D12], [D21, np.zeros((C2.shape[0], B2.shape[1]))]]))
+    return GeneralizedPlant(system, inputs, outputs)
+
+
+def _augmented_decay(problem: SofProblem, order: int) -> DecayMargin:
+    decay = problem.decay
+    if decay.plant is None:
+        return DecayMargin(decay.sigma, None, decay.stated)
+    return DecayMargin(decay.sigma, _augmented_plant(decay.plant, problem, order), decay.stated)
+
+
+def _verify(problems, structure, best: LocalResult, start_time: float):
+    """Each plant's :func:`sof_result` of Ω on the augmented problem."""
+    Omega = structure.omega(best.theta)
+    results = []
+    for problem in problems:
+        augmented = augmented_problem(problem, structure.order)
+        results.append(sof_result(augmented, Omega, None, method="structured",
+                                  stats=SolverStats(), iterations=best.iterations,
+                                  history=(best.value,), start_time=start_time,
+                                  floor=objective_floor(augmented)))
+    return tuple(results)
+
+
+def structured_synthesis(problem, structure: ControllerStructure | None = None, *,
+                         starts: int = DEFAULT_STARTS, seed: int = 0, initial=None,
+                         workers: int | None = None, executor: Executor | None = None
+                         ) -> StructuredDesign:
+    """Tune a controller structure for one SOF problem or a set (see the module docstring).
+
+    Parameters
+    ----------
+    problem : SofProblem or sequence of SofProblem
+        Continuous-time gain bounds (objective minimized, constraints kept) and decay margin;
+        several problems share the controller (their measured/control sizes must agree).
+    structure : ControllerStructure, optional
+        Default: a full static gain.
+    starts : int
+        Number of starts (≥ 1).
+    seed : int
+        Seed of the random starts (the result depends on it, not on who runs the starts).
+    initial : array_like, optional
+        θ of the first start (e.g. the gain of
+        :func:`~hinfblocks.synthesis.sof.two_step.two_step_synthesis`, through
+        ``structure.theta_of``); default zero.
+    workers : int, optional
+        Run the starts in a local process pool of this size.
+    executor : concurrent.futures.Executor, optional
+        Run the starts on this executor instead (a Dask or Ray executor included).
+
+    Raises
+    ------
+    SynthesisError
+        When no start finds a stabilizing point meeting the hard goals.
+    VerificationError
+        When the best point fails the independent verification.
+
+    Examples
+    --------
+    >>> from hinfblocks.synthesis.lmi.gkyp import FrequencyRange
+    >>> from hinfblocks.synthesis.sof.problem import GainBound
+    >>> plant = GeneralizedPlant.from_blocks(
+    ...     [[1.0]], B={"w": [[1.0]], "u": [[1.0]]}, C={"z": [[1.0], [0.0]], "y": [[1.0]]},
+    ...     D={("z", "u"): [[0.0], [1.0]]}, inputs=[("w", 1), ("u", 1)],
+    ...     outputs=[("z", 2), ("y", 1)])
+    >>> problem = SofProblem(plant, GainBound("z", "w", FrequencyRange.full()))
+    >>> design = structured_synthesis(problem, starts=2)
+    >>> design.certified, design.verified_value <= design.design_level
+    (True, True)
+    >>> design.controller.D.shape   # a static gain u = K y
+    (1, 1)
+    """
+    start_time = time.perf_counter()
+    problems = _problems(problem)
+    structure = _check_structure(problems, structure)
+    if int(starts) < 1:
+        raise ValueError(f"starts must be a positive integer; got {starts}")
+    structured = _structured_problem(problems, structure)
+    points = start_points(structured, int(starts), int(seed), initial)
+    results = tuple(_run(structured, points, workers, executor))
+    feasible = [r for r in results if np.isfinite(r.value)]
+    if not feasible:
+        reasons = "; ".join(f"start {r.index} ({r.kind}): {r.reason}" for r in results)
+        raise SynthesisError(f"no start found a stabilizing controller meeting the hard goals: "
+                             f"{reasons}")
+    best, verifications = _best_verified(problems, structure, feasible, start_time)
+    return _design(structure, best, results, verifications, start_time)
+
+
+def _best_verified(problems, structure, feasible, start_time: float):
+    """The best start that passes verification, trying them in order of value."""
+    failures = []
+    for result in sorted(feasible, key=lambda r: (r.value, r.index)):
+        try:
+            return result, _verify(problems, structure, result, start_time)
+        except VerificationError as error:
+            failures.append(f"start {result.index} ({result.value:.6g}): {error}")
+    raise VerificationError("no start's controller passed the verification: "
+                            + "; ".join(failures))
+
+
+def _design(structure, best: LocalResult, results, verifications, start_time: float
+            ) -> StructuredDesign:
+    worst = max(verifications, key=lambda v: v.verified_value)
+    stats = SolverStats()
+    for v in verifications:
+        stats.merge(v.solver_stats)
+    notes = tuple(note for v in verifications for note in v.notes)
+    return StructuredDesign(
+        controller=structure.controller(best.theta), method="structured H∞ (multi-start BFGS)",
+        design_level=max(v.design_level for v in verifications),
+        verified_value=worst.verified_value,
+        certified=all(v.certified for v in verifications),
+        stable=all(v.stable for v in verifications), poles=worst.poles, solver_stats=stats,
+        design_time=time.perf_counter() - start_time, closed_loop=worst.closed_loop, notes=notes,
+        structure=structure, theta=best.theta, starts=results, verifications=verifications)

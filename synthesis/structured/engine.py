@@ -1,0 +1,174 @@
+"""The multi-start nonsmooth engine: stabilize, meet the hard goals, minimize the soft ones.
+
+Every start runs three phases of :func:`~.bfgs.minimize_nonsmooth` on θ:
+
+1. **stabilize**: minimize :math:`c(\\theta) = \\max(\\alpha_d(\\theta) + \\sigma,\\;
+   \\alpha(\\theta))` — the decay loop's spectral abscissa above the margin :math:`-\\sigma` and
+   the full closed loop's — until :math:`c < -\\epsilon`;
+2. **hard goals**: minimize :math:`h(\\theta) = \\max_j f_j(\\theta)/\\gamma_j` until it is
+   :math:`\\le 1`, with :math:`f = \\infty` where :math:`c \\ge 0`;
+3. **soft goals**: minimize :math:`\\max_i f_i(\\theta)/s_i` with :math:`f = \\infty` where
+   :math:`c \\ge 0` or :math:`h > 1`.
+
+Infinite values are barriers: the weak Wolfe line search backs off from them, so a start stays
+stabilizing and feasible once it is. The starts are independent and deterministic (each has its
+own seed), so they run on any :class:`concurrent.futures.Executor` and give the same result
+whatever runs them.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bfgs import minimize_nonsmooth
+from .objective import StructuredLoop
+
+__all__ = ["STABILIZE_TARGET", "LocalResult", "StructuredProblem", "local_search"]
+
+#: Stabilization stops once the constraint :math:`c(\\theta)` is below
+#: ``-STABILIZE_TARGET * (1 + σ)``: a little inside the feasible set, so that the next phases
+#: (whose line searches treat :math:`c \\ge 0` as a barrier) start off its boundary.
+STABILIZE_TARGET = 1e-3
+
+#: Iterations of each phase of one start.
+PHASE_ITERATIONS = 300
+
+
+@dataclass(frozen=True)
+class StructuredProblem:
+    """The loops (one per plant) sharing one controller structure, and the decay margin.
+
+    Attributes
+    ----------
+    loops : tuple of StructuredLoop
+        Each plant with its goals (soft ones are minimized, hard ones kept ≤ 1).
+    decay_loops : tuple of StructuredLoop
+        The ``u -> y`` loop of each plant whose poles must have real part ≤ ``-sigma``.
+    sigma : float
+        Decay margin in 1/s (≥ 0).
+    floor : float
+        Every closed loop's spectral abscissa must stay below ``-floor`` (1/s).
+    cap : float
+        The decay loops' poles must stay within this modulus (rad/s): an H∞ peak barely
+        depends on a very fast pole, and without a cap the search can make the loop too
+        stiff to certify or implement.
+    """
+
+    loops: tuple[StructuredLoop, ...]
+    decay_loops: tuple[StructuredLoop, ...]
+    sigma: float
+    floor: float = 0.0
+    cap: float = np.inf
+
+    @property
+    def structure(self):
+        return self.loops[0].structure
+
+    def constraint(self, theta, gradient: bool = True):
+        """:math:`c(\\theta)` (1/s) and its gradient (at the active loop and bound).
+
+        The largest of the decay loops' :math:`\\alpha + \\sigma`, the full loops'
+        :math:`\\alpha + \\text{floor}` and the decay loops' :math:`\\rho - \\text{cap}`.
+        """
+        best, grad = -np.inf, None
+        for loop, shift in [(d, self.sigma) for d in self.decay_loops] + \
+                [(f, self.floor) for f in self.loops]:
+            alpha, g = loop.spectral_abscissa(theta, gradient)
+            if alpha + shift > best:
+                best, grad = alpha + shift, g
+        if np.isfinite(self.cap):
+            for loop in self.decay_loops:
+                radius, g = loop.spectral_radius(theta, gradient)
+                if radius - self.cap > best:
+                    best, grad = radius - self.cap, g
+        return best, grad
+
+    def goal_max(self, theta, hard: bool, gradient: bool = True):
+        """``(max value, gradient, frequency)`` of the soft or hard goals (``-inf`` if none)."""
+        best, grad, where = -np.inf, None, np.nan
+        for loop in self.loops:
+            for goal in loop.goals:
+                if goal.hard != hard:
+                    continue
+                value, frequency, g = loop.goal_value(theta, goal, gradient)
+                if value > best:
+                    best, grad, where = value, g, frequency
+        return best, grad, where
+
+    def has_goals(self, hard: bool) -> bool:
+        return any(goal.hard == hard for loop in self.loops for goal in loop.goals)
+
+
+@dataclass(frozen=True)
+class LocalResult:
+    """One start's outcome.
+
+    ``value`` is the soft objective at ``theta`` (``inf`` when the start found no stabilizing
+    or no feasible point; ``reason`` says which).
+    """
+
+    index: int
+    kind: str
+    theta: np.ndarray
+    value: float
+    hard: float
+    constraint: float
+    iterations: int
+    evaluations: int
+    time: float
+    reason: str
+
+
+def _stabilize(problem: StructuredProblem, theta):
+    target = -STABILIZE_TARGET * (1.0 + problem.sigma)
+    c, _ = problem.constraint(theta, gradient=False)
+    if c < target:
+        return theta, 0, 0, "stable at the start"
+    result = minimize_nonsmooth(lambda x: problem.constraint(x), theta,
+                                max_iterations=PHASE_ITERATIONS,
+                                stop=lambda x, f: f < target)
+    return result.x, result.iterations, result.evaluations, result.reason
+
+
+def _barrier(problem: StructuredProblem, hard: bool):
+    """The phase objective: goal max with ``inf`` outside the feasible set."""
+    check_hard = not hard and problem.has_goals(True)
+
+    def fun(theta):
+        c, _ = problem.constraint(theta, gradient=False)
+        if not c < 0:
+            return np.inf, None
+        if check_hard and problem.goal_max(theta, True, gradient=False)[0] > 1.0:
+            return np.inf, None
+        value, grad, _ = problem.goal_max(theta, hard)
+        return value, grad
+
+    return fun
+
+
+def local_search(problem: StructuredProblem, theta0, index: int = 0,
+                 kind: str = "given") -> LocalResult:
+    """Run the three phases from ``theta0`` (see the module docstring)."""
+    start = time.perf_counter()
+    theta, iterations, evaluations, reason = _stabilize(problem, np.asarray(theta0, float))
+    c, _ = problem.constraint(theta, gradient=False)
+    if not c < 0:
+        return LocalResult(index, kind, theta, np.inf, np.inf, c, iterations, evaluations,
+                           time.perf_counter() - start, f"not stabilized ({reason})")
+    if problem.has_goals(True):
+        result = minimize_nonsmooth(_barrier(problem, True), theta,
+                                    max_iterations=PHASE_ITERATIONS, stop=lambda x, f: f <= 1.0)
+        theta, iterations = result.x, iterations + result.iterations
+        evaluations += result.evaluations
+        if result.f > 1.0:
+            return LocalResult(index, kind, theta, np.inf, result.f, c, iterations, evaluations,
+                               time.perf_counter() - start, "hard goals not met")
+    result = minimize_nonsmooth(_barrier(problem, False), theta, max_iterations=PHASE_ITERATIONS)
+    hard = problem.goal_max(result.x, True, gradient=False)[0]
+    c, _ = problem.constraint(result.x, gradient=False)
+    return LocalResult(index, kind, result.x, result.f, hard, c, iterations + result.iterations,
+                       evaluations + result.evaluations, time.perf_counter() - start,
+                       result.reason)

@@ -1,0 +1,286 @@
+"""Controller structures as one parametrization θ ↦ K(θ), realized on an augmented plant.
+
+A controller of order :math:`n_K` with state :math:`x_K`,
+
+.. math::
+
+    \\dot x_K = A_K x_K + B_K y, \\qquad u = C_K x_K + D_K y,
+
+is the static gain
+
+.. math::
+
+    \\Omega = \\begin{bmatrix} D_K & C_K \\\\ B_K & A_K \\end{bmatrix}, \\qquad
+    \\begin{bmatrix} u \\\\ \\dot x_K \\end{bmatrix} = \\Omega
+    \\begin{bmatrix} y \\\\ x_K \\end{bmatrix}
+
+of the plant augmented with :math:`n_K` integrators (:func:`augment`). Every structure here
+gives :math:`\\Omega(\\theta)` and its derivative :math:`\\partial\\Omega/\\partial\\theta_i`, so
+one engine tunes static gains with fixed zeros or tied entries, fixed-order controllers and
+decentralized PIDs alike. A structure is *affine* when :math:`\\Omega(\\theta) = \\Omega_0 +
+\\sum_i \\theta_i \\Omega_i` (all but a PID whose filter time constant is tuned).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..systems.lti import StateSpace, as_matrix
+
+__all__ = [
+    "AffineGain",
+    "ControllerStructure",
+    "Pid",
+    "augment",
+    "fixed_order",
+    "static_gain",
+]
+
+
+class ControllerStructure:
+    """The interface every structure implements (see the module docstring).
+
+    Attributes
+    ----------
+    n_u, n_y, order : int
+        Controls, measurements and controller states.
+    n_params : int
+        Length of θ.
+    """
+
+    n_u: int
+    n_y: int
+    order: int
+    n_params: int
+
+    def omega(self, theta) -> np.ndarray:
+        """:math:`\\Omega(\\theta)`, shape ``(n_u + order, n_y + order)``."""
+        raise NotImplementedError
+
+    def omega_derivatives(self, theta) -> np.ndarray:
+        """:math:`\\partial \\Omega / \\partial \\theta_i` stacked: ``(n_params, rows, cols)``."""
+        raise NotImplementedError
+
+    def controller(self, theta) -> StateSpace:
+        """The controller :math:`(A_K, B_K, C_K, D_K)` from ``y`` to ``u`` at θ."""
+        Omega = self.omega(theta)
+        m, p = self.n_u, self.n_y
+        return StateSpace(Omega[m:, p:], Omega[m:, :p], Omega[:m, p:], Omega[:m, :p])
+
+    def check_theta(self, theta) -> np.ndarray:
+        """θ as a finite float vector of length :attr:`n_params`, or a ValueError."""
+        theta = np.asarray(theta, dtype=float).ravel()
+        if theta.size != self.n_params or not np.all(np.isfinite(theta)):
+            raise ValueError(f"{type(self).__name__} needs {self.n_params} finite parameters; "
+                             f"got {theta.size} ({theta.tolist()[:6]}...)")
+        return theta
+
+    def random_theta(self, rng: np.random.Generator, scale: float) -> np.ndarray:
+        """A random θ of the given scale (a multi-start point)."""
+        return scale * rng.standard_normal(self.n_params)
+
+
+@dataclass(frozen=True)
+class AffineGain(ControllerStructure):
+    """:math:`\\Omega(\\theta) = \\Omega_0 + \\sum_i \\theta_i \\Omega_i` for given matrices.
+
+    Parameters
+    ----------
+    offset : ndarray, shape (n_u + order, n_y + order)
+        :math:`\\Omega_0`.
+    basis : ndarray, shape (n_params, n_u + order, n_y + order)
+        :math:`\\Omega_i`.
+    n_u, n_y, order : int
+    """
+
+    offset: np.ndarray
+    basis: np.ndarray
+    n_u: int
+    n_y: int
+    order: int = 0
+    n_params: int = field(init=False)
+
+    def __post_init__(self):
+        rows, cols = self.n_u + self.order, self.n_y + self.order
+        offset = as_matrix(self.offset, "offset", (rows, cols))
+        basis = np.asarray(self.basis, dtype=float).reshape(-1, rows, cols)
+        if not np.all(np.isfinite(basis)):
+            raise ValueError("basis must be finite")
+        object.__setattr__(self, "offset", offset)
+        object.__setattr__(self, "basis", basis)
+        object.__setattr__(self, "n_params", basis.shape[0])
+
+    def omega(self, theta) -> np.ndarray:
+        return self.offset + np.tensordot(self.check_theta(theta), self.basis, axes=1)
+
+    def omega_derivatives(self, theta) -> np.ndarray:
+        return self.basis
+
+    def theta_of(self, Omega) -> np.ndarray:
+        """The least-squares θ of a given :math:`\\Omega` (exact when it has the structure)."""
+        target = np.asarray(Omega, float) - self.offset
+        flat = self.basis.reshape(self.n_params, -1).T
+        return np.linalg.lstsq(flat, target.ravel(), rcond=None)[0]
+
+
+def static_gain(n_u: int, n_y: int, free=None, ties=None) -> AffineGain:
+    """A static gain :math:`u = K y` with fixed zeros and tied entries.
+
+    Parameters
+    ----------
+    n_u, n_y : int
+        Shape of :math:`K`.
+    free : array_like of bool, shape (n_u, n_y), optional
+        Entries that are tuned (``False``: fixed at zero); default all.
+    ties : array_like of int, shape (n_u, n_y), optional
+        A parameter index per entry (``-1``: fixed zero); entries with the same index are
+        equal. Overrides ``free``.
+
+    Examples
+    --------
+    >>> structure = static_gain(1, 2, free=[[True, False]])
+    >>> structure.n_params, structure.omega([3.0]).tolist()
+    (1, [[3.0, 0.0]])
+    """
+    n_u, n_y = int(n_u), int(n_y)
+    if ties is None:
+        mask = np.ones((n_u, n_y), bool) if free is None else np.asarray(free, bool)
+        if mask.shape != (n_u, n_y):
+            raise ValueError(f"free must have shape ({n_u}, {n_y}); got {mask.shape}")
+        ties = np.full((n_u, n_y), -1)
+        ties[mask] = np.arange(int(mask.sum()))
+    ties = np.asarray(ties)
+    if ties.shape != (n_u, n_y) or not np.issubdtype(ties.dtype, np.integer):
+        raise ValueError(f"ties must be integers of shape ({n_u}, {n_y}); got {ties.shape}")
+    used = np.unique(ties[ties >= 0])
+    if used.size and not np.array_equal(used, np.arange(used.size)):
+        raise ValueError(f"ties must number the parameters 0..k-1; got {used.tolist()}")
+    basis = np.array([(ties == i).astype(float) for i in range(used.size)])
+    return AffineGain(np.zeros((n_u, n_y)), basis.reshape(used.size, n_u, n_y), n_u, n_y)
+
+
+def fixed_order(order: int, n_u: int, n_y: int) -> AffineGain:
+    """A full controller of the given order: every entry of :math:`A_K, B_K, C_K, D_K` tuned.
+
+    ``order = 0`` is a full static gain.
+    """
+    order = int(order)
+    if order < 0:
+        raise ValueError(f"order must be a non-negative integer; got {order}")
+    rows, cols = n_u + order, n_y + order
+    basis = np.eye(rows * cols).reshape(rows * cols, rows, cols)
+    return AffineGain(np.zeros((rows, cols)), basis, int(n_u), int(n_y), order)
+
+
+@dataclass(frozen=True)
+class Pid(ControllerStructure):
+    """Decentralized PID with a first-order derivative filter on each of ``channels`` loops.
+
+    Channel :math:`i` maps :math:`y_i` to :math:`u_i` by
+
+    .. math::
+
+        K_i(s) = k_{p,i} + \\frac{k_{i,i}}{s} + \\frac{k_{d,i}\\, s}{\\tau_i s + 1},
+
+    realized with an integrator :math:`\\dot x_I = y_i` and a filter
+    :math:`\\dot x_F = (y_i - x_F)/\\tau_i`: :math:`u_i = (k_p + k_d/\\tau)\\,y_i + k_i x_I -
+    (k_d/\\tau)\\, x_F`. θ is :math:`(k_p, k_i, k_d)` per channel, then :math:`\\log\\tau`
+    per channel when ``tau`` is ``None`` (tuned; positive by construction).
+
+    Parameters
+    ----------
+    channels : int
+    tau : float or sequence of float or None
+        Fixed filter time constants in s (> 0), or ``None`` to tune them.
+    """
+
+    channels: int
+    tau: tuple[float, ...] | None = None
+    n_u: int = field(init=False)
+    n_y: int = field(init=False)
+    order: int = field(init=False)
+    n_params: int = field(init=False)
+
+    def __post_init__(self):
+        q = int(self.channels)
+        if q < 1:
+            raise ValueError(f"channels must be a positive integer; got {self.channels}")
+        if self.tau is not None:
+            tau = np.broadcast_to(np.asarray(self.tau, float), (q,))
+            if not np.all(np.isfinite(tau) & (tau > 0)):
+                raise ValueError(f"tau must be positive time constants in s; got {self.tau}")
+            object.__setattr__(self, "tau", tuple(tau.tolist()))
+        for name, value in (("n_u", q), ("n_y", q), ("order", 2 * q),
+                            ("n_params", 3 * q + (q if self.tau is None else 0))):
+            object.__setattr__(self, name, value)
+
+    def gains(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(kp, ki, kd, tau)`` per channel at θ."""
+        theta = self.check_theta(theta)
+        q = self.channels
+        kp, ki, kd = theta[:q], theta[q:2 * q], theta[2 * q:3 * q]
+        tau = np.exp(theta[3 * q:]) if self.tau is None else np.asarray(self.tau)
+        return kp, ki, kd, tau
+
+    def _omega(self, kp, ki, kd, tau) -> np.ndarray:
+        q = self.channels
+        Omega = np.zeros((3 * q, 3 * q))  # rows [u; xI'; xF'], columns [y; xI; xF]
+        i = np.arange(q)
+        Omega[i, i] = kp + kd / tau
+        Omega[i, q + i] = ki
+        Omega[i, 2 * q + i] = -kd / tau
+        Omega[q + i, i] = 1.0
+        Omega[2 * q + i, i] = 1.0 / tau
+        Omega[2 * q + i, 2 * q + i] = -1.0 / tau
+        return Omega
+
+    def omega(self, theta) -> np.ndarray:
+        return self._omega(*self.gains(theta))
+
+    def omega_derivatives(self, theta) -> np.ndarray:
+        kp, ki, kd, tau = self.gains(theta)
+        q = self.channels
+        i = np.arange(q)
+        D = np.zeros((self.n_params, 3 * q, 3 * q))
+        D[i, i, i] = 1.0
+        D[q + i, i, q + i] = 1.0
+        D[2 * q + i, i, i] = 1.0 / tau
+        D[2 * q + i, i, 2 * q + i] = -1.0 / tau
+        if self.tau is None:  # d/d(log τ) = τ d/dτ
+            k = 3 * q + i
+            D[k, i, i] = -kd / tau
+            D[k, i, 2 * q + i] = kd / tau
+            D[k, 2 * q + i, i] = -1.0 / tau
+            D[k, 2 * q + i, 2 * q + i] = 1.0 / tau
+        return D
+
+    def theta_of_gains(self, kp, ki, kd, tau=None) -> np.ndarray:
+        """θ for given gains (and τ when it is tuned)."""
+        parts = [np.broadcast_to(np.asarray(v, float), (self.channels,)) for v in (kp, ki, kd)]
+        if self.tau is None:
+            if tau is None:
+                raise ValueError("this PID tunes tau: give tau")
+            parts.append(np.log(np.broadcast_to(np.asarray(tau, float), (self.channels,))))
+        return np.concatenate(parts)
+
+
+def augment(A, B1, B2, C1, C2, D11, D12, D21, order: int):
+    """The plant with ``order`` integrators whose static gain :math:`\\Omega` is the controller.
+
+    Returns ``(A, B1, B2, C1, C2, D11, D12, D21)`` of the augmented plant: states
+    :math:`[x; x_K]`, control :math:`[u; \\dot x_K]`, measurement :math:`[y; x_K]`.
+    """
+    n, k = A.shape[0], int(order)
+    if k == 0:
+        return A, B1, B2, C1, C2, D11, D12, D21
+    Z = np.zeros
+    A_a = np.block([[A, Z((n, k))], [Z((k, n)), Z((k, k))]])
+    B1_a = np.vstack([B1, Z((k, B1.shape[1]))])
+    B2_a = np.block([[B2, Z((n, k))], [Z((k, B2.shape[1])), np.eye(k)]])
+    C1_a = np.hstack([C1, Z((C1.shape[0], k))])
+    C2_a = np.block([[C2, Z((C2.shape[0], k))], [Z((k, n)), np.eye(k)]])
+    D12_a = np.hstack([D12, Z((D12.shape[0], k))])
+    D21_a = np.vstack([D21, Z((k, D21.shape[1]))])
+    return A_a, B1_a, B2_a, C1_a, C2_a, D11, D12_a, D21_a

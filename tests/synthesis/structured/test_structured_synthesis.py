@@ -1,0 +1,178 @@
+"""structured_synthesis: optima against independent searches, python-control norms, executors."""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+from hinfblocks.synthesis.errors import SynthesisError
+from hinfblocks.synthesis.lmi.gkyp import FrequencyRange
+from hinfblocks.synthesis.sof.problem import DecayMargin, GainBound, SofProblem
+from hinfblocks.synthesis.structured import (
+    Pid,
+    fixed_order,
+    static_gain,
+    structured_synthesis,
+)
+from hinfblocks.synthesis.systems.plant import GeneralizedPlant
+
+COMPLEIB = Path(__file__).resolve().parents[4] / "shared" / "benchmarks" / "compleib" / \
+    "compleib_small.json"
+
+
+def _scalar_problem() -> SofProblem:
+    """ẋ = x + w₁ + u, z = [x; u], y = x + w₂: a finite optimum over the scalar gain."""
+    plant = GeneralizedPlant.from_blocks(
+        [[1.0]], B={"w": [[1.0, 0.0]], "u": [[1.0]]}, C={"z": [[1.0], [0.0]], "y": [[1.0]]},
+        D={("z", "u"): [[0.0], [1.0]], ("y", "w"): [[0.0, 1.0]]},
+        inputs=[("w", 2), ("u", 1)], outputs=[("z", 2), ("y", 1)])
+    return SofProblem(plant, GainBound("z", "w", FrequencyRange.full()), decay=DecayMargin(0.0))
+
+
+def _peak(k: float) -> float:
+    """max over a dense ω grid of σ_max(T(jω; k)), T = [1, k; k, k(jω - 1)] / (jω - 1 - k)."""
+    s = 1j * np.concatenate([[0.0], np.geomspace(1e-3, 1e3, 4000)])
+    T = np.empty((s.size, 2, 2), complex)
+    T[:, 0, 0], T[:, 0, 1] = 1.0, k
+    T[:, 1, 0], T[:, 1, 1] = k, k * (s - 1.0)
+    T /= (s - 1.0 - k)[:, None, None]
+    return float(np.linalg.svd(T, compute_uv=False)[:, 0].max())
+
+
+def _brute_force_optimum() -> float:
+    """min over k of :func:`_peak`: a grid over the stabilizing k < -1, then a bounded
+    scalar search between the best point's neighbours."""
+    grid = np.linspace(-8.0, -1.001, 200)
+    values = [_peak(k) for k in grid]
+    i = int(np.argmin(values))
+    found = minimize_scalar(_peak, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, 199)]),
+                            method="bounded", options={"xatol": 1e-7})
+    return float(min(found.fun, values[i]))
+
+
+def test_scalar_optimum_matches_a_brute_force_search():
+    """The design's verified γ is within 0.1% of the dense-grid optimum over k (the grid's
+    value is an upper bound of the true optimum, attained to its resolution)."""
+    design = structured_synthesis(_scalar_problem(), starts=2)
+    reference = _brute_force_optimum()
+    assert design.certified and design.stable
+    assert design.verified_value <= reference * (1 + 1e-4)
+    assert design.verified_value >= reference * (1 - 1e-3)
+
+
+def test_the_same_seed_gives_the_same_design_on_any_executor():
+    """Sequential and thread-pool runs of the same seeded starts agree to the last bit."""
+    problem = _scalar_problem()
+    sequential = structured_synthesis(problem, starts=3, seed=7)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        threaded = structured_synthesis(problem, starts=3, seed=7, executor=pool)
+    np.testing.assert_array_equal(sequential.theta, threaded.theta)
+    assert [s.value for s in sequential.starts] == [s.value for s in threaded.starts]
+
+
+@pytest.mark.slow
+def test_a_process_pool_gives_the_same_design():
+    problem = _scalar_problem()
+    assert np.array_equal(structured_synthesis(problem, starts=3, seed=3).theta,
+                          structured_synthesis(problem, starts=3, seed=3, workers=2).theta)
+
+
+def _two_by_two_plant() -> GeneralizedPlant:
+    """Two coupled lightly damped modes, forces in, positions measured; z = [x; 0.1 u]."""
+    A = np.array([[0, 1, 0, 0], [-4, -0.2, 1, 0], [0, 0, 0, 1], [1, 0, -9, -0.3]], float)
+    B = np.array([[0, 0], [1, 0.2], [0, 0], [0.1, 1]], float)
+    C = np.array([[1, 0, 0, 0], [0, 0, 1, 0]], float)
+    return GeneralizedPlant.from_blocks(
+        A, B={"w": B, "u": B}, C={"z": np.vstack([C, np.zeros((2, 4))]), "y": C},
+        D={("z", "u"): np.vstack([np.zeros((2, 2)), 0.1 * np.eye(2)]),
+           ("y", "w"): 0.01 * np.eye(2)},
+        inputs=[("w", 2), ("u", 2)], outputs=[("z", 4), ("y", 2)])
+
+
+def _control_norm(plant: GeneralizedPlant, K) -> float:
+    """‖F_l(P, K)‖∞ by python-control (its own interconnection and norm)."""
+    s = plant.system
+    P = control.ss(s.A, s.B, s.C, s.D)
+    Kc = control.ss(K.A, K.B, K.C, K.D) if K.n_states else control.ss([], [], [], K.D)
+    loop = P.lft(Kc, nu=K.n_outputs, ny=K.n_inputs)  # u = K y on the last inputs/outputs
+    return float(control.linfnorm(loop)[0])
+
+
+def test_decentralized_pid_norm_agrees_with_python_control():
+    """A decentralized PID (tuned filter) on the 2 × 2 plant: python-control's H∞ norm of its
+    closed loop equals the reported value to 1e-6, and the off-diagonal terms stay zero."""
+    design = structured_synthesis(_problem_2x2(), Pid(2, tau=0.05), starts=2)
+    assert design.certified
+    norm = _control_norm(_two_by_two_plant(), design.controller)
+    assert norm == pytest.approx(design.verified_value, rel=1e-6)
+    response = design.controller.frequency_response([0.3, 3.0])
+    np.testing.assert_allclose(response[:, 0, 1], 0.0, atol=1e-12)
+    np.testing.assert_allclose(response[:, 1, 0], 0.0, atol=1e-12)
+
+
+def _problem_2x2() -> SofProblem:
+    return SofProblem(_two_by_two_plant(), GainBound("z", "w", FrequencyRange.full()),
+                      decay=DecayMargin(0.05))
+
+
+def test_fixed_zeros_stay_zero():
+    """A diagonal static gain keeps its zeros, and python-control agrees on its norm."""
+    diagonal = structured_synthesis(_problem_2x2(), static_gain(2, 2, free=np.eye(2, dtype=bool)),
+                                    starts=2)
+    assert diagonal.controller.D[0, 1] == 0.0 and diagonal.controller.D[1, 0] == 0.0
+    assert _control_norm(_two_by_two_plant(), diagonal.controller) == pytest.approx(
+        diagonal.verified_value, rel=1e-6)
+
+
+@pytest.mark.slow
+def test_a_second_order_controller_does_better_than_a_diagonal_gain():
+    problem = _problem_2x2()
+    diagonal = structured_synthesis(problem, static_gain(2, 2, free=np.eye(2, dtype=bool)),
+                                    starts=2)
+    dynamic = structured_synthesis(problem, fixed_order(2, 2, 2), starts=2)
+    assert dynamic.controller.n_states == 2 and dynamic.certified
+    assert dynamic.verified_value < diagonal.verified_value
+    assert _control_norm(problem.plant, dynamic.controller) == pytest.approx(
+        dynamic.verified_value, rel=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not COMPLEIB.is_file(), reason="COMPleib data lives in ../shared "
+                    "(read-only, not part of the package); absent on this checkout")
+def test_second_order_controller_on_a_compleib_plant_agrees_with_python_control():
+    from hinfblocks.synthesis.models.compleib import compleib_problem, load_compleib
+
+    problem = compleib_problem(load_compleib(COMPLEIB)["problems"]["AC15"])
+    design = structured_synthesis(problem, fixed_order(2, 2, 3), starts=2)
+    assert design.certified
+    assert _control_norm(problem.plant, design.controller) == pytest.approx(
+        design.verified_value, rel=1e-6)
+
+
+@pytest.mark.parametrize("call, error, message", [
+    (lambda p: structured_synthesis(p, structure="static"), TypeError, "ControllerStructure"),
+    (lambda p: structured_synthesis(p, static_gain(2, 1)), ValueError, "maps 1 measurements"),
+    (lambda p: structured_synthesis(p, starts=0), ValueError, "positive integer"),
+    (lambda p: structured_synthesis("plant"), TypeError, "SofProblem"),
+    (lambda p: structured_synthesis(p, executor=4), TypeError, "concurrent.futures.Executor"),
+])
+def test_bad_arguments_are_named(call, error, message):
+    with pytest.raises(error, match=message):
+        call(_scalar_problem())
+
+
+def test_a_plant_no_controller_can_stabilize_is_refused():
+    """An unstable mode the control does not reach: a SynthesisError naming it."""
+    plant = GeneralizedPlant.from_blocks(
+        np.diag([1.0, -1.0]), B={"w": [[1.0], [1.0]], "u": [[0.0], [1.0]]},
+        C={"z": [[1.0, 1.0]], "y": [[1.0, 1.0]]}, D={}, inputs=[("w", 1), ("u", 1)],
+        outputs=[("z", 1), ("y", 1)])
+    problem = SofProblem(plant, GainBound("z", "w", FrequencyRange.full()),
+                         decay=DecayMargin(0.0))
+    with pytest.raises(SynthesisError, match="fixed modes|stabiliz"):
+        structured_synthesis(problem, starts=2)
