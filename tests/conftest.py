@@ -53,3 +53,12 @@ def arm_designs_fixture():
     from hinfblocks.synthesis.models.arm.design import DEFAULT_ARM_BACKOFF, design_arm
 
     return design_arm(exact=False, backoff=DEFAULT_ARM_BACKOFF)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Keep every test that uses the session's arm designs on one pytest-xdist worker
+    (``--dist loadgroup`` in pyproject): the designs take ~5 s, paid once instead of by
+    each worker."""
+    for item in items:
+        if {"arm_designs", "shared_arm_design"} & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.xdist_group("arm_designs"))

@@ -25,26 +25,35 @@ from .lti import StateSpace
 #: factorizations of :mod:`hinfblocks.synthesis.lpv.lft`, hence not their 1e-10.)
 REACHABILITY_RTOL = 1e-9
 
-#: A Krylov block is projected out of the basis a second time when the first projection
-#: removed more than this fraction of its norm (then its rounding error is no longer small
-#: against what is left; 1/sqrt(2) is the classical threshold of reorthogonalization).
-REORTHOGONALIZE = 0.7071
+#: A staircase basis counts as orthonormal when :math:`\\|V^TV - I\\|_F` is below this
+#: (rounding gives ~1e-15 per column); beyond it the projections are no similarity.
+ORTHOGONALITY_ATOL = 1e-10
 
-__all__ = ["REORTHOGONALIZE", "REACHABILITY_RTOL", "movable_part", "pbh_fixed_modes"]
+__all__ = ["ORTHOGONALITY_ATOL", "REACHABILITY_RTOL", "movable_part", "pbh_fixed_modes"]
 
 
 def _reachable_basis(A: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
-    """An orthonormal basis of the controllable subspace of (A, B)."""
+    """An orthonormal basis of the controllable subspace of (A, B).
+
+    Each Krylov block is projected out of the basis once; when that lost orthogonality
+    (beyond :data:`ORTHOGONALITY_ATOL`: a long lightly damped chain driven at one end, whose
+    Krylov vectors decay geometrically, came out with a +0.13 rad/s "mode" on 20 states),
+    the staircase is redone projecting twice.
+    """
+    basis = _staircase(A, B, tol, twice=False)
+    if np.linalg.norm(basis.T @ basis - np.eye(basis.shape[1])) <= ORTHOGONALITY_ATOL:
+        return basis
+    return _staircase(A, B, tol, twice=True)
+
+
+def _staircase(A: np.ndarray, B: np.ndarray, tol: float, twice: bool) -> np.ndarray:
     n = A.shape[0]
     basis = np.zeros((n, 0))
     block = B
     for _ in range(n + 1):
-        projected = block - basis @ (basis.T @ block)
-        if np.linalg.norm(projected) < REORTHOGONALIZE * np.linalg.norm(block):
-            # most of the block lay in the basis: one projection leaves rounding there
-            # (Kahan–Parlett, "twice is enough"), which over many steps loses orthogonality
-            projected = projected - basis @ (basis.T @ projected)
-        block = projected
+        block = block - basis @ (basis.T @ block)
+        if twice:  # Kahan–Parlett: "twice is enough"
+            block = block - basis @ (basis.T @ block)
         u, s, _ = np.linalg.svd(block, full_matrices=False)
         new = u[:, s > tol]
         if new.shape[1] == 0:
