@@ -109,8 +109,10 @@ def minimize_nonsmooth(fun: Callable, x0, *, max_iterations: int = 200,
             return BfgsResult(x, f, g, iteration - 1, evaluations, "target reached")
         if np.linalg.norm(g) <= gradient_tol:
             return BfgsResult(x, f, g, iteration - 1, evaluations, "gradient below tolerance")
-        d = -H @ g
-        if not float(g @ d) < 0:
+        with np.errstate(over="ignore", invalid="ignore"):
+            d = -H @ g
+            descent = float(g @ d) < 0 and np.all(np.isfinite(d))
+        if not descent:  # not a descent direction, or H overflowed: restart from the gradient
             H, d = np.eye(x.size), -g
         t, x_new, f_new, g_new, used = weak_wolfe_search(fun, x, f, g, d)
         evaluations += used

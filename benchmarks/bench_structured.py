@@ -1,0 +1,89 @@
+"""COMPleib through the structured engine: multi-start nonsmooth static H∞, verified.
+
+Prints, per problem, the verified γ of :func:`hinfblocks.synthesis.structured.structured_synthesis`
+(a full static gain, ``--starts`` starts, seed ``--seed``), γ over the full-order optimum of our
+projected LMIs (no static gain can beat the true full-order optimum; the LMIs' strictness margin
+can put their value just above it), each start's value, the wall time, and with ``--reference``
+the γ of today's two-step heuristic + refinement on the same problem; then the total and median
+time.
+
+    python benchmarks/bench_structured.py [PATH] [--starts 4] [--seed 0] [--workers N]
+        [--problems AC1,HE2] [--reference]
+
+(default PATH: ../shared/benchmarks/compleib/compleib_small.json beside the repository root)
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+from hinfblocks.synthesis.errors import SynthesisError, VerificationError
+from hinfblocks.synthesis.hinf.projected import ProjectedLmis
+from hinfblocks.synthesis.hinf.standard_form import StandardForm
+from hinfblocks.synthesis.models.compleib import compleib_plant, compleib_problem, load_compleib
+from hinfblocks.synthesis.sof.refine import refined_synthesis
+from hinfblocks.synthesis.sof.two_step import two_step_synthesis
+from hinfblocks.synthesis.structured import structured_synthesis
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT = ROOT.parent / "shared" / "benchmarks" / "compleib" / "compleib_small.json"
+
+
+def full_order_bound(entry) -> float:
+    """γ_opt of the full-order projected LMIs (one SDP)."""
+    form = StandardForm.from_plant(compleib_plant(entry), None, ("z", "w"), "y", "u")
+    try:
+        return ProjectedLmis(form).minimize_gamma("COMPleib full-order bound").gamma
+    except SynthesisError:
+        return float("nan")
+
+
+def reference_gamma(problem) -> float:
+    """Today's method: the two-step heuristic, then the refinement."""
+    try:
+        return refined_synthesis(problem, two_step_synthesis(problem)).verified_value
+    except SynthesisError:
+        return float("nan")
+
+
+def run_one(name, entry, args):
+    problem = compleib_problem(entry)
+    start = time.perf_counter()
+    try:
+        design = structured_synthesis(problem, starts=args.starts, seed=args.seed,
+                                      workers=args.workers)
+        gamma, starts = design.verified_value, [s.value for s in design.starts]
+    except (SynthesisError, VerificationError) as error:
+        gamma, starts = float("nan"), []
+        print(f"{name}: {error}")
+    wall = time.perf_counter() - start
+    reference = reference_gamma(problem) if args.reference else float("nan")
+    bound = full_order_bound(entry)
+    shown = " ".join(f"{v:.4g}" for v in starts)
+    print(f"{name:<8}{problem.plant.n_states:>3}{gamma:>12.6g}{gamma / bound:>9.4f}"
+          f"{reference:>12.6g}{wall:>8.2f}  {shown}", flush=True)
+    return wall
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("path", nargs="?", default=str(DEFAULT))
+    parser.add_argument("--starts", type=int, default=4)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--problems", default=None, help="comma-separated names (default all)")
+    parser.add_argument("--reference", action="store_true",
+                        help="also run the two-step heuristic + refinement (slow)")
+    args = parser.parse_args(argv)
+    problems = load_compleib(args.path)["problems"]
+    names = args.problems.split(",") if args.problems else list(problems)
+    print(f"{'problem':<8}{'n':>3}{'γ':>12}{'γ/full':>9}{'reference':>12}{'wall s':>8}  starts")
+    walls = [run_one(name, problems[name], args) for name in names]
+    print(f"\ntotal {sum(walls):.1f} s, median {statistics.median(walls):.2f} s per problem")
+
+
+if __name__ == "__main__":
+    main()
