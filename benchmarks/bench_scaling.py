@@ -32,7 +32,10 @@ def main(argv=None):
     args = parser.parse_args(argv)
     print(f"{'n':>4}{'static γ':>12}{'s':>8}{'cert':>6}{'order-2 γ':>12}{'s':>8}{'cert':>6}")
     for n in (int(v) for v in args.states.split(",")):
-        problem = sof_problem(mass_spring_chain(n // 2), ("z", "w"), decay=0.0)
+        # The chain's slowest mode decays at ~1e-4 1/s against |A| ~ 300: even its open loop
+        # is destabilized by a 3e-7 relative perturbation of A, so no perturbation margin is
+        # asked (min_margin=0); stability with the engine's floor only (decay 0).
+        problem = sof_problem(mass_spring_chain(n // 2), ("z", "w"), decay=0.0, min_margin=0.0)
         static = timed(problem, None, args.starts)
         dynamic = (float("nan"), float("nan"), False) if args.no_dynamic else \
             timed(problem, fixed_order(2, 1, 2), args.starts)

@@ -58,7 +58,7 @@ class BoundCheck:
     claimed: float
     peak: float
     peak_frequency: float
-    certificate: GkypCertificate
+    certificate: GkypCertificate | None
 
 
 @dataclass(frozen=True, kw_only=True, repr=False)
@@ -214,9 +214,21 @@ class GainVerification:
 
 
 def _check_bound(system: StateSpace, bound, level, floor: float,
-                 stats: SolverStats | None) -> BoundCheck:
-    """The band peak of one bound's channel and a GKYP certificate of its claimed level."""
+                 stats: SolverStats | None, certify_level: bool = True) -> BoundCheck:
+    """The band peak of one bound's channel and a GKYP certificate of its claimed level.
+
+    With ``certify_level=False`` no LMI is solved: the claimed level is the level-set peak's
+    upper end (a sound bound) or ``level``, and the check carries no certificate.
+    """
     peak = range_peak(system, bound.range)
+    if not certify_level:
+        claimed = max(peak.upper, floor) if level is None else level
+        if peak.value > claimed:
+            raise VerificationError(
+                f"{bound.name}: verified band peak {peak.value:.6g} at {peak.frequency:.6g} "
+                f"rad/s exceeds the claimed level {claimed:.6g}")
+        return BoundCheck(bound.name, bound.range.kind, bound.range.band, claimed, peak.value,
+                          peak.frequency, None)
     levels = [level] if level is not None else [
         max(peak.upper * (1 + s), floor) for s in CLAIM_SLACKS]
     if peak.value > levels[-1]:
@@ -278,14 +290,17 @@ def _claimed_levels(problem: SofProblem, claimed) -> tuple:
 
 
 def verify_gain(problem: SofProblem, K, claimed=None, stats: SolverStats | None = None,
-                loop: StateSpace | None = None, floor: float = 0.0) -> GainVerification:
+                loop: StateSpace | None = None, floor: float = 0.0,
+                certify: bool = True) -> GainVerification:
     """Verify any gain ``K`` (``n_u x n_y``) against ``problem``, the public check of a gain.
 
     Closes :math:`F_l(P, K)` and checks, in NumPy: stability, the decay margin
     :math:`\\operatorname{Re}\\lambda \\le -\\sigma` of the movable poles, the limits
     on :math:`\\|K\\|_2` and the perturbation margin, and for each bound
     :math:`\\sigma_{\\max}(T(j\\omega)) \\le \\gamma_k` on its range (level-set peak and
-    a GKYP certificate re-checked).
+    a GKYP certificate re-checked; with ``certify=False`` the level-set peak only, for plants
+    whose certificate SDP would dominate the design — the checks then carry no certificate
+    and the result is "verified, not certified").
 
     ``claimed`` gives one level per bound, or only the objective's (a number or ``None``;
     the constraints then keep their bounds). ``None`` for the objective means
@@ -312,7 +327,8 @@ def verify_gain(problem: SofProblem, K, claimed=None, stats: SolverStats | None 
     loop = loop if loop is not None else problem.decay_loop()[0]
     closed, poles, moved = check_stability(problem, K, loop)
     margins = check_gain_limits(problem, K, loop)
-    checks = tuple(_check_bound(channel_system(closed, bound), bound, level, floor, stats)
+    checks = tuple(_check_bound(channel_system(closed, bound), bound, level, floor, stats,
+                                certify)
                    for bound, level in zip(problem.bounds, claimed, strict=True))
     return GainVerification(closed, checks, poles, moved, margins)
 
@@ -324,7 +340,8 @@ def _snapshot(stats: SolverStats) -> SolverStats:
 
 def sof_result(problem: SofProblem, K, claimed, *, method: str, stats: SolverStats,
                iterations: int, history, start_time: float, loop: StateSpace | None = None,
-               notes=(), floor: float = 0.0, rate_hz: float | None = None) -> SofResult:
+               notes=(), floor: float = 0.0, rate_hz: float | None = None,
+               certify: bool = True) -> SofResult:
     """Verify ``K`` (:func:`verify_gain`, :func:`verify_passivity`); its :class:`SofResult`.
 
     ``claimed`` and ``floor`` are those of :func:`verify_gain`; ``stats`` the
@@ -332,10 +349,10 @@ def sof_result(problem: SofProblem, K, claimed, *, method: str, stats: SolverSta
     verification's solves); ``start_time`` the ``time.perf_counter()`` at the
     start of the design; ``rate_hz`` the controller rate at which
     :func:`~hinfblocks.synthesis.sof.lab.lab_checks` checks the sampled loop
-    (``None``: not checked). A problem whose decay margin is its default (not
-    stated) gets a note saying so.
+    (``None``: not checked); ``certify`` that of :func:`verify_gain`. A problem whose
+    decay margin is its default (not stated) gets a note saying so.
     """
-    verified = verify_gain(problem, K, claimed, stats, loop, floor=floor)
+    verified = verify_gain(problem, K, claimed, stats, loop, floor=floor, certify=certify)
     passivity = verify_passivity(problem, verified.closed_loop, stats)
     notes = tuple(notes)
     if not problem.decay.stated:

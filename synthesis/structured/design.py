@@ -34,10 +34,16 @@ from .engine import LocalResult, StructuredProblem, local_search
 from .objective import LoopGoal, StructuredLoop
 from .structures import ControllerStructure, augment, static_gain
 
-__all__ = ["DEFAULT_STARTS", "StructuredDesign", "augmented_problem", "structured_synthesis"]
+__all__ = ["CERTIFY_MAX_STATES", "DEFAULT_STARTS", "StructuredDesign", "augmented_problem",
+           "structured_synthesis"]
 
 #: Starts of a design: the given (or zero) point and three seeded random ones.
 DEFAULT_STARTS = 4
+#: Above this many closed-loop states the GKYP certificate (an SDP in ~n² variables) is not
+#: solved unless asked (``certify=True``): the result is then "verified, not certified" — its
+#: level-set peaks and stability are checked, no LMI. Measured on mass–spring chains: at 50
+#: states the certificate took ~28 s of a 34 s design.
+CERTIFY_MAX_STATES = 30
 
 
 @dataclass(frozen=True, kw_only=True, repr=False)
@@ -214,23 +220,30 @@ def _augmented_decay(problem: SofProblem, order: int) -> DecayMargin:
     return DecayMargin(decay.sigma, _augmented_plant(decay.plant, problem, order), decay.stated)
 
 
-def _verify(problems, structure, best: LocalResult, start_time: float):
+def _verify(problems, structure, best: LocalResult, start_time: float, certify):
     """Each plant's :func:`sof_result` of Ω on the augmented problem."""
     Omega = structure.omega(best.theta)
     results = []
     for problem in problems:
         augmented = augmented_problem(problem, structure.order)
+        wanted = certify if certify is not None else \
+            augmented.plant.n_states <= CERTIFY_MAX_STATES
+        notes = () if wanted else (
+            f"verified, not certified: {augmented.plant.n_states} states > "
+            f"CERTIFY_MAX_STATES = {CERTIFY_MAX_STATES} (level-set peaks and stability "
+            "checked, no GKYP certificate; certify=True asks for one)",)
         results.append(sof_result(augmented, Omega, None, method="structured",
                                   stats=SolverStats(), iterations=best.iterations,
                                   history=(best.value,), start_time=start_time,
-                                  floor=objective_floor(augmented)))
+                                  floor=objective_floor(augmented), notes=notes,
+                                  certify=wanted))
     return tuple(results)
 
 
 def structured_synthesis(problem, structure: ControllerStructure | None = None, *,
                          starts: int = DEFAULT_STARTS, seed: int = 0, initial=None,
-                         workers: int | None = None, executor: Executor | None = None
-                         ) -> StructuredDesign:
+                         workers: int | None = None, executor: Executor | None = None,
+                         certify: bool | None = None) -> StructuredDesign:
     """Tune a controller structure for one SOF problem or a set (see the module docstring).
 
     Parameters
@@ -252,6 +265,9 @@ def structured_synthesis(problem, structure: ControllerStructure | None = None, 
         Run the starts in a local process pool of this size.
     executor : concurrent.futures.Executor, optional
         Run the starts on this executor instead (a Dask or Ray executor included).
+    certify : bool, optional
+        Solve the GKYP certificate of every bound; default: when the closed loop has at most
+        :data:`CERTIFY_MAX_STATES` states (beyond, "verified, not certified" with a note).
 
     Raises
     ------
@@ -288,16 +304,16 @@ def structured_synthesis(problem, structure: ControllerStructure | None = None, 
         reasons = "; ".join(f"start {r.index} ({r.kind}): {r.reason}" for r in results)
         raise SynthesisError(f"no start found a stabilizing controller meeting the hard goals: "
                              f"{reasons}")
-    best, verifications = _best_verified(problems, structure, feasible, start_time)
+    best, verifications = _best_verified(problems, structure, feasible, start_time, certify)
     return _design(structure, best, results, verifications, start_time)
 
 
-def _best_verified(problems, structure, feasible, start_time: float):
+def _best_verified(problems, structure, feasible, start_time: float, certify):
     """The best start that passes verification, trying them in order of value."""
     failures = []
     for result in sorted(feasible, key=lambda r: (r.value, r.index)):
         try:
-            return result, _verify(problems, structure, result, start_time)
+            return result, _verify(problems, structure, result, start_time, certify)
         except VerificationError as error:
             failures.append(f"start {result.index} ({result.value:.6g}): {error}")
     raise VerificationError("no start's controller passed the verification: "

@@ -176,3 +176,12 @@ def test_a_plant_no_controller_can_stabilize_is_refused():
                          decay=DecayMargin(0.0))
     with pytest.raises(SynthesisError, match="fixed modes|stabiliz"):
         structured_synthesis(problem, starts=2)
+
+
+def test_without_a_certificate_the_design_says_verified_not_certified():
+    """certify=False: no SDP, the level-set peak is the claim, a note says so."""
+    design = structured_synthesis(_scalar_problem(), starts=1, certify=False)
+    assert not design.certified and design.solver_stats.n_sdp == 0
+    assert design.verified_value <= design.design_level
+    assert any("verified, not certified" in note for note in design.notes)
+    assert design.verifications[0].checks[0].certificate is None
