@@ -18,27 +18,14 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
-from pathlib import Path
+
+from bench_compleib import DEFAULT, full_order_bound  # the same data and full-order bound
 
 from hinfblocks.synthesis.errors import SynthesisError, VerificationError
-from hinfblocks.synthesis.hinf.projected import ProjectedLmis
-from hinfblocks.synthesis.hinf.standard_form import StandardForm
-from hinfblocks.synthesis.models.compleib import compleib_plant, compleib_problem, load_compleib
+from hinfblocks.synthesis.models.compleib import compleib_problem, load_compleib
 from hinfblocks.synthesis.sof.refine import refined_synthesis
 from hinfblocks.synthesis.sof.two_step import two_step_synthesis
 from hinfblocks.synthesis.structured import structured_synthesis
-
-ROOT = Path(__file__).resolve().parents[1]
-DEFAULT = ROOT.parent / "shared" / "benchmarks" / "compleib" / "compleib_small.json"
-
-
-def full_order_bound(entry) -> float:
-    """γ_opt of the full-order projected LMIs (one SDP)."""
-    form = StandardForm.from_plant(compleib_plant(entry), None, ("z", "w"), "y", "u")
-    try:
-        return ProjectedLmis(form).minimize_gamma("COMPleib full-order bound").gamma
-    except SynthesisError:
-        return float("nan")
 
 
 def reference_gamma(problem) -> float:

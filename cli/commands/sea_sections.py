@@ -26,8 +26,6 @@ worst cases the independent checks found:
 from __future__ import annotations
 
 import dataclasses
-import json
-from pathlib import Path
 
 from ...synthesis.models.sea.analysis import port_verdicts, sampled_grid_peak
 from ...synthesis.models.sea.designs import (
@@ -37,7 +35,7 @@ from ...synthesis.models.sea.designs import (
     sampled_sea_design,
 )
 from ...synthesis.models.sea.model import BAND_HZ, SeaParameters
-from ...synthesis.models.sea.plant_file import SeaSetup, load_sea_setup
+from ...synthesis.models.sea.plant_file import SeaSetup, load_sea_setup, read_json_file
 from ...synthesis.models.sea.plant_set import SeaPlantSet, plants_from_records
 from ...synthesis.sof.sampled import check_rate
 
@@ -67,16 +65,7 @@ def load_plant_list(path: str, nominal: SeaParameters | None = None) -> list[Sea
     OSError
         The file cannot be read.
     """
-    try:
-        records = json.loads(Path(path).read_text(encoding="utf-8"))
-        return plants_from_records(records, nominal)
-    except UnicodeDecodeError as error:
-        raise ValueError(f"{path}: not a UTF-8 text file ({error.reason})") from error
-    except json.JSONDecodeError as error:
-        raise ValueError(f"{path}: not JSON ({error.msg} at line {error.lineno}, column "
-                         f"{error.colno})") from error
-    except ValueError as error:
-        raise ValueError(f"{path}: {error}") from error
+    return read_json_file(path, lambda records: plants_from_records(records, nominal))
 
 
 def plant_set_from_args(args, nominal: SeaParameters | None = None) -> SeaPlantSet | None:

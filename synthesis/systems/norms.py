@@ -299,16 +299,24 @@ def _grid_search(system: StateSpace, lo: float, hi: float) -> tuple[float, float
     return value, frequency
 
 
-def _continuous_peak(system: StateSpace, lo: float, hi: float, rtol: float,
-                     max_iterations: int) -> PeakGain:
-    """The level-set bracket, cross-checked on a grid; the grid's bracket if they disagree."""
-    trial = _trial_frequencies(system, lo, hi)
+def _bracket(system: StateSpace, lo: float, hi: float, trial, rtol: float,
+             max_iterations: int) -> tuple[float, float, float]:
+    """``(value, upper, frequency)`` of the level set started from the best trial frequency
+    (all zero when the response vanishes at every trial frequency)."""
     values = [_sigma_max(system, w) for w in trial]
     best = int(np.argmax(values))
     if values[best] == 0.0:
-        return PeakGain(0.0, 0.0, trial[best])
-    value, upper, frequency = _level_set(system, lo, hi, values[best], trial[best], rtol,
-                                         max_iterations)
+        return 0.0, 0.0, trial[best]
+    return _level_set(system, lo, hi, values[best], trial[best], rtol, max_iterations)
+
+
+def _continuous_peak(system: StateSpace, lo: float, hi: float, rtol: float,
+                     max_iterations: int) -> PeakGain:
+    """The level-set bracket, cross-checked on a grid; the grid's bracket if they disagree."""
+    value, upper, frequency = _bracket(system, lo, hi, _trial_frequencies(system, lo, hi),
+                                       rtol, max_iterations)
+    if upper == 0.0:
+        return PeakGain(0.0, 0.0, frequency)
     grid_value, grid_frequency = _grid_search(system, lo, hi)
     if grid_value <= upper:
         return PeakGain(value, upper, frequency)
@@ -387,13 +395,7 @@ def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
     tracked = [w for w in frequencies if lo <= w <= hi]
     trial = tracked + ([lo] + ([hi] if np.isfinite(hi) else [np.inf]) if tracked
                        else _trial_frequencies(system, lo, hi))
-    values = [_sigma_max(system, w) for w in trial]
-    best = int(np.argmax(values))
-    if values[best] == 0.0:
-        return PeakGain(0.0, 0.0, trial[best])
-    value, upper, frequency = _level_set(system, lo, hi, values[best], trial[best], rtol,
-                                         max_iterations)
-    return PeakGain(value, upper, frequency)
+    return PeakGain(*_bracket(system, lo, hi, trial, rtol, max_iterations))
 
 
 def _discrete_peak(system: StateSpace, band, rtol: float) -> PeakGain:

@@ -35,7 +35,7 @@ import numpy as np
 
 from .model import SeaParameters, SeaSpecification
 
-__all__ = ["OPTIONAL_KEYS", "REQUIRED_KEYS", "TRANSFER_FUNCTION_KEYS", "SeaSetup",
+__all__ = ["OPTIONAL_KEYS", "REQUIRED_KEYS", "TRANSFER_FUNCTION_KEYS", "SeaSetup", "read_json_file",
            "load_sea_setup", "sea_setup_from_dict"]
 
 #: Keys a plant file must have.
@@ -162,9 +162,21 @@ def load_sea_setup(path) -> SeaSetup:
     OSError
         The file cannot be read.
     """
+    return read_json_file(path, lambda data: sea_setup_from_dict(data, str(path)))
+
+
+def read_json_file(path, convert):
+    """``convert(data)`` of the JSON file at ``path``; every ValueError starts with the path.
+
+    Raises
+    ------
+    ValueError
+        The file is not UTF-8, not JSON, or ``convert`` refuses its data.
+    OSError
+        The file cannot be read.
+    """
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-        return sea_setup_from_dict(data, str(path))
+        return convert(json.loads(Path(path).read_text(encoding="utf-8")))
     except UnicodeDecodeError as error:
         raise ValueError(f"{path}: not a UTF-8 text file ({error.reason})") from error
     except json.JSONDecodeError as error:
