@@ -35,12 +35,12 @@ def main() -> None:
     plant = arm_generalized_plant()
     design_times, verify_times = [], []
     for _ in range(REPEATS):
-        d = lft_synthesis(plant, (2,), backoff=1.1)
+        d = lft_synthesis(plant, backoff=1.1)
         design_times.append(d.synthesis_time)
         verify_times.append(d.verify_time)
-    exact_times = [lft_synthesis(arm_generalized_plant(exact=True), (2,), backoff=1.1)
+    exact_times = [lft_synthesis(arm_generalized_plant(exact=True), backoff=1.1)
                    .synthesis_time for _ in range(REPEATS)]
-    searches = [robust_lti_synthesis(plant, (2,), backoff=1.1).search for _ in range(3)]
+    searches = [robust_lti_synthesis(plant, backoff=1.1).search for _ in range(3)]
     manoeuvre = ArmManoeuvre()
     drake_walls = [simulate_arm(d.controller, manoeuvre).wall_time_s for _ in range(REPEATS)]
     scipy_walls = [scipy_experiment(d.controller, manoeuvre, INTEGRATOR_ACCURACY)

@@ -67,10 +67,13 @@ class _Normalization:
                    np.divide(1.0, widths, out=np.zeros_like(widths), where=widths > 0),
                    np.asarray(K.scheduling.repetitions))
 
-    def check(self, p) -> None:
-        """Raise a ValueError for a value (a float or an AutoDiffXd's value) out of range."""
+    def check(self, p, saturating: bool = False) -> None:
+        """Raise a ValueError for a value (a float or an AutoDiffXd's value) out of range, or
+        (``saturating``: only) for a NaN, which no clipping makes a parameter value."""
         values = [v.value() if isinstance(v, AutoDiffXd) else float(v) for v in p]
         for name, v, lo, hi in zip(self.names, values, self.lower, self.upper, strict=True):
+            if saturating and not np.isnan(v):
+                continue
             if not lo <= v <= hi:
                 raise ValueError(
                     f"LftScheduledController: measured scheduling parameter {name!r} = {v!r} "
@@ -178,10 +181,10 @@ def LftScheduledController_(T):
             x = context.get_continuous_state_vector().CopyToVector()
             y = self.y_input.Eval(context)
             p = np.asarray(self.scheduling_parameter_input.Eval(context))
+            if self._checks:  # a symbolic value cannot be compared with the range
+                self._ranges.check(p, saturating=self.out_of_range == "saturate")
             if self.out_of_range == "saturate":
                 p = self._ranges.saturate(p)
-            elif self._checks:  # a symbolic value cannot be compared with the range
-                self._ranges.check(p)
             with np.errstate(invalid="ignore"):
                 p_channels = self._ranges.channels(p)
             return x, y, _parameter_signal(self._k, x, y, p_channels, self._is_float)

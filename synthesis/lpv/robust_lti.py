@@ -58,8 +58,7 @@ from ..hinf.standard_form import StandardForm
 from ..results import Design
 from ..systems.plant import GeneralizedPlant, lft_lower
 from ..systems.scheduling import ParameterChannel
-from .synthesis import check_scheduling
-from .verify import FrozenGridCheck, frozen_grid_check
+from .verify import FrozenGridCheck, frozen_grid_check, plant_scheduling
 
 __all__ = [
     "GRID_ANGLES",
@@ -264,7 +263,7 @@ def search_scaling(lmis: ProjectedLmis, channel: ParameterChannel,
                          time.perf_counter() - start)
 
 
-def robust_lti_synthesis(plant: GeneralizedPlant, blocks=None,
+def robust_lti_synthesis(plant: GeneralizedPlant, *,
                          performance: tuple[str, str] = ("z", "w"), measurement: str = "y",
                          control: str = "u", backoff: float = DEFAULT_BACKOFF,
                          points: int | None = None,
@@ -273,7 +272,7 @@ def robust_lti_synthesis(plant: GeneralizedPlant, blocks=None,
 
     Parameters
     ----------
-    plant, blocks, performance, measurement, control
+    plant, performance, measurement, control
         As for :func:`hinfblocks.synthesis.lpv.synthesis.lft_synthesis` (the ranges and
         repetitions from ``plant.scheduling``; a plant without it raises ValueError).
     backoff : float
@@ -294,7 +293,7 @@ def robust_lti_synthesis(plant: GeneralizedPlant, blocks=None,
     start = time.perf_counter()
     if not backoff >= 1:
         raise ValueError(f"backoff must be >= 1; got {backoff}")
-    channel = check_scheduling(plant, blocks, "the robust LTI synthesis")
+    channel = plant_scheduling(plant, "the robust LTI synthesis")
     parameter = (channel.output, channel.input)
     form = StandardForm.from_plant(plant, parameter, performance, measurement, control)
     lmis = ProjectedLmis(form, fixed_scaling=True)
@@ -303,8 +302,9 @@ def robust_lti_synthesis(plant: GeneralizedPlant, blocks=None,
     optimum = lmis.minimize_gamma("robust LTI: γ at the best scaling found")
     design = finish_lti_design(lmis, form, search.scaling, optimum, backoff, None, start, plant,
                                parameter, performance, measurement, control)
-    frozen = frozen_grid_check(plant, design.controller, design.design_level, points, 1.0,
-                               performance, measurement, control)
+    frozen = frozen_grid_check(plant, design.controller, design.design_level, points=points,
+                               performance=performance, measurement=measurement,
+                               control=control)
     if not frozen.passed:
         raise VerificationError(
             f"the robust LTI controller fails the frozen-parameter check: {frozen.describe()}"

@@ -99,7 +99,7 @@ def well_posedness(D: np.ndarray, channel: ParameterChannel, radius: float = 1.0
     k = int(np.argmin(sigmas))
     worst, sigma = grid[k], float(sigmas[k])
     exact = channel.n_parameters == 1
-    if exact:
+    if exact and channel.parameters[0].half_width > 0:  # (zero width: δ ≡ 0, I - DΔ = I)
         eig = np.linalg.eigvals(D) if D.size else np.zeros(0)
         real = eig[np.abs(eig.imag) <= 1e-12 * np.maximum(1.0, np.abs(eig))].real
         hits = real[np.abs(real) * radius >= 1.0 - 1e-12]

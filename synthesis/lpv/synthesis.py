@@ -82,7 +82,6 @@ __all__ = [
     "augmented_closed_loop",
     "augmented_groups",
     "augmented_plant",
-    "check_scheduling",
     "lft_synthesis",
     "scheduled_closed_loop",
 ]
@@ -170,23 +169,6 @@ class LftDesign(Design):
     def synthesis_time(self) -> float:
         """Wall time of Steps 1-5 alone (``design_time`` without the frozen check), s."""
         return self.design_time - self.verify_time
-
-
-def check_scheduling(plant: GeneralizedPlant, blocks=None,
-                     what: str = "the LFT synthesis") -> ParameterChannel:
-    """The plant's parameter channel (:func:`~.verify.plant_scheduling`), and ``blocks``, the
-    repetitions :math:`k_i` of older calls, if given, checked against it."""
-    channel = plant_scheduling(plant, what)
-    if isinstance(blocks, ParameterChannel):
-        raise TypeError("blocks is the old repetition counts k_i; a ParameterChannel belongs to "
-                        "the plant: plant.with_scheduling(channel)")
-    if blocks is not None and tuple(np.atleast_1d(blocks).tolist()) != channel.repetitions:
-        raise ValueError(
-            f"parameter block sizes {tuple(np.atleast_1d(blocks).tolist())} do not match the "
-            f"plant's parameter channel: repetitions {channel.repetitions} of "
-            f"{list(channel.names)} (blocks may be omitted: the plant's scheduling has them)"
-        )
-    return channel
 
 
 def augmented_plant(plant: GeneralizedPlant, performance: tuple[str, str] = ("z", "w"),
@@ -311,9 +293,12 @@ def _check_options(form: str, backoff: float) -> None:
 
 
 def _frozen_check(plant: GeneralizedPlant, controller: ScheduledController, gamma: float,
-                  points: int | None, radius: float, *channels) -> FrozenGridCheck:
+                  points: int | None, radius: float, performance, measurement,
+                  control) -> FrozenGridCheck:
     """:func:`frozen_grid_check` over the certified range; raises if it fails."""
-    frozen = frozen_grid_check(plant, controller, gamma, points, radius, *channels)
+    frozen = frozen_grid_check(plant, controller, gamma, points=points, radius=radius,
+                               performance=performance, measurement=measurement,
+                               control=control)
     if not frozen.passed:
         raise VerificationError(
             f"the rebuilt scheduled controller fails the frozen-parameter check: "
@@ -322,7 +307,7 @@ def _frozen_check(plant: GeneralizedPlant, controller: ScheduledController, gamm
     return frozen
 
 
-def lft_synthesis(plant: GeneralizedPlant, blocks=None,
+def lft_synthesis(plant: GeneralizedPlant, *,
                   performance: tuple[str, str] = ("z", "w"), measurement: str = "y",
                   control: str = "u", form: str = "normalized",
                   backoff: float = DEFAULT_BACKOFF, gamma: float | None = None,
@@ -336,8 +321,6 @@ def lft_synthesis(plant: GeneralizedPlant, blocks=None,
         ``w_r = Δ(δ(p)) z_r``, the parameters' declared ranges and repetitions; e.g. from
         :meth:`~hinfblocks.synthesis.lpv.lft.ParameterLFT.generalized_plant`), performance
         channel ``(z, w)``, measurement ``y`` and control ``u`` (:math:`D_{yu} = 0`).
-    blocks : sequence of int, optional
-        Redundant (older calls): the repetitions :math:`k_i`, checked against the plant's.
     form : {"normalized", "paper"}
         See the module docstring.
     backoff, gamma : float
@@ -378,7 +361,7 @@ def lft_synthesis(plant: GeneralizedPlant, blocks=None,
     """
     start = time.perf_counter()
     _check_options(form, backoff)
-    channel = check_scheduling(plant, blocks)
+    channel = plant_scheduling(plant, "the LFT synthesis")
     f = StandardForm.from_plant(plant, (channel.output, channel.input), performance,
                                 measurement, control)
     plant_wp = _plant_well_posedness(f, channel)

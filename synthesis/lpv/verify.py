@@ -144,7 +144,7 @@ def frozen_closed_loop(plant: GeneralizedPlant, controller, values,
     return loop.subsystem([performance[0]], [performance[1]])
 
 
-def frozen_grid_check(plant: GeneralizedPlant, controller, gamma: float,
+def frozen_grid_check(plant: GeneralizedPlant, controller, gamma: float, *,
                       points: int | None = None, radius: float = 1.0,
                       performance: tuple[str, str] = ("z", "w"), measurement: str = "y",
                       control: str = "u") -> FrozenGridCheck:

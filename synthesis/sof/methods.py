@@ -28,6 +28,7 @@ from ..lmi.gkyp import range_peak
 from ..systems.frequency_range import FrequencyRange
 from ..systems.lti import StateSpace, is_stable
 from ..systems.plant import WELL_POSEDNESS_RCOND, GeneralizedPlant, lft_lower
+from .lab import lab_checks
 from .problem import DecayMargin, GainBound, SofProblem
 from .refine import refined_synthesis
 from .two_step import full_frequency_synthesis, two_step_synthesis
@@ -44,6 +45,8 @@ METHODS = ("paper", "refined", "full-frequency")
 #: differ only by the rounding of :math:`(I + D_{22}\tilde K)^{-1}` (well conditioned,
 #: see ``WELL_POSEDNESS_RCOND``), far below this.
 SHIFT_RTOL = 1e-7
+#: Absolute part of that comparison, for objectives cancelled to rounding (peaks ~1e-16).
+SHIFT_ATOL = 1e-14
 
 
 def sof_design(problem: SofProblem, method: str = "refined",
@@ -201,6 +204,10 @@ def _unshifted(result: SofResult, plant: GeneralizedPlant, problem: SofProblem,
             f"the shifted gain {K_shifted.tolist()} makes I + D22 K~ singular: no static gain "
             "on the original plant realizes it; relax the bounds or cap the gain (max_gain)")
     K = K_shifted @ np.linalg.inv(well_posed)
+    if problem.max_gain is not None and np.linalg.norm(K, 2) > problem.max_gain:
+        raise VerificationError(
+            f"the gain {K.tolist()} of the original plant has |K|_2 = {np.linalg.norm(K, 2):.6g} "
+            f"> max_gain = {problem.max_gain:g} (its shifted gain K~ met the cap)")
     closed = lft_lower(plant, K, problem.measured, problem.control)
     poles = closed.system.poles()
     if not is_stable(poles, problem.sample_time):
@@ -208,7 +215,7 @@ def _unshifted(result: SofResult, plant: GeneralizedPlant, problem: SofProblem,
                                 "though K~ stabilizes the shifted one (ill-conditioned shift)")
     for bound, check in zip(problem.bounds, result.checks, strict=True):
         peak = range_peak(channel_system(closed, bound), bound.range).value
-        if abs(peak - check.peak) > SHIFT_RTOL * max(check.peak, 1e-300) + 1e-14:
+        if abs(peak - check.peak) > SHIFT_RTOL * check.peak + SHIFT_ATOL:
             raise VerificationError(
                 f"{bound.name}: band peak {peak:.10g} on the original plant but "
                 f"{check.peak:.10g} on the shifted one: the loop shift is ill-conditioned here")
@@ -222,7 +229,7 @@ def _unshifted(result: SofResult, plant: GeneralizedPlant, problem: SofProblem,
 def sof_synthesis(plant: GeneralizedPlant, objective=("z", "w"), band=None, *, constraints=(),
                   decay=None, method: str = "refined", measured: str = "y", control: str = "u",
                   gamma: float | None = None, passivity=(), min_margin: float | None = None,
-                  max_gain: float | None = None) -> SofResult:
+                  max_gain: float | None = None, rate_hz: float | None = None) -> SofResult:
     """A verified static gain ``u = K y`` for any plant, goals given by signal names.
 
     States the problem with :func:`sof_problem` (same arguments) and runs ``method`` of
@@ -238,6 +245,9 @@ def sof_synthesis(plant: GeneralizedPlant, objective=("z", "w"), band=None, *, c
     method : {"paper", "refined", "full-frequency"}
     gamma : float, optional
         Starting level of the heuristic.
+    rate_hz : float, optional
+        The controller rate (Hz) at which the result's ``lab`` checks the zero-order-hold loop
+        (:func:`~hinfblocks.synthesis.sof.lab.lab_checks`); default: not checked.
 
     Returns
     -------
@@ -263,4 +273,6 @@ def sof_synthesis(plant: GeneralizedPlant, objective=("z", "w"), band=None, *, c
                           measured=measured, control=control, passivity=passivity,
                           min_margin=min_margin, max_gain=max_gain)
     result = sof_design(problem, method, gamma)
+    if rate_hz is not None:
+        result = dataclasses.replace(result, lab=lab_checks(problem, result.gain, rate_hz))
     return result if shifted is plant else _unshifted(result, plant, problem, D22)

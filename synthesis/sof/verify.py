@@ -340,17 +340,17 @@ def _snapshot(stats: SolverStats) -> SolverStats:
 
 def sof_result(problem: SofProblem, K, claimed, *, method: str, stats: SolverStats,
                iterations: int, history, start_time: float, loop: StateSpace | None = None,
-               notes=(), floor: float = 0.0, rate_hz: float | None = None,
-               certify: bool = True) -> SofResult:
+               notes=(), floor: float = 0.0, certify: bool = True) -> SofResult:
     """Verify ``K`` (:func:`verify_gain`, :func:`verify_passivity`); its :class:`SofResult`.
 
     ``claimed`` and ``floor`` are those of :func:`verify_gain`; ``stats`` the
     solver statistics so far (the result keeps a copy, with this
     verification's solves); ``start_time`` the ``time.perf_counter()`` at the
-    start of the design; ``rate_hz`` the controller rate at which
-    :func:`~hinfblocks.synthesis.sof.lab.lab_checks` checks the sampled loop
-    (``None``: not checked); ``certify`` that of :func:`verify_gain`. A problem whose
-    decay margin is its default (not stated) gets a note saying so.
+    start of the design; ``certify`` that of :func:`verify_gain`. The result's ``lab``
+    (:func:`~hinfblocks.synthesis.sof.lab.lab_checks`) has no sampled-loop check (a discrete
+    problem's at its own rate): :func:`~hinfblocks.synthesis.sof.methods.sof_synthesis`
+    takes a controller rate. A problem whose decay margin is its default (not stated) gets a
+    note saying so.
     """
     verified = verify_gain(problem, K, claimed, stats, loop, floor=floor, certify=certify)
     passivity = verify_passivity(problem, verified.closed_loop, stats)
@@ -369,5 +369,5 @@ def sof_result(problem: SofProblem, K, claimed, *, method: str, stats: SolverSta
         movable_poles=verified.movable_poles, decay_margin=problem.decay.sigma,
         margins=verified.margins, iterations=iterations, gamma_history=tuple(history),
         passivity=passivity, sample_time=problem.sample_time,
-        lab=lab_checks(problem, K, rate_hz),
+        lab=lab_checks(problem, K),
     )

@@ -104,7 +104,12 @@ def _from_control(system) -> StateSpace:
     import control
 
     if isinstance(system, control.TransferFunction):
-        system = control.ss(system)
+        try:
+            system = control.ss(system)
+        except NotImplementedError as error:  # a MIMO realization needs slycot
+            raise ValueError(f"python-control cannot realize this {system.noutputs}x"
+                             f"{system.ninputs} transfer function here ({error}); install "
+                             "slycot, or give a StateSpace") from error
     if not isinstance(system, control.StateSpace):
         raise TypeError(f"expected a python-control StateSpace or TransferFunction; got a "
                         f"python-control {type(system).__name__}")

@@ -184,3 +184,10 @@ def test_rejects_an_unknown_range_policy():
     with pytest.raises(ValueError, match=r"out_of_range must be one of \('raise', 'saturate'\); "
                                          r"got 'clip'"):
         LftScheduledController(ranged_controller(), out_of_range="clip")
+
+
+@pytest.mark.parametrize("policy", ["raise", "saturate"])
+def test_a_nan_measurement_is_refused_whatever_the_policy(policy):
+    block = LftScheduledController(ranged_controller(), out_of_range=policy)
+    with pytest.raises(ValueError, match=r"'g_over_l' = nan is outside its declared range"):
+        evaluate(block, [float("nan"), 0.55])

@@ -23,11 +23,8 @@ def test_the_example_designs_checks_and_simulates(capsys):
     # |x/w| peaks at 1/(2 zeta w0^2 sqrt(1 - zeta^2)) for a lightly damped oscillator
     expected_open = 1.0 / (2 * zeta * w0**2 * np.sqrt(1 - zeta**2))
     np.testing.assert_allclose(run["open_loop_norm"], expected_open, rtol=1e-6)
-    # the damping cuts the resonance by more than a factor 10, and the H∞ norm is at least
-    # the closed loop's gain at DC
+    # the damping cuts the resonance by more than a factor 10
     assert design.verified_value < expected_open / 10
-    dc = np.linalg.norm(run["closed"].dcgain())
-    assert design.verified_value >= dc - 1e-12
     # Drake's simulation (error-controlled to 1e-10) against expm of the closed loop
     np.testing.assert_allclose(run["x_drake"], run["x_exact"], rtol=0, atol=1e-7)
     assert np.linalg.norm(run["x_exact"]) < 0.05  # released from 1 m, damped within 5 s

@@ -150,10 +150,6 @@ def test_frozen_check_of_a_plant_with_a_constant_parameter():
         T = np.stack([np.stack([x, -3 * x], -1), np.stack([-3 * x, 9 * x - 3], -1)], -2)
         grid_peak = np.linalg.svd(T, compute_uv=False).max()
         assert grid_peak <= norm * (1 + 1e-9) and norm <= grid_peak * (1 + 1e-4)
-    with pytest.raises(TypeError, match="a ParameterChannel belongs to the plant"):
-        from hinfblocks.synthesis.lpv.synthesis import check_scheduling
-
-        check_scheduling(plant, plant.scheduling)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -184,3 +180,13 @@ def test_a_raw_channel_is_normalized_into_the_same_plant(seed):
                                        rtol=1e-9, atol=1e-9)
     with pytest.raises(ValueError, match=r"needs an output 'z_r' and an input 'w_r' of size 2"):
         normalize_channel(raw, ranges, (1, 1))
+
+
+def test_a_zero_width_parameter_is_well_posed():
+    """δ ≡ 0 for a parameter of zero width: I - DΔ = I whatever D (the exact one-parameter
+    eigenvalue test must not flag D's eigenvalue 2)."""
+    from hinfblocks.synthesis.lpv.scheduled import well_posedness
+    from hinfblocks.synthesis.systems.scheduling import ParameterChannel
+
+    result = well_posedness([[2.0]], ParameterChannel({"p": (3.0, 3.0)}, (1,)))
+    assert result.well_posed and result.min_singular_value == pytest.approx(1.0)

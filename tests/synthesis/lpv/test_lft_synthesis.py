@@ -218,10 +218,10 @@ def test_random_two_parameter_lft_plant(seed):
     assert any(np.allclose(p, [1.0, -1.0]) for p in d.frozen.parameters)
 
 
-def test_mismatched_parameter_blocks(approx_plant):
-    """The redundant ``blocks`` of older calls is checked against the plant's channel."""
-    with pytest.raises(ValueError, match=r"parameter block sizes \(1, 2\) do not match the "
-                                         r"plant's parameter channel: repetitions \(2,\)"):
+def test_options_are_keywords(approx_plant):
+    """The repetitions come from the plant: a positional second argument (the block sizes of
+    older calls) is refused, not silently read as another option."""
+    with pytest.raises(TypeError, match="positional argument"):
         lft_synthesis(approx_plant, (1, 2))
     with pytest.raises(ValueError, match="summing to at least 1"):
         ParameterChannel.normalized((0,))

@@ -142,7 +142,7 @@ def test_search_reports_infeasibility_everywhere():
 
 
 @pytest.mark.parametrize("kwargs, error, message", [
-    (dict(blocks=(1, 2)), ValueError, r"parameter block sizes \(1, 2\) do not match"),
+    (dict(blocks=(1, 2)), TypeError, r"unexpected keyword argument 'blocks'"),
     (dict(backoff=0.9), ValueError, "backoff must be >= 1"),
 ])
 def test_bad_input(plant, kwargs, error, message):

@@ -175,3 +175,18 @@ def test_a_sampled_plant_from_python_control_designs_a_discrete_gain():
     assert K.dt == 0.05 and K.nstates == 0
     norm = control.linfnorm(sampled.lft(K, nu=1, ny=2))[0]
     np.testing.assert_allclose(design.verified_value, norm, rtol=NORM_RTOL)
+
+
+def test_a_controller_rate_reaches_the_lab_checks():
+    """sof_synthesis(rate_hz=...) fills the zero-order-hold check, equal to lab_checks."""
+    from hinfblocks.synthesis.sof.lab import lab_checks
+    from hinfblocks.synthesis.sof.methods import sof_problem, sof_synthesis
+    from hinfblocks.synthesis.systems.plant import GeneralizedPlant
+
+    plant = GeneralizedPlant.from_matrices(
+        [[0.0, 1.0], [-2.0, -0.5]], B1=[[0.0], [1.0]], B2=[[0.0], [1.0]],
+        C1=[[1.0, 0.0], [0.0, 0.0]], C2=[[1.0, 0.0]], D12=[[0.0], [0.1]])
+    design = sof_synthesis(plant, ("z", "w"), method="paper", rate_hz=50.0)
+    expected = lab_checks(sof_problem(plant, ("z", "w")), design.gain, 50.0)
+    assert design.lab.rate_hz == 50.0
+    assert design.lab.sampled_spectral_radius == expected.sampled_spectral_radius < 1.0

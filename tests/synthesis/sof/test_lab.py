@@ -123,9 +123,9 @@ def test_a_low_damping_is_named_and_an_unstable_loop_has_an_infinite_outside_pea
 def test_every_design_carries_its_lab_checks():
     sof = problem(hs.FrequencyRange.low(1.0))
     design = sof_result(sof, [[-1.0]], [None], method="given", stats=SolverStats(),
-                        iterations=0, history=(), start_time=time.perf_counter(), rate_hz=100.0)
+                        iterations=0, history=(), start_time=time.perf_counter())
     assert isinstance(design.lab, LabChecks)
-    assert design.lab == lab_checks(sof, design.gain, 100.0)
+    assert design.lab == lab_checks(sof, design.gain)
     data = design.to_dict()["lab"]
     assert data["min_damping_ratio"] == pytest.approx(design.lab.min_damping_ratio)
     assert "lab: damping >=" in design.summary()

@@ -102,6 +102,8 @@ def test_scipy_round_trip_keeps_the_frequency_response(dt):
 
 
 def test_mimo_transfer_function_is_realized_with_its_response():
+    pytest.importorskip("slycot", reason="python-control realizes MIMO transfer functions with "
+                        "slycot (a test extra); without it the conversion is a ValueError")
     tf = control.tf([[[1.0], [1.0, 2.0]], [[1.0, 0.0], [3.0]]],
                     [[[1.0, 1.0], [1.0, 3.0]], [[1.0, 2.0, 1.0], [1.0, 5.0]]])
     ours = StateSpace.from_system(tf)

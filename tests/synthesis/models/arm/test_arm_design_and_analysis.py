@@ -74,7 +74,7 @@ def test_designs_and_the_papers_gamma(arm_designs):
     assert arm_designs.nominal_gamma < scheduled.gamma_optimal < robust.gamma_optimal
     assert rejects_gamma(scheduled) and not rejects_gamma(scheduled, 2 * scheduled.gamma_optimal)
     with pytest.raises(SynthesisError, match="below the feasible optimum"):
-        lft_synthesis(arm_generalized_plant(), (2,), gamma=PAPER_GAMMA)
+        lft_synthesis(arm_generalized_plant(), gamma=PAPER_GAMMA)
 
 
 def test_design_without_the_lti_baselines():
