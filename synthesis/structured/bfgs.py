@@ -55,7 +55,10 @@ def weak_wolfe_search(fun: Callable, x, f, g, d, max_steps: int = LINE_SEARCH_ST
     keeps decreasing, e.g. a linear one, the curvature condition never holds); ``t = 0`` when
     there is none.
     """
-    slope = float(g @ d)
+    with np.errstate(over="ignore", invalid="ignore"):
+        slope = float(g @ d)
+    if not (np.isfinite(slope) and slope < 0):
+        return 0.0, x, f, g, 0
     lo, hi, t = 0.0, np.inf, 1.0
     best = (0.0, x, f, g)
     for step in range(1, max_steps + 1):
@@ -107,7 +110,9 @@ def minimize_nonsmooth(fun: Callable, x0, *, max_iterations: int = 200,
     for iteration in range(1, max_iterations + 1):
         if stop is not None and stop(x, f):
             return BfgsResult(x, f, g, iteration - 1, evaluations, "target reached")
-        if np.linalg.norm(g) <= gradient_tol:
+        with np.errstate(over="ignore"):
+            small = np.linalg.norm(g) <= gradient_tol
+        if small:
             return BfgsResult(x, f, g, iteration - 1, evaluations, "gradient below tolerance")
         with np.errstate(over="ignore", invalid="ignore"):
             d = -H @ g

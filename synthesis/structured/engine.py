@@ -28,10 +28,17 @@ from .objective import StructuredLoop
 
 __all__ = ["STABILIZE_TARGET", "LocalResult", "StructuredProblem", "local_search"]
 
-#: Stabilization stops once the constraint :math:`c(\\theta)` is below
+#: Stabilization of a start that misses the constraint stops once :math:`c(\\theta)` is below
 #: ``-STABILIZE_TARGET * (1 + σ)``: a little inside the feasible set, so that the next phases
-#: (whose line searches treat :math:`c \\ge 0` as a barrier) start off its boundary.
+#: (whose line searches treat :math:`c \\ge 0` as a barrier) start off its boundary. A start
+#: that meets it already is kept as it is: on a plant whose slowest mode decays at 1e-4 1/s
+#: (a long chain), pushing it to 1e-3 cost 370 evaluations and failed.
 STABILIZE_TARGET = 1e-3
+
+#: Stabilization also stops after this many consecutive feasible iterations (c < 0) that
+#: have not reached the target: the target may be out of reach (a mode that no gain speeds up
+#: much), and the barrier phases only need a feasible point.
+FEASIBLE_ITERATIONS = 10
 
 #: Iterations of each phase of one start.
 PHASE_ITERATIONS = 300
@@ -125,11 +132,16 @@ class LocalResult:
 def _stabilize(problem: StructuredProblem, theta):
     target = -STABILIZE_TARGET * (1.0 + problem.sigma)
     c, _ = problem.constraint(theta, gradient=False)
-    if c < target:
-        return theta, 0, 0, "stable at the start"
+    if c < 0:
+        return theta, 0, 0, "feasible at the start"
+    feasible_for = [0]
+
+    def stop(x, f) -> bool:
+        feasible_for[0] = feasible_for[0] + 1 if f < 0 else 0
+        return f < target or feasible_for[0] > FEASIBLE_ITERATIONS
+
     result = minimize_nonsmooth(lambda x: problem.constraint(x), theta,
-                                max_iterations=PHASE_ITERATIONS,
-                                stop=lambda x, f: f < target)
+                                max_iterations=PHASE_ITERATIONS, stop=stop)
     return result.x, result.iterations, result.evaluations, result.reason
 
 
