@@ -134,11 +134,20 @@ def _decay_loop(problem: SofProblem, structure: ControllerStructure) -> Structur
 def _structured_problem(problems, structure: ControllerStructure) -> StructuredProblem:
     loops = tuple(StructuredLoop(_loop_matrices(p.plant, p.measured, p.control), structure,
                                  _goals(p)) for p in problems)
-    decay = tuple(_decay_loop(p, structure) for p in problems)
+    # a decay loop that is the whole u -> y loop in other coordinates (no fixed modes: the
+    # same eigenvalues and eigenvalue gradients) is the full loop, sharing its eigensolves
+    decay = tuple(full if _whole_loop(p, d) else d for p, full, d in zip(
+        problems, loops, (_decay_loop(p, structure) for p in problems), strict=True))
     sigma = max(p.decay.sigma for p in problems)
     speed = max(p.natural_frequency() for p in problems)
     return StructuredProblem(loops, decay, float(sigma), STABILITY_FLOOR * speed,
                              SPECTRAL_CAP * speed)
+
+
+def _whole_loop(problem: SofProblem, decay: StructuredLoop) -> bool:
+    """Whether the decay loop is the synthesis plant's whole ``u -> y`` loop (no fixed modes)."""
+    return problem.decay.plant is None and decay.A.shape[0] == \
+        problem.plant.n_states + decay.structure.order
 
 
 def _check_structure(problems, structure) -> ControllerStructure:

@@ -137,7 +137,8 @@ class StructuredLoop:
         Omega = self.structure.omega(theta)
         system = self.goal_system(Omega, goal)
         try:
-            peak = tracked_peak(system, goal.band, self._frequencies.get(goal.name, ()))
+            peak = tracked_peak(system, goal.band, self._frequencies.get(goal.name, ()),
+                                poles=self._eigen(theta)[0])
         except (RuntimeError, ValueError):  # no convergence at rounding level; an axis pole
             return np.inf, np.nan, None
         value = peak.value / goal.scale

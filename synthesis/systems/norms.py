@@ -212,11 +212,11 @@ def _crossings(system: StateSpace, gamma: float) -> np.ndarray:
     return np.unique(np.abs(eig[on_axis].imag))
 
 
-def _check_band(system: StateSpace, band) -> tuple[float, float]:
+def _check_band(system: StateSpace, band, poles=None) -> tuple[float, float]:
     lo, hi = float(band[0]), float(band[1])
     if not (0.0 <= lo < hi):
         raise ValueError(f"band must satisfy 0 <= lo < hi; got ({lo}, {hi})")
-    poles = system.poles()
+    poles = system.poles() if poles is None else np.asarray(poles, dtype=complex)
     near_axis = np.abs(poles.real) <= AXIS_POLE_RTOL * np.abs(poles) + AXIS_POLE_ATOL
     in_band = (np.abs(poles.imag) >= lo) & (np.abs(poles.imag) <= hi)
     if np.any(near_axis & in_band):
@@ -375,7 +375,7 @@ def peak_gain(system: StateSpace, band: tuple[float, float] = (0.0, np.inf),
 
 
 def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
-                 rtol: float = PEAK_RTOL, max_iterations: int = 100) -> PeakGain:
+                 rtol: float = PEAK_RTOL, max_iterations: int = 100, poles=None) -> PeakGain:
     """The level-set peak of a continuous system started from given frequencies (rad/s).
 
     The bracket of :func:`peak_gain` without its cross-check grid: the level-set iteration
@@ -384,11 +384,12 @@ def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
     upper end bounds the peak as far as the pencil's crossings are trusted. Cheaper than
     :func:`peak_gain` by the grid (of up to :data:`CHECK_MAX_POINTS` points and
     :data:`REFINED_MAXIMA` local searches); meant for the inner loop of an optimizer whose
-    final point :func:`peak_gain` checks.
+    final point :func:`peak_gain` checks. ``poles``: the system's poles when the caller has
+    them already (they decide whether a pole on the axis makes the peak infinite).
     """
     if system.discrete:
         raise ValueError("tracked_peak is for continuous-time systems; use peak_gain")
-    lo, hi = _check_band(system, band)
+    lo, hi = _check_band(system, band, poles)
     if system.n_states == 0:
         value = _sigma_max(system, 0.0)
         return PeakGain(value, value, lo)
