@@ -34,6 +34,8 @@ def test_robust_passive_sampled_design_json(capsys):
     assert sampled["discrete_robust"]["holds_on_sample"]
 
 
+@pytest.mark.slow  # ~2 s; the engine's lossless result is in the default suite
+# (tests/synthesis/models/sea/test_sea_passivity_design.py)
 def test_all_frequency_passivity_gives_the_lossless_port(capsys):
     out = run_json(capsys, ["sea", "design", "--stiffness-ratio", "0.6", "--passive",
                             "--passive-band", "all", "--no-simulate", "--json"])

@@ -741,12 +741,21 @@ def test_sea_check_keys(capsys):
 
 def test_sea_design_keys(capsys):
     plain = run_json(capsys, ["sea", "design", "--stiffness-ratio", "0.6"])
+    assert plain["chirp"] is not None
+    sections = ("robust.", "passivity.", "sampled.")  # filled by the runs of the slow test
+    assert_keys(frozenset(k for k in SEA_DESIGN | PLANT_AND_LAB if not k.startswith(sections)),
+                [plain])
+
+
+@pytest.mark.slow  # three designs (~3 s): the default suite pins the plain design's keys
+def test_sea_design_keys_with_every_section(capsys):
+    plain = run_json(capsys, ["sea", "design", "--stiffness-ratio", "0.6"])
     # The robust, passivity and sampled sections in one run: a spring-only box (3 vertex
     # plants), 4 sampled plants.
     lab = run_json(capsys, ["sea", "design", "--stiffness-ratio", "0.6", "--spring-tolerance",
                             "0.2", "--samples", "4", "--passive", "--rate", "2000",
                             "--no-simulate"])
-    assert plain["chirp"] is not None and lab["robust"] is not None
+    assert lab["robust"] is not None
     assert_keys(SEA_DESIGN | PLANT_AND_LAB, [plain, lab])
 
 

@@ -44,9 +44,10 @@ def data():
     return load_compleib(DATA)
 
 
-# HE4 (8 states, 4 measurements) takes ~25 s of refinement alone: it runs with the slow tests.
-@pytest.mark.parametrize("name", ["AC15"] + [pytest.param(name, marks=pytest.mark.slow)
-                                              for name in ("HE4", "HF2D11")])
+# AC15 takes ~3 s, HE4 (8 states, 4 measurements) ~25 s of refinement alone: they run with the
+# slow tests (the default suite keeps the cheaper COMPleib checks of this file).
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["AC15", "HE4", "HF2D11"])
 def test_within_five_percent_of_published(data, name, assert_certificates_hold):
     problem, result = design(data["problems"][name])
     check(problem, result, assert_certificates_hold)
