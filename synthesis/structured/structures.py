@@ -23,6 +23,7 @@ decentralized PIDs alike. A structure is *affine* when :math:`\\Omega(\\theta) =
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,7 +40,7 @@ __all__ = [
 ]
 
 
-class ControllerStructure:
+class ControllerStructure(ABC):
     """The interface every structure implements (see the module docstring).
 
     Attributes
@@ -55,13 +56,13 @@ class ControllerStructure:
     order: int
     n_params: int
 
+    @abstractmethod
     def omega(self, theta) -> np.ndarray:
         """:math:`\\Omega(\\theta)`, shape ``(n_u + order, n_y + order)``."""
-        raise NotImplementedError
 
+    @abstractmethod
     def omega_derivatives(self, theta) -> np.ndarray:
         """:math:`\\partial \\Omega / \\partial \\theta_i` stacked: ``(n_params, rows, cols)``."""
-        raise NotImplementedError
 
     def controller(self, theta) -> StateSpace:
         """The controller :math:`(A_K, B_K, C_K, D_K)` from ``y`` to ``u`` at θ."""
