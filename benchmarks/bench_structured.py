@@ -18,6 +18,8 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import nullcontext
 
 from bench_compleib import DEFAULT, full_order_bound  # the same data and full-order bound
 
@@ -41,7 +43,7 @@ def run_one(name, entry, args):
     start = time.perf_counter()
     try:
         design = structured_synthesis(problem, starts=args.starts, seed=args.seed,
-                                      workers=args.workers)
+                                      executor=args.executor)
         gamma, starts = design.verified_value, [s.value for s in design.starts]
     except (SynthesisError, VerificationError) as error:
         gamma, starts = float("nan"), []
@@ -60,7 +62,8 @@ def main(argv=None):
     parser.add_argument("path", nargs="?", default=str(DEFAULT))
     parser.add_argument("--starts", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--workers", type=int, default=None,
+                        help="run each design's starts on one pool of this many processes")
     parser.add_argument("--problems", default=None, help="comma-separated names (default all)")
     parser.add_argument("--reference", action="store_true",
                         help="also run the two-step heuristic + refinement (slow)")
@@ -68,7 +71,10 @@ def main(argv=None):
     problems = load_compleib(args.path)["problems"]
     names = args.problems.split(",") if args.problems else list(problems)
     print(f"{'problem':<8}{'n':>3}{'γ':>12}{'γ/full':>9}{'reference':>12}{'wall s':>8}  starts")
-    walls = [run_one(name, problems[name], args) for name in names]
+    # one pool for the sweep (a pool per design would pay its start-up on every problem)
+    with ProcessPoolExecutor(args.workers) if args.workers else nullcontext() as pool:
+        args.executor = pool
+        walls = [run_one(name, problems[name], args) for name in names]
     print(f"\ntotal {sum(walls):.1f} s, median {statistics.median(walls):.2f} s per problem")
 
 

@@ -31,6 +31,7 @@ from ..sof.verify import SofResult, sof_result
 from ..systems.lti import StateSpace
 from ..systems.plant import GeneralizedPlant
 from .engine import LocalResult, StructuredProblem, local_search
+from .exchange import polish_start
 from .objective import LoopGoal, StructuredLoop
 from .structures import ControllerStructure, augment, static_gain
 
@@ -39,6 +40,10 @@ __all__ = ["CERTIFY_MAX_STATES", "DEFAULT_STARTS", "StructuredDesign", "augmente
 
 #: Starts of a design: the given (or zero) point and three seeded random ones.
 DEFAULT_STARTS = 4
+#: The best starts (by value after their BFGS phases) that exchange rounds then polish
+#: (:func:`~.exchange.polish_start`): BFGS finds the basin cheaply, the exchange reaches its
+#: bottom, where several frequencies are active at once.
+POLISHED_STARTS = 1
 #: Above this many closed-loop states the GKYP certificate (an SDP in ~n² variables) is not
 #: solved unless asked (``certify=True``): the result is then "verified, not certified" — its
 #: level-set peaks and stability are checked, no LMI. Measured on mass–spring chains: at 50
@@ -141,7 +146,8 @@ def _structured_problem(problems, structure: ControllerStructure) -> StructuredP
     sigma = max(p.decay.sigma for p in problems)
     speed = max(p.natural_frequency() for p in problems)
     return StructuredProblem(loops, decay, float(sigma), STABILITY_FLOOR * speed,
-                             SPECTRAL_CAP * speed)
+                             SPECTRAL_CAP * speed,
+                             tuple(float(p.required_margin) for p in problems))
 
 
 def _whole_loop(problem: SofProblem, decay: StructuredLoop) -> bool:
@@ -183,17 +189,28 @@ def start_points(structured: StructuredProblem, count: int, seed: int, initial=N
     return points
 
 
-def _run(structured: StructuredProblem, points, workers, executor):
-    args = [(structured, theta, i, kind) for i, (kind, theta) in enumerate(points)]
+def _map(function, args, workers, executor) -> list:
+    """``[function(*a) for a in args]`` on the executor, a local pool, or in this process."""
     if executor is not None:
         if not isinstance(executor, Executor):
             raise TypeError("executor must be a concurrent.futures.Executor; got "
                             f"{type(executor).__name__}")
-        return [f.result() for f in [executor.submit(local_search, *a) for a in args]]
-    if workers is not None and int(workers) > 1:
-        with ProcessPoolExecutor(max_workers=int(workers)) as pool:
-            return [f.result() for f in [pool.submit(local_search, *a) for a in args]]
-    return [local_search(*a) for a in args]
+        return [f.result() for f in [executor.submit(function, *a) for a in args]]
+    if workers is not None and int(workers) > 1 and len(args) > 1:
+        with ProcessPoolExecutor(max_workers=min(int(workers), len(args))) as pool:
+            return [f.result() for f in [pool.submit(function, *a) for a in args]]
+    return [function(*a) for a in args]
+
+
+def _run(structured: StructuredProblem, points, workers, executor) -> list[LocalResult]:
+    """Every start's local search, then the exchange polish of the best ones."""
+    results = _map(local_search, [(structured, theta, i, kind)
+                                  for i, (kind, theta) in enumerate(points)], workers, executor)
+    best = sorted((r for r in results if np.isfinite(r.value)),
+                  key=lambda r: (r.value, r.index))[:POLISHED_STARTS]
+    for polished in _map(polish_start, [(structured, r) for r in best], workers, executor):
+        results[polished.index] = polished
+    return results
 
 
 def augmented_problem(problem: SofProblem, order: int) -> SofProblem:

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..sof.margins import perturbation_margin
+from ..systems.lti import StateSpace
 from .bfgs import minimize_nonsmooth
 from .objective import StructuredLoop
 
@@ -41,7 +43,7 @@ STABILIZE_TARGET = 1e-3
 FEASIBLE_ITERATIONS = 10
 
 #: Iterations of each phase of one start.
-PHASE_ITERATIONS = 300
+PHASE_ITERATIONS = 100
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,10 @@ class StructuredProblem:
         The decay loops' poles must stay within this modulus (rad/s): an H∞ peak barely
         depends on a very fast pole, and without a cap the search can make the loop too
         stiff to certify or implement.
+    margins : tuple of float
+        Each decay loop's required joint perturbation margin
+        (:func:`~hinfblocks.synthesis.sof.margins.perturbation_margin`; 0: none), checked
+        where a polish round ends (:meth:`robust_enough`).
     """
 
     loops: tuple[StructuredLoop, ...]
@@ -69,6 +75,18 @@ class StructuredProblem:
     sigma: float
     floor: float = 0.0
     cap: float = np.inf
+    margins: tuple[float, ...] = ()
+
+    def robust_enough(self, theta) -> bool:
+        """Whether every decay loop keeps its required perturbation margin at θ."""
+        Omega = self.structure.omega(theta)
+        for loop, required in zip(self.decay_loops, self.margins, strict=False):
+            if required > 0:
+                system = StateSpace(loop.A, loop.B2, loop.C2, np.zeros((loop.C2.shape[0],
+                                                                         loop.B2.shape[1])))
+                if perturbation_margin(system, Omega).joint < required:
+                    return False
+        return True
 
     @property
     def structure(self):

@@ -33,12 +33,48 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from scipy.optimize import minimize_scalar
 
 from ..systems.lti import StateSpace
 from ..systems.norms import tracked_peak
 from .structures import ControllerStructure, augment
 
-__all__ = ["LoopGoal", "StructuredLoop"]
+__all__ = ["PIECE_GRID_PER_DECADE", "LoopGoal", "Piece", "StructuredLoop"]
+
+#: Points per decade of the modal grid on which :meth:`StructuredLoop.goal_pieces` looks for
+#: the local maxima of :math:`\sigma_{\max}` besides the level-set peak (each local maximum
+#: found is then refined by a bounded scalar search, so the grid only has to separate them).
+PIECE_GRID_PER_DECADE = 12
+#: Decades below the slowest and above the fastest pole covered by that grid.
+PIECE_GRID_MARGIN_DECADES = 1.0
+#: Frequency responses come from the closed loop's eigendecomposition while every
+#: eigenvalue's condition number :math:`1/|y^*x|` (unit eigenvectors) is below this: their
+#: error is then about this times the rounding. Beyond, one solve per frequency.
+MODAL_CONDITION_LIMIT = 1e6
+#: The level-set peaks of loops with at least this many states take their σ values from the
+#: eigendecomposition (O(n) per frequency instead of an O(n³) solve). Below, solves are
+#: cheaper than the array overhead: on COMPleib (n ≤ 12) the modal path made the benchmark
+#: slower (81.7 s against 47.7 s), at n = 100 it saved a third.
+MODAL_MIN_STATES = 30
+#: Relative (log-frequency) tolerance of the scalar refinement of a local maximum.
+PIECE_XATOL = 1e-7
+#: Two local maxima closer than this (relative frequency) are one piece.
+PIECE_MERGE_RTOL = 1e-4
+
+
+@dataclass(frozen=True)
+class Piece:
+    r"""One smooth piece of a max: its value, gradient in θ and where it is attained.
+
+    For a goal, the value of a local maximum of :math:`\sigma_{\max}(T(j\omega))` over the
+    band divided by the goal's scale, at ``frequency`` (rad/s; ``inf`` for the feedthrough);
+    for a pole, :math:`\mathrm{Re}\,\lambda` (or :math:`|\lambda|`) shifted by its bound,
+    with ``frequency`` the pole itself (complex).
+    """
+
+    value: float
+    gradient: np.ndarray
+    frequency: complex
 
 
 @dataclass(frozen=True)
@@ -78,6 +114,7 @@ class StructuredLoop:
         self.n = self.A.shape[0]
         self._frequencies = {}  # goal name -> last peak frequency (warm start of the level set)
         self._eigen_cache = (None, None)  # (θ bytes, eig of the closed loop)
+        self._poles_cache = (None, None)  # (θ bytes, its eigenvalues alone)
 
     def closed(self, Omega: np.ndarray):
         """``(A_cl, B_cl, C_cl, D_cl)`` for the gain Ω."""
@@ -94,6 +131,16 @@ class StructuredLoop:
             self._eigen_cache = (key, scipy.linalg.eig(A_cl, left=True, right=True))
         return self._eigen_cache[1]
 
+    def _poles(self, theta) -> np.ndarray:
+        """The closed loop's eigenvalues at θ (without eigenvectors unless they are cached)."""
+        key = np.asarray(theta, float).tobytes()
+        if self._eigen_cache[0] == key:
+            return self._eigen_cache[1][0]
+        if self._poles_cache[0] != key:
+            A_cl = self.closed(self.structure.omega(theta))[0]
+            self._poles_cache = (key, scipy.linalg.eigvals(A_cl))
+        return self._poles_cache[1]
+
     def _eigen_gradient(self, theta, k: int, weight: complex) -> np.ndarray:
         """:math:`\\partial\\,\\mathrm{Re}(\\bar c\\,\\lambda_k)/\\partial\\theta`, λ_k simple."""
         _, vl, vr = self._eigen(theta)
@@ -103,7 +150,7 @@ class StructuredLoop:
 
     def spectral_radius(self, theta, gradient: bool = True):
         """``(ρ, ∂ρ/∂θ)``: the largest pole modulus of the closed loop (rad/s) and its gradient."""
-        w = self._eigen(theta)[0]
+        w = self._eigen(theta)[0] if gradient else self._poles(theta)
         k = int(np.argmax(np.abs(w)))
         if not gradient:
             return float(abs(w[k])), None
@@ -113,11 +160,39 @@ class StructuredLoop:
 
     def spectral_abscissa(self, theta, gradient: bool = True):
         """``(α, ∂α/∂θ)``: the closed loop's spectral abscissa, gradient at its eigenvalue."""
-        w = self._eigen(theta)[0]
+        w = self._eigen(theta)[0] if gradient else self._poles(theta)
         k = int(np.argmax(w.real))
         if not gradient:
             return float(w[k].real), None
         return float(w[k].real), self._eigen_gradient(theta, k, 1.0)
+
+    def pole_gradients(self, theta, indices) -> np.ndarray:
+        """:math:`\\partial\\,\\mathrm{Re}\\,\\lambda_k/\\partial\\theta` of the poles ``indices``
+        (simple), one row each."""
+        _, vl, vr = self._eigen(theta)
+        x, y = vr[:, indices], vl[:, indices]
+        left = (y.conj().T @ self.B2) / np.sum(y.conj() * x, axis=0)[:, None]
+        G = np.real(left[:, :, None] * (self.C2 @ x).T[:, None, :])
+        return np.tensordot(G, self.structure.omega_derivatives(theta), axes=([1, 2], [1, 2]))
+
+    def pole_pieces(self, theta, shift: float, level: float) -> list[Piece]:
+        """:math:`\\mathrm{Re}\\,\\lambda + \text{shift}` of the closed-loop poles above ``level``
+        (one of each conjugate pair), each with its gradient."""
+        w = self._eigen(theta)[0]
+        keep = np.flatnonzero((w.real + shift >= level) & (w.imag >= 0))
+        return [Piece(float(w[k].real + shift), self._eigen_gradient(theta, k, 1.0), complex(w[k]))
+                for k in keep]
+
+    def pole_piece_near(self, theta, shift: float, pole: complex) -> Piece:
+        """The pole piece of the closed-loop pole nearest ``pole``."""
+        w = self._eigen(theta)[0]
+        k = int(np.argmin(np.abs(w - pole)))
+        return Piece(float(w[k].real + shift), self._eigen_gradient(theta, k, 1.0), complex(w[k]))
+
+    def radius_piece(self, theta, cap: float) -> Piece:
+        """:math:`|\\lambda| - \text{cap}` of the largest pole, with its gradient."""
+        radius, grad = self.spectral_radius(theta)
+        return Piece(radius - cap, grad, complex(radius))
 
     def _theta_gradient(self, theta, G: np.ndarray) -> np.ndarray:
         return np.tensordot(self.structure.omega_derivatives(theta), G, axes=([1, 2], [0, 1]))
@@ -138,7 +213,7 @@ class StructuredLoop:
         system = self.goal_system(Omega, goal)
         try:
             peak = tracked_peak(system, goal.band, self._frequencies.get(goal.name, ()),
-                                poles=self._eigen(theta)[0])
+                                poles=self._eigen(theta)[0], sigma=self._sigma_of(theta, goal))
         except (RuntimeError, ValueError):  # no convergence at rounding level; an axis pole
             return np.inf, np.nan, None
         value = peak.value / goal.scale
@@ -148,18 +223,148 @@ class StructuredLoop:
         G = self._peak_gradient(Omega, goal, peak.frequency)
         return value, peak.frequency, self._theta_gradient(theta, G) / goal.scale
 
+    def goal_pieces(self, theta, goal: LoopGoal, ratio: float, previous=()) -> list[Piece]:
+        r"""The local maxima of the goal's :math:`\sigma_{\max}` within ``ratio`` of its peak.
+
+        The level-set peak (sound) and the local maxima of a modal grid over the band
+        (:data:`PIECE_GRID_PER_DECADE`, plus the band edges, pole frequencies and the
+        ``previous`` pieces' frequencies), each refined by a bounded scalar search; every
+        piece with its gradient. Empty when the peak is not finite.
+        """
+        value, frequency, _ = self.goal_value(theta, goal, gradient=False)
+        if not np.isfinite(value):
+            return []
+        Omega = self.structure.omega(theta)
+        system = self.goal_system(Omega, goal)
+        found = [(value * goal.scale, frequency)] + self._grid_maxima(
+            theta, system, goal, ratio * value * goal.scale, previous)
+        pieces = []
+        for peak, omega in sorted(found, key=lambda f: -f[0]):
+            if any(_same_frequency(omega, p.frequency) for p in pieces):
+                continue
+            grad = self._theta_gradient(theta, self._peak_gradient(Omega, goal, omega))
+            pieces.append(Piece(peak / goal.scale, grad / goal.scale, omega))
+        return pieces
+
+    def piece_near(self, theta, goal: LoopGoal, omega: float) -> Piece:
+        r"""The local maximum of the goal's :math:`\sigma_{\max}` nearest ``omega`` (rad/s)."""
+        Omega = self.structure.omega(theta)
+        system = self.goal_system(Omega, goal)
+        lo, hi = goal.band
+        if np.isfinite(omega) and lo < omega < hi:
+            window = (max(lo, omega * 0.9), min(hi, omega / 0.9))
+            value, omega = _refine_maximum(system, *window)
+        else:
+            value = _sigma(system, omega)
+        grad = self._theta_gradient(theta, self._peak_gradient(Omega, goal, omega))
+        return Piece(value / goal.scale, grad / goal.scale, omega)
+
+    def _grid_maxima(self, theta, system: StateSpace, goal: LoopGoal, level: float,
+                     previous) -> list[tuple[float, float]]:
+        """``[(σ, ω)]`` of the refined local maxima of the modal grid above ``level``."""
+        grid = self._piece_grid(theta, goal, previous)
+        values = self._modal_sigma(theta, goal, grid)
+        found = []
+        for k in range(grid.size):
+            left = values[k - 1] if k > 0 else -np.inf
+            right = values[k + 1] if k + 1 < grid.size else -np.inf
+            if not (values[k] >= left and values[k] >= right and values[k] >= level):
+                continue
+            if 0 < k < grid.size - 1 and np.isfinite(grid[k + 1]):
+                found.append(_refine_maximum(system, grid[k - 1], grid[k + 1]))
+            else:
+                found.append((_sigma(system, grid[k]), float(grid[k])))
+        return [f for f in found if f[0] >= level]
+
+    def _piece_grid(self, theta, goal: LoopGoal, previous) -> np.ndarray:
+        lo, hi = goal.band
+        poles = self._eigen(theta)[0]
+        moduli = np.abs(poles[poles != 0])
+        slow = moduli.min(initial=np.inf) if moduli.size else 1.0
+        fast = moduli.max(initial=0.0) if moduli.size else 1.0
+        bottom = max(lo, slow * 10**-PIECE_GRID_MARGIN_DECADES, 1e-300)
+        top = min(hi, fast * 10**PIECE_GRID_MARGIN_DECADES)
+        points = [lo, hi] + [abs(p.imag) for p in poles] + [float(np.real(w)) for w in previous]
+        if bottom < top:
+            count = max(8, int(PIECE_GRID_PER_DECADE * np.log10(top / bottom)))
+            points += list(np.geomspace(bottom, top, count))
+        grid = np.unique(np.asarray(points, float))
+        return grid[(grid >= lo) & (grid <= hi)]
+
+    def _sigma_of(self, theta, goal: LoopGoal):
+        """:math:`\\sigma_{\\max}` at an array of frequencies from the eigendecomposition, or
+        None (one solve per frequency) below :data:`MODAL_MIN_STATES` states or when an
+        eigenvalue's condition number exceeds :data:`MODAL_CONDITION_LIMIT`."""
+        if self.n < MODAL_MIN_STATES:
+            return None
+        _, vl, vr = self._eigen(theta)
+        if not np.all(np.abs(np.sum(vl.conj() * vr, axis=0)) * MODAL_CONDITION_LIMIT > 1.0):
+            return None
+        return lambda frequencies: self._modal_sigma(theta, goal, np.asarray(frequencies, float))
+
+    def _modal_sigma(self, theta, goal: LoopGoal, grid: np.ndarray) -> np.ndarray:
+        r""":math:`\sigma_{\max}` on the grid from the closed loop's eigendecomposition.
+
+        :math:`T(j\omega) = \sum_k R_k/(j\omega - \lambda_k) + D`,
+        :math:`R_k = C x_k\, y_k^* B / (y_k^* x_k)`: a grid of any size costs a few
+        matrix products; it only locates the maxima, which are then refined exactly.
+        """
+        w, vl, vr = self._eigen(theta)
+        A, B, C, D = self.closed(self.structure.omega(theta))
+        B_w, C_z = B[:, goal.inputs], C[goal.outputs]
+        D_zw = D[np.ix_(goal.outputs, goal.inputs)]
+        with np.errstate(all="ignore"):
+            left = (vl.conj().T @ B_w) / np.sum(vl.conj() * vr, axis=0)[:, None]
+            right = C_z @ vr
+            finite = np.isfinite(grid)
+            weights = 1.0 / (1j * grid[finite, None] - w[None, :])
+            T = np.einsum("kn,pn,nm->kpm", weights, right, left) + D_zw
+        values = np.full(grid.size, np.linalg.norm(D_zw, 2) if D_zw.size else 0.0)
+        if T.size:
+            values[finite] = np.linalg.svd(T, compute_uv=False)[:, 0]
+        return np.nan_to_num(values, nan=0.0, posinf=np.finfo(float).max)
+
     def _peak_gradient(self, Omega, goal: LoopGoal, omega: float) -> np.ndarray:
         A, B, C, D = self.closed(Omega)
         rows, cols = goal.outputs, goal.inputs
         B_w, C_z = B[:, cols], C[rows]
         D12, D21 = self.D12[rows], self.D21[:, cols]
         if np.isfinite(omega):
-            resolvent = np.linalg.inv(1j * omega * np.eye(self.n) - A)
-            L = D12 + C_z @ resolvent @ self.B2
-            M = self.C2 @ resolvent @ B_w + D21
-            T = C_z @ resolvent @ B_w + D[np.ix_(rows, cols)]
+            X = np.linalg.solve(1j * omega * np.eye(self.n) - A, np.hstack([B_w, self.B2]))
+            X_w, X_u = X[:, :B_w.shape[1]], X[:, B_w.shape[1]:]
+            L = D12 + C_z @ X_u
+            M = self.C2 @ X_w + D21
+            T = C_z @ X_w + D[np.ix_(rows, cols)]
         else:
             L, M, T = D12.astype(complex), D21.astype(complex), D[np.ix_(rows, cols)] + 0j
         U, _, Vh = np.linalg.svd(T)
         u, v = U[:, 0], Vh[0].conj()
         return np.real(np.outer(L.T @ u.conj(), M @ v))
+
+
+def _sigma(system: StateSpace, omega: float) -> float:
+    if not np.isfinite(omega):
+        return float(np.linalg.norm(system.D, 2)) if system.D.size else 0.0
+    return float(np.linalg.norm(system.evaluate(1j * omega), 2))
+
+
+def _refine_maximum(system: StateSpace, lo: float, hi: float) -> tuple[float, float]:
+    r"""``(σ, ω)``: the maximum of :math:`\sigma_{\max}` on ``[lo, hi]`` by a bounded search
+    in log-frequency (linear when ``lo = 0``)."""
+    if lo > 0:
+        found = minimize_scalar(lambda x: -_sigma(system, float(np.exp(x))),
+                                bounds=(np.log(lo), np.log(hi)), method="bounded",
+                                options={"xatol": PIECE_XATOL})
+        omega = float(np.exp(found.x))
+    else:
+        found = minimize_scalar(lambda x: -_sigma(system, float(x)), bounds=(lo, hi),
+                                method="bounded", options={"xatol": PIECE_XATOL * hi})
+        omega = float(found.x)
+    best = max([(-found.fun, omega), (_sigma(system, lo), lo), (_sigma(system, hi), hi)])
+    return float(best[0]), float(best[1])
+
+
+def _same_frequency(a, b) -> bool:
+    if not (np.isfinite(a) and np.isfinite(b)):
+        return a == b
+    return abs(a - b) <= PIECE_MERGE_RTOL * max(abs(a), abs(b), 1e-300)

@@ -85,6 +85,8 @@ REFINED_MAXIMA = 3
 #: The search's tolerance in log ω: 1e-10 relative in frequency, where σ is
 #: flat to ~1e-20 relative at a smooth maximum.
 LOCAL_SEARCH_XATOL = 1e-10
+#: :func:`tracked_peak` refines its start frequency within this factor of it.
+TRACK_WINDOW = 1.2
 
 #: Default lowest positive frequency of a log-spaced grid (rad/s) and the
 #: highest when the band is unbounded: the band responses of the plants here
@@ -236,11 +238,15 @@ def _trial_frequencies(system: StateSpace, lo: float, hi: float) -> list[float]:
 
 
 def _level_set(system: StateSpace, lo: float, hi: float, lower: float, frequency: float,
-               rtol: float, max_iterations: int) -> tuple[float, float, float]:
+               rtol: float, max_iterations: int, sigma=None) -> tuple[float, float, float]:
     """Bruinsma–Steinbuch iteration from a value ``lower`` attained at ``frequency``.
 
-    Returns ``(value, upper, frequency)``.
+    ``sigma``: :math:`\\sigma_{\\max}` at an array of frequencies (default: one evaluation
+    of the system each). Returns ``(value, upper, frequency)``.
     """
+    if sigma is None:
+        def sigma(frequencies):
+            return np.array([_sigma_max(system, w) for w in frequencies])
     d_singular = np.linalg.svd(system.D, compute_uv=False) if system.D.size else np.zeros(0)
     for _ in range(max_iterations):
         gamma = (1.0 + 2.0 * rtol) * lower
@@ -255,7 +261,7 @@ def _level_set(system: StateSpace, lo: float, hi: float, lower: float, frequency
         # The crossings themselves too: a nearly double one (a level just below a local
         # peak) comes out as one frequency, with the interval above the level around it.
         candidates = np.concatenate([mids, omegas])
-        values = np.array([_sigma_max(system, w) for w in candidates])
+        values = sigma(candidates)
         k = int(np.argmax(values))
         if values[k] <= lower * (1.0 + rtol):
             return lower, gamma, frequency
@@ -375,7 +381,8 @@ def peak_gain(system: StateSpace, band: tuple[float, float] = (0.0, np.inf),
 
 
 def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
-                 rtol: float = PEAK_RTOL, max_iterations: int = 100, poles=None) -> PeakGain:
+                 rtol: float = PEAK_RTOL, max_iterations: int = 100, poles=None,
+                 sigma=None) -> PeakGain:
     """The level-set peak of a continuous system started from given frequencies (rad/s).
 
     The bracket of :func:`peak_gain` without its cross-check grid: the level-set iteration
@@ -386,6 +393,10 @@ def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
     :data:`REFINED_MAXIMA` local searches); meant for the inner loop of an optimizer whose
     final point :func:`peak_gain` checks. ``poles``: the system's poles when the caller has
     them already (they decide whether a pole on the axis makes the peak infinite).
+    ``sigma``: the caller's :math:`\\sigma_{\\max}` at an array of frequencies (e.g. from
+    an eigendecomposition it has, O(n) per frequency instead of a solve); with it, the best
+    start frequency is first refined to its local maximum (:func:`_local_maximum`). The upper
+    end stays the level-set test's (the crossings come from the pencil, not from ``sigma``).
     """
     if system.discrete:
         raise ValueError("tracked_peak is for continuous-time systems; use peak_gain")
@@ -396,7 +407,29 @@ def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
     tracked = [w for w in frequencies if lo <= w <= hi]
     trial = tracked + ([lo] + ([hi] if np.isfinite(hi) else [np.inf]) if tracked
                        else _trial_frequencies(system, lo, hi))
-    return PeakGain(*_bracket(system, lo, hi, trial, rtol, max_iterations))
+    if sigma is None:
+        return PeakGain(*_bracket(system, lo, hi, trial, rtol, max_iterations))
+    values = sigma(np.asarray(trial, float))
+    best = int(np.argmax(values))
+    if values[best] == 0.0:
+        return PeakGain(0.0, 0.0, trial[best])
+    value, frequency = _local_maximum(sigma, float(values[best]), float(trial[best]), lo, hi)
+    return PeakGain(*_level_set(system, lo, hi, value, frequency, rtol, max_iterations, sigma))
+
+
+def _local_maximum(sigma, value: float, frequency: float, lo: float, hi: float):
+    """``(value, frequency)`` after a bounded search of ``sigma`` within
+    :data:`TRACK_WINDOW` of ``frequency`` (an interior point of the band): a level test at
+    the local maximum usually finds no crossing, one eigensolve instead of two."""
+    if not (np.isfinite(frequency) and lo < frequency < hi and frequency > 0):
+        return value, frequency
+    window = (np.log(max(lo, frequency / TRACK_WINDOW, np.finfo(float).tiny)),
+              np.log(min(hi, frequency * TRACK_WINDOW)))
+    found = minimize_scalar(lambda x: -float(sigma(np.array([np.exp(x)]))[0]), bounds=window,
+                            method="bounded", options={"xatol": LOCAL_SEARCH_XATOL})
+    if -found.fun > value:
+        return float(-found.fun), float(np.exp(found.x))
+    return value, frequency
 
 
 def _discrete_peak(system: StateSpace, band, rtol: float) -> PeakGain:

@@ -185,3 +185,26 @@ def test_without_a_certificate_the_design_says_verified_not_certified():
     assert design.verified_value <= design.design_level
     assert any("verified, not certified" in note for note in design.notes)
     assert design.verifications[0].checks[0].certificate is None
+
+
+@pytest.mark.slow
+def test_a_sweep_on_a_local_dask_cluster_gives_the_sequential_designs():
+    """Two plants × two seeds, each design's starts and polish run by a Dask ``distributed``
+    executor on a local two-process cluster: every θ equals the sequential run's, bit for bit
+    (4 designs must reach the comparison)."""
+    distributed = pytest.importorskip("distributed", reason="dask[distributed] is a test extra")
+    sweep = [(_scalar_problem(), None), (_problem_2x2(), Pid(2, tau=0.05))]
+    compared = 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        executor = client.get_executor()
+        for problem, structure in sweep:
+            for seed in (0, 1):
+                local = structured_synthesis(problem, structure, starts=3, seed=seed)
+                remote = structured_synthesis(problem, structure, starts=3, seed=seed,
+                                              executor=executor)
+                np.testing.assert_array_equal(local.theta, remote.theta)
+                assert local.verified_value == remote.verified_value
+                compared += 1
+    assert compared == 4

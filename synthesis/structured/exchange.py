@@ -1,0 +1,320 @@
+"""The polish of one start: sparse exchange rounds of SLSQP on the active peaks.
+
+Near a minimizer the soft objective :math:`f(\\theta) = \\max_g \\max_{\\omega}
+\\sigma_{\\max}(T_g(j\\omega;\\theta))/s_g` is attained at several frequencies at once (and on
+several plants), where a BFGS on :math:`f` alone zigzags. Each round here samples every goal
+at the local maxima of its :math:`\\sigma_{\\max}` within :data:`ACTIVE_RATIO` of its peak
+(:meth:`~.objective.StructuredLoop.goal_pieces`, refined to the exact local maxima) and at
+:data:`NEIGHBOUR_OFFSETS` around each, and solves the smooth sampled problem
+
+.. math::
+
+    \\min_{\\varphi, t}\\ t \\quad \\text{s.t.}\\quad
+    \\sigma_{\\max}(T_g(j\\omega_{gj};\\theta(\\varphi)))/s_g \\le t, \\quad
+    \\text{hard goals} \\le 1 - \\beta, \\quad
+    \\mathrm{Re}\\,\\lambda_k + \\text{shift} \\le -\\epsilon, \\quad
+    |\\lambda|_{\\max} \\le \\text{cap}
+
+by SLSQP in whitened coordinates :math:`\\theta = \\theta_0 + V S^{-1}\\varphi` (the singular
+directions of the map from θ to the closed-loop data, so that SLSQP's first steps are scaled;
+directions the loops do not see are dropped). The exact level-set objective then decides: a
+round that does not lower it (or breaks a constraint) is repeated inside a box
+:math:`\\|\\varphi\\|_\\infty \\le r` shrinking by :data:`TRUST_SHRINK` (a trust region), and
+the rounds stop when one gains less than :data:`EXCHANGE_RTOL`. This is the exchange scheme of
+:mod:`hinfblocks.synthesis.sof.refine` with a handful of samples per peak instead of a grid
+over the band, so that a round costs little more than the peaks it samples.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .engine import LocalResult, StructuredProblem
+from .objective import MODAL_CONDITION_LIMIT
+
+__all__ = ["ACTIVE_RATIO", "ExchangeResult", "exchange_polish", "polish_start"]
+
+#: Local maxima within this ratio of a goal's peak are sampled: one 10 % below the peak can
+#: become the peak within a round.
+ACTIVE_RATIO = 0.9
+#: Points of the modal grid (:meth:`~.objective.StructuredLoop.goal_pieces`' grid) whose
+#: value is at least this fraction of the peak are samples too: they keep a round's SLSQP
+#: from raising the response between the peaks; lower ones cannot reach the peak in a round.
+GRID_RATIO = 0.5
+#: Relative frequency offsets of the samples around each local maximum (the peak moves).
+NEIGHBOUR_OFFSETS = (-2e-2, -5e-3, -1e-3, 1e-3, 5e-3, 2e-2)
+#: Poles within this multiple of the constraint's value (< 0) are constrained in a round.
+POLE_WINDOW = 4.0
+#: Hard goals are imposed on the samples with this relative back-off (the exact peak between
+#: samples can be higher).
+BOUND_BACKOFF = 1e-4
+#: The poles' bound in a round: ``-POLE_SLACK * (1 + σ)`` (the exact check asks ``c < 0``).
+POLE_SLACK = 1e-9
+#: Stop when a round lowers the exact objective by less than this (relative).
+EXCHANGE_RTOL = 1e-6
+#: Rounds of a polish, and SLSQP iterations per round.
+MAX_ROUNDS = 12
+SLSQP_ITERATIONS = 100
+SLSQP_FTOL = 1e-12
+#: Trust region after a failed round: a box this fraction of the failed step, at most
+#: ``TRUST_RETRIES`` times; an accepted boxed step lets the next round's box grow by
+#: ``TRUST_GROWTH``.
+TRUST_SHRINK = 0.25
+TRUST_RETRIES = 6
+TRUST_GROWTH = 2.0
+#: Singular values of the θ-to-closed-loop map below this fraction of the largest are
+#: directions the loops do not see.
+WHITENING_RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class ExchangeResult:
+    """The polished θ, its exact objective, the rounds run and why they stopped."""
+
+    x: np.ndarray
+    f: float
+    rounds: int
+    evaluations: int
+    reason: str
+
+
+def exact_value(problem: StructuredProblem, theta) -> float:
+    """The soft objective at θ, ``inf`` where the pole constraint or a hard goal fails."""
+    c, _ = problem.constraint(theta, gradient=False)
+    if not c < 0:
+        return np.inf
+    if problem.has_goals(True) and problem.goal_max(theta, True, gradient=False)[0] > 1.0:
+        return np.inf
+    return problem.goal_max(theta, False, gradient=False)[0]
+
+
+def _whitening(problem: StructuredProblem, theta) -> np.ndarray:
+    """``V S^{-1}`` of the map θ ↦ closed-loop data (B₂ΩC₂, B₂ΩD₂₁, D₁₂ΩC₂, D₁₂ΩD₂₁) at θ."""
+    derivatives = problem.structure.omega_derivatives(theta)
+    columns = []
+    for loop in problem.loops:
+        blocks = [(loop.B2, loop.C2), (loop.B2, loop.D21), (loop.D12, loop.C2),
+                  (loop.D12, loop.D21)]
+        columns.append(np.concatenate([
+            np.einsum("ar,prc,cb->pab", left, derivatives, right).reshape(len(derivatives), -1)
+            for left, right in blocks if left.size and right.size], axis=1))
+    J = np.concatenate(columns, axis=1).T
+    _, S, Vt = np.linalg.svd(J, full_matrices=False)
+    keep = S > WHITENING_RTOL * S.max(initial=0.0)
+    return Vt[keep].T / S[keep]
+
+
+class _Round:
+    """The sampled problem of one round, in whitened coordinates around θ₀."""
+
+    def __init__(self, problem: StructuredProblem, theta0):
+        self.problem, self.theta0 = problem, np.asarray(theta0, float)
+        self.W = _whitening(problem, self.theta0)
+        self.soft, self.hard = self._samples(False), self._samples(True)
+        c, _ = problem.constraint(self.theta0, gradient=False)
+        self.poles = self._pole_counts(c)
+        self._cache = (None, None)
+
+    def _samples(self, hard: bool):
+        """``[(loop, goal, frequencies)]`` of the soft or hard goals."""
+        rows = []
+        for loop in self.problem.loops:
+            for goal in loop.goals:
+                if goal.hard != hard:
+                    continue
+                pieces = loop.goal_pieces(self.theta0, goal, ACTIVE_RATIO)
+                peaks = np.array([p.frequency for p in pieces], float)
+                grid = loop._piece_grid(self.theta0, goal, ())
+                values = loop._modal_sigma(self.theta0, goal, grid) / goal.scale
+                grid = grid[values >= GRID_RATIO * max(p.value for p in pieces)]
+                rows.append((loop, goal, np.union1d(_around(peaks, goal.band), grid)))
+        return rows
+
+    def _pole_counts(self, c: float):
+        """``[(loop, shift, count)]``: how many of each loop's poles a round constrains."""
+        p = self.problem
+        counts = []
+        for loop, shift in [(d, p.sigma) for d in p.decay_loops] + [(f, p.floor) for f in p.loops]:
+            real = np.sort(loop._eigen(self.theta0)[0].real + shift)[::-1]
+            counts.append((loop, shift, max(1, int(np.sum(real >= POLE_WINDOW * c)))))
+        return counts
+
+    def theta(self, phi) -> np.ndarray:
+        return self.theta0 + self.W @ phi
+
+    def evaluate(self, phi):
+        """``(soft values, soft Jacobian, hard slacks, hard Jacobian, pole slacks, Jacobian)``
+        at φ (cached for the last φ)."""
+        key = np.asarray(phi).tobytes()
+        if self._cache[0] != key:
+            theta = self.theta(phi)
+            n = theta.size
+            soft, soft_j = _stack([_sampled(lp, g, w, theta) for lp, g, w in self.soft], n)
+            hard, hard_j = _stack([_sampled(lp, g, w, theta) for lp, g, w in self.hard], n)
+            poles, poles_j = self._pole_values(theta)
+            self._cache = (key, (soft, soft_j @ self.W, 1.0 - BOUND_BACKOFF - hard,
+                                 -hard_j @ self.W, poles, poles_j.reshape(-1, n) @ self.W))
+        return self._cache[1]
+
+    def _pole_values(self, theta):
+        """``-(Re λ + shift) - slack`` of the constrained poles (≥ 0 to hold) and gradients."""
+        p = self.problem
+        slack = POLE_SLACK * (1.0 + p.sigma)
+        values, grads = [], []
+        for loop, shift, count in self.poles:
+            w = loop._eigen(theta)[0]
+            top = np.argsort(-w.real)[:count]
+            values.extend(-(w[top].real + shift) - slack)
+            grads.extend(-loop.pole_gradients(theta, top))
+        if np.isfinite(p.cap):
+            for loop in p.decay_loops:
+                radius, g = loop.spectral_radius(theta)
+                values.append((p.cap - radius) / p.cap)
+                grads.append(-g / p.cap)
+        return np.array(values), np.array(grads).reshape(len(values), -1)
+
+    def solve(self, t0: float, radius: float | None) -> np.ndarray:
+        """SLSQP on the round's sampled problem from φ = 0 (the peaks over ``t0``, so that
+        its tolerance is relative); the φ it ends at."""
+        r = self.W.shape[1]
+        constraints = [{"type": "ineq", "fun": lambda x: x[-1] - self.evaluate(x[:-1])[0] / t0,
+                        "jac": lambda x: np.hstack([-self.evaluate(x[:-1])[1] / t0,
+                                                    np.ones((len(self.evaluate(x[:-1])[0]), 1))])}]
+        for values, jac in ((2, 3), (4, 5)):
+            if len(self.evaluate(np.zeros(r))[values]):
+                constraints.append({
+                    "type": "ineq", "fun": lambda x, v=values: self.evaluate(x[:-1])[v],
+                    "jac": lambda x, v=values, j=jac: np.hstack(
+                        [self.evaluate(x[:-1])[j], np.zeros((len(self.evaluate(x[:-1])[v]), 1))])})
+        bounds = None if radius is None else [(-radius, radius)] * r + [(None, None)]
+        with np.errstate(all="ignore"):
+            found = minimize(lambda x: x[-1], np.append(np.zeros(r), 1.0),
+                             jac=lambda x: np.append(np.zeros(r), 1.0), method="SLSQP",
+                             constraints=constraints, bounds=bounds,
+                             options={"maxiter": SLSQP_ITERATIONS, "ftol": SLSQP_FTOL})
+        return found.x[:-1]
+
+
+def _stack(parts, n: int):
+    """Concatenated values and gradient rows (``n`` columns) of several sampled goals."""
+    if not parts:
+        return np.zeros(0), np.zeros((0, n))
+    return np.concatenate([v for v, _ in parts]), np.concatenate([g for _, g in parts], axis=0)
+
+
+def _around(peaks: np.ndarray, band) -> np.ndarray:
+    lo, hi = band
+    finite = peaks[np.isfinite(peaks)]
+    near = np.concatenate([finite * (1 + d) for d in NEIGHBOUR_OFFSETS] + [peaks])
+    return np.unique(near[(near >= lo) & (near <= hi)])
+
+
+def _sampled(loop, goal, omegas: np.ndarray, theta):
+    """``σ_max/scale`` of one goal at the sampled frequencies and its θ-gradient rows."""
+    T, L, M = _responses(loop, goal, omegas, theta)
+    U, S, Vh = np.linalg.svd(T)
+    u, v = U[:, :, 0], Vh[:, 0, :].conj()
+    a = np.einsum("fp,fpm->fm", u.conj(), L)
+    b = np.einsum("fyq,fq->fy", M, v)
+    G = np.real(a[:, :, None] * b[:, None, :])
+    grads = np.tensordot(G, loop.structure.omega_derivatives(theta), axes=([1, 2], [1, 2]))
+    return S[:, 0] / goal.scale, grads / goal.scale
+
+
+def _responses(loop, goal, omegas: np.ndarray, theta):
+    """:math:`T = C_z R B_w + D_{zw}`, :math:`L = C_z R B_2 + D_{12}` and
+    :math:`M = C_2 R B_w + D_{21}` at each ω, :math:`R = (j\\omega I - A_{cl})^{-1}`.
+
+    From the closed loop's eigendecomposition (:math:`R = V (j\\omega - \\Lambda)^{-1}
+    V^{-1}`, shared with the pole constraints: O(n) per frequency) unless an eigenvalue's
+    condition number exceeds :data:`~.objective.MODAL_CONDITION_LIMIT`, then by one solve
+    per frequency.
+    """
+    rows, cols = goal.outputs, goal.inputs
+    A, B, C, D = loop.closed(loop.structure.omega(theta))
+    B_w, C_z, D_zw = B[:, cols], C[rows], D[np.ix_(rows, cols)]
+    D12, D21 = loop.D12[rows], loop.D21[:, cols]
+    finite = np.isfinite(omegas)
+    shape = (omegas.size,)
+    T = np.empty(shape + D_zw.shape, complex)
+    L = np.empty(shape + D12.shape, complex)
+    M = np.empty(shape + D21.shape, complex)
+    T[~finite], L[~finite], M[~finite] = D_zw, D12, D21
+    if not finite.any():
+        return T, L, M
+    w, vl, vr = loop._eigen(theta)
+    overlap = np.sum(vl.conj() * vr, axis=0)
+    if np.all(np.abs(overlap) * MODAL_CONDITION_LIMIT > 1.0):
+        left = vl.conj().T / overlap[:, None]
+        r = 1.0 / (1j * omegas[finite, None] - w[None, :])
+        CzV, C2V, WBw, WB2 = C_z @ vr, loop.C2 @ vr, left @ B_w, left @ loop.B2
+        T[finite] = np.einsum("pn,fn,nm->fpm", CzV, r, WBw) + D_zw
+        L[finite] = np.einsum("pn,fn,nm->fpm", CzV, r, WB2) + D12
+        M[finite] = np.einsum("pn,fn,nm->fpm", C2V, r, WBw) + D21
+        return T, L, M
+    pencil = 1j * omegas[finite, None, None] * np.eye(loop.n) - A
+    rhs = np.concatenate([B_w, loop.B2], axis=1)
+    X = np.linalg.solve(pencil, np.broadcast_to(rhs, (int(finite.sum()), *rhs.shape)))
+    Xw, Xu = X[:, :, :B_w.shape[1]], X[:, :, B_w.shape[1]:]
+    T[finite], L[finite], M[finite] = C_z @ Xw + D_zw, C_z @ Xu + D12, loop.C2 @ Xw + D21
+    return T, L, M
+
+
+def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_ROUNDS
+                    ) -> ExchangeResult:
+    """Exchange rounds from a feasible ``theta0`` until the exact objective stops falling."""
+    theta = np.asarray(theta0, float).copy()
+    f = exact_value(problem, theta)
+    if not np.isfinite(f):
+        return ExchangeResult(theta, f, 0, 1, "infeasible start")
+    evaluations, radius, reason, rounds = 1, None, "round limit", 0
+    while rounds < max_rounds:
+        rounds += 1
+        step = _trusted_round(problem, theta, f, radius)
+        evaluations += step[3]
+        if step[0] is None:
+            reason = "no round lowered the objective"
+            break
+        theta_new, f_new, radius = step[:3]
+        gained = f - f_new
+        theta, f = theta_new, f_new
+        if gained <= EXCHANGE_RTOL * max(abs(f), 1e-300):
+            reason = "converged"
+            break
+    return ExchangeResult(theta, f, rounds, evaluations, reason)
+
+
+def _trusted_round(problem: StructuredProblem, theta, f: float, radius):
+    """``(θ, f, next radius, evaluations)`` of a round that lowers ``f``, or ``(None, ...)``."""
+    rnd = _Round(problem, theta)
+    for attempt in range(TRUST_RETRIES + 1):
+        phi = rnd.solve(f, radius)
+        trial = rnd.theta(phi)
+        value = exact_value(problem, trial) if np.all(np.isfinite(trial)) else np.inf
+        if value < f and problem.robust_enough(trial):
+            return trial, value, None if radius is None else TRUST_GROWTH * radius, attempt + 1
+        size = float(np.abs(phi).max(initial=0.0)) if np.all(np.isfinite(phi)) else 1.0
+        radius = TRUST_SHRINK * (size if radius is None else min(size, radius))
+        if radius <= 1e-14:
+            break
+    return None, f, radius, TRUST_RETRIES + 1
+
+
+def polish_start(problem: StructuredProblem, result: LocalResult) -> LocalResult:
+    """A start's :class:`~.engine.LocalResult` after :func:`exchange_polish` (unchanged if the
+    polish does not lower its value)."""
+    start = time.perf_counter()
+    polished = exchange_polish(problem, result.theta)
+    if not polished.f < result.value:
+        return result
+    hard = problem.goal_max(polished.x, True, gradient=False)[0]
+    c, _ = problem.constraint(polished.x, gradient=False)
+    return replace(result, theta=polished.x, value=polished.f, hard=hard, constraint=c,
+                   evaluations=result.evaluations + polished.evaluations,
+                   time=result.time + time.perf_counter() - start,
+                   reason=f"{result.reason}; polished in {polished.rounds} exchange rounds "
+                          f"({polished.reason})")
