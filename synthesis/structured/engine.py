@@ -18,6 +18,7 @@ whatever runs them.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass
 
@@ -76,6 +77,12 @@ class StructuredProblem:
     floor: float = 0.0
     cap: float = np.inf
     margins: tuple[float, ...] = ()
+
+    def fresh(self) -> StructuredProblem:
+        """A copy with empty caches: the loops keep the last peak frequencies (the level
+        set's warm start) and eigendecompositions, so a start run on a shared problem would
+        depend on the starts before it (and race with threads)."""
+        return copy.deepcopy(self)
 
     def robust_enough(self, theta) -> bool:
         """Whether every decay loop keeps its required perturbation margin at θ."""
@@ -181,8 +188,13 @@ def _barrier(problem: StructuredProblem, hard: bool):
 
 def local_search(problem: StructuredProblem, theta0, index: int = 0,
                  kind: str = "given") -> LocalResult:
-    """Run the three phases from ``theta0`` (see the module docstring)."""
+    """Run the three phases from ``theta0`` (see the module docstring).
+
+    The search runs on its own copy of ``problem`` (:meth:`StructuredProblem.fresh`), so
+    that its result does not depend on what ran before it or beside it.
+    """
     start = time.perf_counter()
+    problem = problem.fresh()
     theta, iterations, evaluations, reason = _stabilize(problem, np.asarray(theta0, float))
     c, _ = problem.constraint(theta, gradient=False)
     if not c < 0:

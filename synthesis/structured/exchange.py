@@ -306,8 +306,9 @@ def _trusted_round(problem: StructuredProblem, theta, f: float, radius):
 
 def polish_start(problem: StructuredProblem, result: LocalResult) -> LocalResult:
     """A start's :class:`~.engine.LocalResult` after :func:`exchange_polish` (unchanged if the
-    polish does not lower its value)."""
+    polish does not lower its value), on its own copy of ``problem``."""
     start = time.perf_counter()
+    problem = problem.fresh()
     polished = exchange_polish(problem, result.theta)
     if not polished.f < result.value:
         return result

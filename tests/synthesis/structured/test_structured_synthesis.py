@@ -189,9 +189,12 @@ def test_without_a_certificate_the_design_says_verified_not_certified():
 
 @pytest.mark.slow
 def test_a_sweep_on_a_local_dask_cluster_gives_the_sequential_designs():
-    """Two plants × two seeds, each design's starts and polish run by a Dask ``distributed``
-    executor on a local two-process cluster: every θ equals the sequential run's, bit for bit
-    (4 designs must reach the comparison)."""
+    """Two plants × two seeds on a local two-process Dask cluster, two ways: each design as
+    one task (its starts sequential inside a worker: a sweep), and each design's starts and
+    polish as tasks of the cluster's executor. Every θ agrees bit for bit (4 designs must
+    reach the comparison). Both run in the workers, whose BLAS is single-threaded (Dask sets
+    ``OMP_NUM_THREADS=1``): the thread count of BLAS changes rounding, and a flat optimum
+    (the PID's) then moves θ at 1e-3, so a sequential run in this process is no reference."""
     distributed = pytest.importorskip("distributed", reason="dask[distributed] is a test extra")
     sweep = [(_scalar_problem(), None), (_problem_2x2(), Pid(2, tau=0.05))]
     compared = 0
@@ -199,12 +202,15 @@ def test_a_sweep_on_a_local_dask_cluster_gives_the_sequential_designs():
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         executor = client.get_executor()
-        for problem, structure in sweep:
-            for seed in (0, 1):
-                local = structured_synthesis(problem, structure, starts=3, seed=seed)
-                remote = structured_synthesis(problem, structure, starts=3, seed=seed,
-                                              executor=executor)
-                np.testing.assert_array_equal(local.theta, remote.theta)
-                assert local.verified_value == remote.verified_value
-                compared += 1
+        tasks = [client.submit(structured_synthesis, problem, structure, starts=3, seed=seed,
+                               pure=False)
+                 for problem, structure in sweep for seed in (0, 1)]
+        for (problem, structure, seed), task in zip(
+                [(p, st, seed) for p, st in sweep for seed in (0, 1)], tasks, strict=True):
+            remote = structured_synthesis(problem, structure, starts=3, seed=seed,
+                                          executor=executor)
+            swept = task.result()
+            np.testing.assert_array_equal(swept.theta, remote.theta)
+            assert [s.value for s in swept.starts] == [s.value for s in remote.starts]
+            compared += 1
     assert compared == 4
