@@ -10,10 +10,10 @@ points — each run :func:`~.engine.local_search`; they are independent, so they
 ``distributed`` client's ``get_executor()`` or Ray's pool run them on a cluster) and give the
 same result for a seed whatever runs them (on machines whose BLAS runs the same number of
 threads: that number changes the rounding, and a flat optimum's θ with it). The best
-:data:`POLISHED_STARTS` are then polished by exchange rounds (:mod:`.exchange`). The best start is verified like every static gain
-of the package, on the plant augmented for the controller's states
-(:func:`~hinfblocks.synthesis.sof.verify.sof_result`: closed-loop stability and decay margin,
-level-set band peaks, GKYP certificates re-checked in NumPy).
+:data:`POLISHED_STARTS` are then polished by exchange rounds (:mod:`.exchange`). The best
+start is verified like every static gain of the package, on the plant augmented for the
+controller's states (:func:`~hinfblocks.synthesis.sof.verify.sof_result`: closed-loop
+stability and decay margin, level-set band peaks, GKYP certificates re-checked in NumPy).
 """
 
 from __future__ import annotations

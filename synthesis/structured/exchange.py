@@ -33,6 +33,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.optimize import minimize
 
+from ..sof.refine import NEIGHBOUR_OFFSETS, SLSQP_FTOL, TRUST_GROWTH, TRUST_SHRINK
 from .engine import LocalResult, StructuredProblem
 from .objective import MODAL_CONDITION_LIMIT
 
@@ -45,8 +46,6 @@ ACTIVE_RATIO = 0.9
 #: value is at least this fraction of the peak are samples too: they keep a round's SLSQP
 #: from raising the response between the peaks; lower ones cannot reach the peak in a round.
 GRID_RATIO = 0.5
-#: Relative frequency offsets of the samples around each local maximum (the peak moves).
-NEIGHBOUR_OFFSETS = (-2e-2, -5e-3, -1e-3, 1e-3, 5e-3, 2e-2)
 #: Poles within this multiple of the constraint's value (< 0) are constrained in a round.
 POLE_WINDOW = 4.0
 #: Hard goals are imposed on the samples with this relative back-off (the exact peak between
@@ -56,16 +55,13 @@ BOUND_BACKOFF = 1e-4
 POLE_SLACK = 1e-9
 #: Stop when a round lowers the exact objective by less than this (relative).
 EXCHANGE_RTOL = 1e-6
-#: Rounds of a polish, and SLSQP iterations per round.
+#: Rounds of a polish, SLSQP iterations per round, and failed rounds retried in a smaller
+#: box (the samples around each peak, SLSQP's tolerance and the box's shrink and growth are
+#: the refinement's: :data:`~hinfblocks.synthesis.sof.refine.NEIGHBOUR_OFFSETS`,
+#: ``SLSQP_FTOL``, ``TRUST_SHRINK``, ``TRUST_GROWTH``).
 MAX_ROUNDS = 12
 SLSQP_ITERATIONS = 100
-SLSQP_FTOL = 1e-12
-#: Trust region after a failed round: a box this fraction of the failed step, at most
-#: ``TRUST_RETRIES`` times; an accepted boxed step lets the next round's box grow by
-#: ``TRUST_GROWTH``.
-TRUST_SHRINK = 0.25
 TRUST_RETRIES = 6
-TRUST_GROWTH = 2.0
 #: Singular values of the θ-to-closed-loop map below this fraction of the largest are
 #: directions the loops do not see.
 WHITENING_RTOL = 1e-9
@@ -128,8 +124,8 @@ class _Round:
                     continue
                 pieces = loop.goal_pieces(self.theta0, goal, ACTIVE_RATIO)
                 peaks = np.array([p.frequency for p in pieces], float)
-                grid = loop._piece_grid(self.theta0, goal, ())
-                values = loop._modal_sigma(self.theta0, goal, grid) / goal.scale
+                grid = loop.piece_grid(self.theta0, goal)
+                values = loop.modal_sigma(self.theta0, goal, grid) / goal.scale
                 grid = grid[values >= GRID_RATIO * max(p.value for p in pieces)]
                 rows.append((loop, goal, np.union1d(_around(peaks, goal.band), grid)))
         return rows

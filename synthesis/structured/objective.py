@@ -64,17 +64,15 @@ PIECE_MERGE_RTOL = 1e-4
 
 @dataclass(frozen=True)
 class Piece:
-    r"""One smooth piece of a max: its value, gradient in θ and where it is attained.
+    r"""One local maximum of a goal's :math:`\sigma_{\max}(T(j\omega))` over its band.
 
-    For a goal, the value of a local maximum of :math:`\sigma_{\max}(T(j\omega))` over the
-    band divided by the goal's scale, at ``frequency`` (rad/s; ``inf`` for the feedthrough);
-    for a pole, :math:`\mathrm{Re}\,\lambda` (or :math:`|\lambda|`) shifted by its bound,
-    with ``frequency`` the pole itself (complex).
+    ``value`` is the maximum divided by the goal's scale, ``gradient`` its gradient in θ,
+    ``frequency`` where it is attained (rad/s; ``inf`` for the feedthrough).
     """
 
     value: float
     gradient: np.ndarray
-    frequency: complex
+    frequency: float
 
 
 @dataclass(frozen=True)
@@ -175,25 +173,6 @@ class StructuredLoop:
         G = np.real(left[:, :, None] * (self.C2 @ x).T[:, None, :])
         return np.tensordot(G, self.structure.omega_derivatives(theta), axes=([1, 2], [1, 2]))
 
-    def pole_pieces(self, theta, shift: float, level: float) -> list[Piece]:
-        """:math:`\\mathrm{Re}\\,\\lambda + \text{shift}` of the closed-loop poles above ``level``
-        (one of each conjugate pair), each with its gradient."""
-        w = self._eigen(theta)[0]
-        keep = np.flatnonzero((w.real + shift >= level) & (w.imag >= 0))
-        return [Piece(float(w[k].real + shift), self._eigen_gradient(theta, k, 1.0), complex(w[k]))
-                for k in keep]
-
-    def pole_piece_near(self, theta, shift: float, pole: complex) -> Piece:
-        """The pole piece of the closed-loop pole nearest ``pole``."""
-        w = self._eigen(theta)[0]
-        k = int(np.argmin(np.abs(w - pole)))
-        return Piece(float(w[k].real + shift), self._eigen_gradient(theta, k, 1.0), complex(w[k]))
-
-    def radius_piece(self, theta, cap: float) -> Piece:
-        """:math:`|\\lambda| - \text{cap}` of the largest pole, with its gradient."""
-        radius, grad = self.spectral_radius(theta)
-        return Piece(radius - cap, grad, complex(radius))
-
     def _theta_gradient(self, theta, G: np.ndarray) -> np.ndarray:
         return np.tensordot(self.structure.omega_derivatives(theta), G, axes=([1, 2], [0, 1]))
 
@@ -223,7 +202,7 @@ class StructuredLoop:
         G = self._peak_gradient(Omega, goal, peak.frequency)
         return value, peak.frequency, self._theta_gradient(theta, G) / goal.scale
 
-    def goal_pieces(self, theta, goal: LoopGoal, ratio: float, previous=()) -> list[Piece]:
+    def goal_pieces(self, theta, goal: LoopGoal, ratio: float) -> list[Piece]:
         r"""The local maxima of the goal's :math:`\sigma_{\max}` within ``ratio`` of its peak.
 
         The level-set peak (sound) and the local maxima of a modal grid over the band
@@ -237,7 +216,7 @@ class StructuredLoop:
         Omega = self.structure.omega(theta)
         system = self.goal_system(Omega, goal)
         found = [(value * goal.scale, frequency)] + self._grid_maxima(
-            theta, system, goal, ratio * value * goal.scale, previous)
+            theta, system, goal, ratio * value * goal.scale)
         pieces = []
         for peak, omega in sorted(found, key=lambda f: -f[0]):
             if any(_same_frequency(omega, p.frequency) for p in pieces):
@@ -246,24 +225,11 @@ class StructuredLoop:
             pieces.append(Piece(peak / goal.scale, grad / goal.scale, omega))
         return pieces
 
-    def piece_near(self, theta, goal: LoopGoal, omega: float) -> Piece:
-        r"""The local maximum of the goal's :math:`\sigma_{\max}` nearest ``omega`` (rad/s)."""
-        Omega = self.structure.omega(theta)
-        system = self.goal_system(Omega, goal)
-        lo, hi = goal.band
-        if np.isfinite(omega) and lo < omega < hi:
-            window = (max(lo, omega * 0.9), min(hi, omega / 0.9))
-            value, omega = _refine_maximum(system, *window)
-        else:
-            value = _sigma(system, omega)
-        grad = self._theta_gradient(theta, self._peak_gradient(Omega, goal, omega))
-        return Piece(value / goal.scale, grad / goal.scale, omega)
-
-    def _grid_maxima(self, theta, system: StateSpace, goal: LoopGoal, level: float,
-                     previous) -> list[tuple[float, float]]:
+    def _grid_maxima(self, theta, system: StateSpace, goal: LoopGoal, level: float
+                     ) -> list[tuple[float, float]]:
         """``[(σ, ω)]`` of the refined local maxima of the modal grid above ``level``."""
-        grid = self._piece_grid(theta, goal, previous)
-        values = self._modal_sigma(theta, goal, grid)
+        grid = self.piece_grid(theta, goal)
+        values = self.modal_sigma(theta, goal, grid)
         found = []
         for k in range(grid.size):
             left = values[k - 1] if k > 0 else -np.inf
@@ -276,7 +242,9 @@ class StructuredLoop:
                 found.append((_sigma(system, grid[k]), float(grid[k])))
         return [f for f in found if f[0] >= level]
 
-    def _piece_grid(self, theta, goal: LoopGoal, previous) -> np.ndarray:
+    def piece_grid(self, theta, goal: LoopGoal) -> np.ndarray:
+        """Log-spaced frequencies over the decades of the closed loop's poles (one beyond
+        each end), the band edges and the poles' imaginary parts, inside the band (rad/s)."""
         lo, hi = goal.band
         poles = self._eigen(theta)[0]
         moduli = np.abs(poles[poles != 0])
@@ -284,7 +252,7 @@ class StructuredLoop:
         fast = moduli.max(initial=0.0) if moduli.size else 1.0
         bottom = max(lo, slow * 10**-PIECE_GRID_MARGIN_DECADES, 1e-300)
         top = min(hi, fast * 10**PIECE_GRID_MARGIN_DECADES)
-        points = [lo, hi] + [abs(p.imag) for p in poles] + [float(np.real(w)) for w in previous]
+        points = [lo, hi] + [abs(p.imag) for p in poles]
         if bottom < top:
             count = max(8, int(PIECE_GRID_PER_DECADE * np.log10(top / bottom)))
             points += list(np.geomspace(bottom, top, count))
@@ -300,14 +268,15 @@ class StructuredLoop:
         _, vl, vr = self._eigen(theta)
         if not np.all(np.abs(np.sum(vl.conj() * vr, axis=0)) * MODAL_CONDITION_LIMIT > 1.0):
             return None
-        return lambda frequencies: self._modal_sigma(theta, goal, np.asarray(frequencies, float))
+        return lambda frequencies: self.modal_sigma(theta, goal, np.asarray(frequencies, float))
 
-    def _modal_sigma(self, theta, goal: LoopGoal, grid: np.ndarray) -> np.ndarray:
+    def modal_sigma(self, theta, goal: LoopGoal, grid: np.ndarray) -> np.ndarray:
         r""":math:`\sigma_{\max}` on the grid from the closed loop's eigendecomposition.
 
         :math:`T(j\omega) = \sum_k R_k/(j\omega - \lambda_k) + D`,
         :math:`R_k = C x_k\, y_k^* B / (y_k^* x_k)`: a grid of any size costs a few
-        matrix products; it only locates the maxima, which are then refined exactly.
+        matrix products (accurate to about the eigenvalues' condition numbers times the
+        rounding).
         """
         w, vl, vr = self._eigen(theta)
         A, B, C, D = self.closed(self.structure.omega(theta))
