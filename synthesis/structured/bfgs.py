@@ -45,6 +45,7 @@ class BfgsResult:
     iterations: int
     evaluations: int
     reason: str
+    H: np.ndarray | None = None
 
 
 def weak_wolfe_search(fun: Callable, x, f, g, d, max_steps: int = LINE_SEARCH_STEPS):
@@ -76,7 +77,7 @@ def weak_wolfe_search(fun: Callable, x, f, g, d, max_steps: int = LINE_SEARCH_ST
 
 def minimize_nonsmooth(fun: Callable, x0, *, max_iterations: int = 200,
                        stop: Callable | None = None, gradient_tol: float = 1e-10,
-                       ) -> BfgsResult:
+                       H0=None) -> BfgsResult:
     """Minimize ``fun(x) -> (f, g)`` by BFGS with weak Wolfe steps.
 
     Parameters
@@ -89,6 +90,9 @@ def minimize_nonsmooth(fun: Callable, x0, *, max_iterations: int = 200,
         ``stop(x, f) -> bool``: end early (e.g. once a spectral abscissa is below a target).
     gradient_tol : float
         Stop when the gradient's norm is below this.
+    H0 : ndarray, optional
+        The inverse Hessian approximation to start from (a previous run's ``H``, to resume
+        it); default the identity.
 
     Examples
     --------
@@ -104,16 +108,17 @@ def minimize_nonsmooth(fun: Callable, x0, *, max_iterations: int = 200,
     f = float(f)
     if not np.isfinite(f):
         raise ValueError(f"the start point must have a finite value; got {f}")
-    H = np.eye(x.size)
+    H = np.eye(x.size) if H0 is None else np.array(H0, dtype=float)
     history = [f]
     evaluations = 1
     for iteration in range(1, max_iterations + 1):
         if stop is not None and stop(x, f):
-            return BfgsResult(x, f, g, iteration - 1, evaluations, "target reached")
+            return BfgsResult(x, f, g, iteration - 1, evaluations, "target reached", H)
         with np.errstate(over="ignore"):
             small = np.linalg.norm(g) <= gradient_tol
         if small:
-            return BfgsResult(x, f, g, iteration - 1, evaluations, "gradient below tolerance")
+            return BfgsResult(x, f, g, iteration - 1, evaluations, "gradient below tolerance",
+                              H)
         with np.errstate(over="ignore", invalid="ignore"):
             d = -H @ g
             descent = float(g @ d) < 0 and np.all(np.isfinite(d))
@@ -122,7 +127,7 @@ def minimize_nonsmooth(fun: Callable, x0, *, max_iterations: int = 200,
         t, x_new, f_new, g_new, used = weak_wolfe_search(fun, x, f, g, d)
         evaluations += used
         if t == 0.0:
-            return BfgsResult(x, f, g, iteration, evaluations, "line search failed")
+            return BfgsResult(x, f, g, iteration, evaluations, "line search failed", H)
         s, y = x_new - x, g_new - g
         x, f, g = x_new, float(f_new), g_new
         sy = float(s @ y)
@@ -134,5 +139,5 @@ def minimize_nonsmooth(fun: Callable, x0, *, max_iterations: int = 200,
         if len(history) > STALL_ITERATIONS:
             old = history[-STALL_ITERATIONS - 1]
             if old - f <= STALL_RTOL * max(abs(old), 1e-300):
-                return BfgsResult(x, f, g, iteration, evaluations, "stalled")
-    return BfgsResult(x, f, g, max_iterations, evaluations, "iteration limit")
+                return BfgsResult(x, f, g, iteration, evaluations, "stalled", H)
+    return BfgsResult(x, f, g, max_iterations, evaluations, "iteration limit", H)

@@ -32,7 +32,7 @@ from ..sof.refine import SPECTRAL_CAP, STABILITY_FLOOR, objective_floor
 from ..sof.verify import SofResult, sof_result
 from ..systems.lti import StateSpace
 from ..systems.plant import GeneralizedPlant
-from .engine import LocalResult, StructuredProblem, local_search
+from .engine import LocalResult, StructuredProblem, continue_search, local_search
 from .exchange import polish_start
 from .objective import LoopGoal, StructuredLoop
 from .structures import ControllerStructure, augment, static_gain
@@ -42,6 +42,11 @@ __all__ = ["CERTIFY_MAX_STATES", "DEFAULT_STARTS", "StructuredDesign", "augmente
 
 #: Starts of a design: the given (or zero) point and three seeded random ones.
 DEFAULT_STARTS = 4
+#: Soft-phase BFGS iterations of every start before the best ones are picked, and how many of
+#: them then continue (to :data:`~.engine.PHASE_ITERATIONS`): a start whose value after
+#: this screen is far behind rarely ends ahead, and most of a start's cost is its soft phase.
+SCREEN_ITERATIONS = 30
+CONTINUED_STARTS = 2
 #: The best starts (by value after their BFGS phases) that exchange rounds then polish
 #: (:func:`~.exchange.polish_start`): BFGS finds the basin cheaply, the exchange reaches its
 #: bottom, where several frequencies are active at once.
@@ -205,13 +210,20 @@ def _map(function, args, workers, executor) -> list:
 
 
 def _run(structured: StructuredProblem, points, workers, executor) -> list[LocalResult]:
-    """Every start's local search, then the exchange polish of the best ones."""
-    results = _map(local_search, [(structured, theta, i, kind)
+    """Every start screened (:data:`SCREEN_ITERATIONS` soft iterations), the best
+    :data:`CONTINUED_STARTS` continued, the best :data:`POLISHED_STARTS` polished.
+
+    Each stage waits for the one before, so the starts it picks do not depend on who ran
+    them (any executor gives the same result).
+    """
+    results = _map(local_search, [(structured, theta, i, kind, SCREEN_ITERATIONS)
                                   for i, (kind, theta) in enumerate(points)], workers, executor)
-    best = sorted((r for r in results if np.isfinite(r.value)),
-                  key=lambda r: (r.value, r.index))[:POLISHED_STARTS]
-    for polished in _map(polish_start, [(structured, r) for r in best], workers, executor):
-        results[polished.index] = polished
+    stages = ((continue_search, CONTINUED_STARTS), (polish_start, POLISHED_STARTS))
+    for stage, count in stages:
+        best = sorted((r for r in results if np.isfinite(r.value)),
+                      key=lambda r: (r.value, r.index))[:count]
+        for result in _map(stage, [(structured, r) for r in best], workers, executor):
+            results[result.index] = result
     return results
 
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import copy
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -29,7 +29,8 @@ from ..systems.lti import StateSpace
 from .bfgs import minimize_nonsmooth
 from .objective import StructuredLoop
 
-__all__ = ["STABILIZE_TARGET", "LocalResult", "StructuredProblem", "local_search"]
+__all__ = ["STABILIZE_TARGET", "LocalResult", "StructuredProblem", "continue_search",
+           "local_search"]
 
 #: Stabilization of a start that misses the constraint stops once :math:`c(\\theta)` is below
 #: ``-STABILIZE_TARGET * (1 + σ)``: a little inside the feasible set, so that the next phases
@@ -139,7 +140,8 @@ class LocalResult:
     """One start's outcome.
 
     ``value`` is the soft objective at ``theta`` (``inf`` when the start found no stabilizing
-    or no feasible point; ``reason`` says which).
+    or no feasible point; ``reason`` says which); ``hessian`` the soft phase's inverse Hessian
+    approximation, from which :func:`continue_search` resumes it.
     """
 
     index: int
@@ -152,6 +154,7 @@ class LocalResult:
     evaluations: int
     time: float
     reason: str
+    hessian: np.ndarray | None = None
 
 
 def _stabilize(problem: StructuredProblem, theta):
@@ -187,8 +190,10 @@ def _barrier(problem: StructuredProblem, hard: bool):
 
 
 def local_search(problem: StructuredProblem, theta0, index: int = 0,
-                 kind: str = "given") -> LocalResult:
-    """Run the three phases from ``theta0`` (see the module docstring).
+                 kind: str = "given", soft_iterations: int = PHASE_ITERATIONS,
+                 hessian=None) -> LocalResult:
+    """Run the three phases from ``theta0`` (see the module docstring), the soft one for at
+    most ``soft_iterations``.
 
     The search runs on its own copy of ``problem`` (:meth:`StructuredProblem.fresh`), so
     that its result does not depend on what ran before it or beside it.
@@ -208,9 +213,22 @@ def local_search(problem: StructuredProblem, theta0, index: int = 0,
         if result.f > 1.0:
             return LocalResult(index, kind, theta, np.inf, result.f, c, iterations, evaluations,
                                time.perf_counter() - start, "hard goals not met")
-    result = minimize_nonsmooth(_barrier(problem, False), theta, max_iterations=PHASE_ITERATIONS)
+    result = minimize_nonsmooth(_barrier(problem, False), theta, max_iterations=soft_iterations,
+                                H0=hessian)
     hard = problem.goal_max(result.x, True, gradient=False)[0]
     c, _ = problem.constraint(result.x, gradient=False)
     return LocalResult(index, kind, result.x, result.f, hard, c, iterations + result.iterations,
                        evaluations + result.evaluations, time.perf_counter() - start,
-                       result.reason)
+                       result.reason, result.H)
+
+
+def continue_search(problem: StructuredProblem, result: LocalResult,
+                    soft_iterations: int = PHASE_ITERATIONS) -> LocalResult:
+    """A start's soft phase resumed from where ``result`` stopped, with its inverse Hessian
+    approximation (nonsmooth BFGS makes progress through the ill-conditioning it builds up;
+    a restart from the identity loses it). Its counts are added."""
+    more = local_search(problem, result.theta, result.index, result.kind, soft_iterations,
+                        result.hessian)
+    return replace(more, iterations=result.iterations + more.iterations,
+                   evaluations=result.evaluations + more.evaluations,
+                   time=result.time + more.time, reason=f"{result.reason}; {more.reason}")

@@ -123,6 +123,8 @@ class _Round:
                 if goal.hard != hard:
                     continue
                 pieces = loop.goal_pieces(self.theta0, goal, ACTIVE_RATIO)
+                if not pieces:  # not finite here: nothing to sample
+                    continue
                 peaks = np.array([p.frequency for p in pieces], float)
                 grid = loop.piece_grid(self.theta0, goal)
                 values = loop.modal_sigma(self.theta0, goal, grid) / goal.scale
@@ -305,7 +307,12 @@ def polish_start(problem: StructuredProblem, result: LocalResult) -> LocalResult
     polish does not lower its value), on its own copy of ``problem``."""
     start = time.perf_counter()
     problem = problem.fresh()
-    polished = exchange_polish(problem, result.theta)
+    try:
+        polished = exchange_polish(problem, result.theta)
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError) as error:
+        # a round's linear algebra failed (an eigensolver or SLSQP on non-finite data): the
+        # start stays as BFGS left it, and says why
+        return replace(result, reason=f"{result.reason}; polish failed ({error})")
     if not polished.f < result.value:
         return result
     hard = problem.goal_max(polished.x, True, gradient=False)[0]

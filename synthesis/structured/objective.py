@@ -36,7 +36,7 @@ import scipy.linalg
 from scipy.optimize import minimize_scalar
 
 from ..systems.lti import StateSpace
-from ..systems.norms import tracked_peak
+from ..systems.norms import sigma_max_at, tracked_peak
 from .structures import ControllerStructure, augment
 
 __all__ = ["PIECE_GRID_PER_DECADE", "LoopGoal", "Piece", "StructuredLoop"]
@@ -174,7 +174,8 @@ class StructuredLoop:
         return np.tensordot(G, self.structure.omega_derivatives(theta), axes=([1, 2], [1, 2]))
 
     def _theta_gradient(self, theta, G: np.ndarray) -> np.ndarray:
-        return np.tensordot(self.structure.omega_derivatives(theta), G, axes=([1, 2], [0, 1]))
+        derivatives = self.structure.omega_derivatives(theta)
+        return derivatives.reshape(len(derivatives), -1) @ G.ravel()
 
     def goal_system(self, Omega: np.ndarray, goal: LoopGoal) -> StateSpace:
         A, B, C, D = self.closed(Omega)
@@ -239,7 +240,7 @@ class StructuredLoop:
             if 0 < k < grid.size - 1 and np.isfinite(grid[k + 1]):
                 found.append(_refine_maximum(system, grid[k - 1], grid[k + 1]))
             else:
-                found.append((_sigma(system, grid[k]), float(grid[k])))
+                found.append((sigma_max_at(system, grid[k]), float(grid[k])))
         return [f for f in found if f[0] >= level]
 
     def piece_grid(self, theta, goal: LoopGoal) -> np.ndarray:
@@ -311,25 +312,20 @@ class StructuredLoop:
         return np.real(np.outer(L.T @ u.conj(), M @ v))
 
 
-def _sigma(system: StateSpace, omega: float) -> float:
-    if not np.isfinite(omega):
-        return float(np.linalg.norm(system.D, 2)) if system.D.size else 0.0
-    return float(np.linalg.norm(system.evaluate(1j * omega), 2))
-
-
 def _refine_maximum(system: StateSpace, lo: float, hi: float) -> tuple[float, float]:
     r"""``(σ, ω)``: the maximum of :math:`\sigma_{\max}` on ``[lo, hi]`` by a bounded search
     in log-frequency (linear when ``lo = 0``)."""
     if lo > 0:
-        found = minimize_scalar(lambda x: -_sigma(system, float(np.exp(x))),
+        found = minimize_scalar(lambda x: -sigma_max_at(system, float(np.exp(x))),
                                 bounds=(np.log(lo), np.log(hi)), method="bounded",
                                 options={"xatol": PIECE_XATOL})
         omega = float(np.exp(found.x))
     else:
-        found = minimize_scalar(lambda x: -_sigma(system, float(x)), bounds=(lo, hi),
+        found = minimize_scalar(lambda x: -sigma_max_at(system, float(x)), bounds=(lo, hi),
                                 method="bounded", options={"xatol": PIECE_XATOL * hi})
         omega = float(found.x)
-    best = max([(-found.fun, omega), (_sigma(system, lo), lo), (_sigma(system, hi), hi)])
+    best = max([(-found.fun, omega), (sigma_max_at(system, lo), lo),
+                (sigma_max_at(system, hi), hi)])
     return float(best[0]), float(best[1])
 
 

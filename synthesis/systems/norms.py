@@ -38,7 +38,7 @@ from .lti import StateSpace, bilinear_equivalent
 __all__ = [
     "PEAK_RTOL", "GRID_FLOOR", "GRID_CEILING", "PeakGain", "peak_gain", "hinf_norm",
     "grid_peak", "frequency_grid", "discrete_peak_gain", "bilinear_equivalent",
-    "LEVEL_SET", "GRID_RESTART", "tracked_peak",
+    "LEVEL_SET", "GRID_RESTART", "tracked_peak", "sigma_max_at",
 ]
 
 #: Relative accuracy of a computed peak: the true peak lies in
@@ -157,10 +157,13 @@ def frequency_grid(band: tuple[float, float], points: int, spacing: str = "log",
     raise ValueError(f"spacing must be 'log' or 'log+linear'; got {spacing!r}")
 
 
-def _sigma_max(system: StateSpace, omega: float) -> float:
+def sigma_max_at(system: StateSpace, omega: float) -> float:
+    """:math:`\\sigma_{\\max}(G(j\\omega))` of a continuous system at one ω (rad/s; the
+    feedthrough's at ``inf``)."""
     if np.isinf(omega):
-        return float(np.linalg.norm(system.D, 2)) if system.D.size else 0.0
-    return float(np.linalg.norm(system.evaluate(1j * omega), 2))
+        return float(np.linalg.svd(system.D, compute_uv=False)[0]) if system.D.size else 0.0
+    # svd(...)[0] is norm(..., 2) without its axis handling (the same LAPACK call and value)
+    return float(np.linalg.svd(system.evaluate(1j * omega), compute_uv=False)[0])
 
 
 def _equilibrated(M: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -174,9 +177,13 @@ def _equilibrated(M: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     left, right = np.ones(len(M)), np.ones(len(M))
     for _ in range(EQUILIBRATION_SWEEPS):  # row and column 2-norms of diag(l) |M| diag(r)
         rows = left * np.sqrt(squared @ right**2)
-        left = left / 2.0 ** np.round(0.5 * np.log2(np.where(rows > 0, rows, 1.0)))
+        row_steps = np.round(0.5 * np.log2(np.where(rows > 0, rows, 1.0)))
+        left = left / 2.0 ** row_steps
         cols = right * np.sqrt(left**2 @ squared)
-        right = right / 2.0 ** np.round(0.5 * np.log2(np.where(cols > 0, cols, 1.0)))
+        col_steps = np.round(0.5 * np.log2(np.where(cols > 0, cols, 1.0)))
+        right = right / 2.0 ** col_steps
+        if not (row_steps.any() or col_steps.any()):
+            break  # a sweep that moves nothing: every later sweep would repeat it
     return left[:, None] * M * right[None, :], left[:, None] * N * right[None, :]
 
 
@@ -246,7 +253,7 @@ def _level_set(system: StateSpace, lo: float, hi: float, lower: float, frequency
     """
     if sigma is None:
         def sigma(frequencies):
-            return np.array([_sigma_max(system, w) for w in frequencies])
+            return np.array([sigma_max_at(system, w) for w in frequencies])
     d_singular = np.linalg.svd(system.D, compute_uv=False) if system.D.size else np.zeros(0)
     for _ in range(max_iterations):
         gamma = (1.0 + 2.0 * rtol) * lower
@@ -297,7 +304,7 @@ def _grid_search(system: StateSpace, lo: float, hi: float) -> tuple[float, float
     interior = np.flatnonzero((values[1:-1] >= values[:-2]) & (values[1:-1] >= values[2:])) + 1
     for k in interior[np.argsort(-values[interior])][:REFINED_MAXIMA]:
         left = np.log(max(grid[k - 1], np.finfo(float).tiny))
-        found = minimize_scalar(lambda x: -_sigma_max(system, float(np.exp(x))),
+        found = minimize_scalar(lambda x: -sigma_max_at(system, float(np.exp(x))),
                                 bounds=(left, np.log(grid[k + 1])), method="bounded",
                                 options={"xatol": LOCAL_SEARCH_XATOL})
         if -found.fun > value:
@@ -309,7 +316,7 @@ def _bracket(system: StateSpace, lo: float, hi: float, trial, rtol: float,
              max_iterations: int) -> tuple[float, float, float]:
     """``(value, upper, frequency)`` of the level set started from the best trial frequency
     (all zero when the response vanishes at every trial frequency)."""
-    values = [_sigma_max(system, w) for w in trial]
+    values = [sigma_max_at(system, w) for w in trial]
     best = int(np.argmax(values))
     if values[best] == 0.0:
         return 0.0, 0.0, trial[best]
@@ -375,7 +382,7 @@ def peak_gain(system: StateSpace, band: tuple[float, float] = (0.0, np.inf),
         return _discrete_peak(system, band, rtol)
     lo, hi = _check_band(system, band)
     if system.n_states == 0:
-        value = _sigma_max(system, 0.0)
+        value = sigma_max_at(system, 0.0)
         return PeakGain(value, value, lo)
     return _continuous_peak(system, lo, hi, rtol, max_iterations)
 
@@ -395,26 +402,46 @@ def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
     them already (they decide whether a pole on the axis makes the peak infinite).
     ``sigma``: the caller's :math:`\\sigma_{\\max}` at an array of frequencies (e.g. from
     an eigendecomposition it has, O(n) per frequency instead of a solve); with it, the best
-    start frequency is first refined to its local maximum (:func:`_local_maximum`). The upper
-    end stays the level-set test's (the crossings come from the pencil, not from ``sigma``).
+    start frequency is first refined to its local maximum (:func:`_local_maximum`). Without
+    it, the σ values of each level come from one stacked solve. The upper end stays the
+    level-set test's (the crossings come from the pencil, not from ``sigma``).
     """
     if system.discrete:
         raise ValueError("tracked_peak is for continuous-time systems; use peak_gain")
     lo, hi = _check_band(system, band, poles)
     if system.n_states == 0:
-        value = _sigma_max(system, 0.0)
+        value = sigma_max_at(system, 0.0)
         return PeakGain(value, value, lo)
     tracked = [w for w in frequencies if lo <= w <= hi]
     trial = tracked + ([lo] + ([hi] if np.isfinite(hi) else [np.inf]) if tracked
                        else _trial_frequencies(system, lo, hi))
+    refine = sigma is not None
     if sigma is None:
-        return PeakGain(*_bracket(system, lo, hi, trial, rtol, max_iterations))
+        def sigma(frequencies):
+            return _batched_sigma(system, np.asarray(frequencies, float))
     values = sigma(np.asarray(trial, float))
     best = int(np.argmax(values))
     if values[best] == 0.0:
         return PeakGain(0.0, 0.0, trial[best])
-    value, frequency = _local_maximum(sigma, float(values[best]), float(trial[best]), lo, hi)
+    value, frequency = float(values[best]), float(trial[best])
+    if refine:
+        value, frequency = _local_maximum(sigma, value, frequency, lo, hi)
     return PeakGain(*_level_set(system, lo, hi, value, frequency, rtol, max_iterations, sigma))
+
+
+def _batched_sigma(system: StateSpace, frequencies: np.ndarray) -> np.ndarray:
+    """:math:`\\sigma_{\\max}(G(j\\omega))` at several ω by one stacked solve (the
+    feedthrough's at ``inf``): the per-call overhead of :func:`sigma_max_at`, once."""
+    values = np.empty(frequencies.size)
+    finite = np.isfinite(frequencies)
+    if (~finite).any():
+        values[~finite] = sigma_max_at(system, np.inf)
+    if finite.any():
+        pencil = 1j * frequencies[finite, None, None] * np.eye(system.n_states) - system.A
+        X = np.linalg.solve(pencil, np.broadcast_to(system.B, (int(finite.sum()),
+                                                             *system.B.shape)))
+        values[finite] = np.linalg.svd(system.C @ X + system.D, compute_uv=False)[:, 0]
+    return values
 
 
 def _local_maximum(sigma, value: float, frequency: float, lo: float, hi: float):
@@ -470,7 +497,7 @@ def grid_peak(system: StateSpace, band: tuple[float, float], points: int = 4000)
         return float(system.sigma_max(grid).max())
     peak = float(system.sigma_max(frequency_grid((lo, hi), points)).max())
     if not np.isfinite(hi):
-        peak = max(peak, _sigma_max(system, np.inf))
+        peak = max(peak, sigma_max_at(system, np.inf))
     return peak
 
 
