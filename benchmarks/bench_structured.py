@@ -8,7 +8,7 @@ the γ of today's two-step heuristic + refinement on the same problem; then the 
 time.
 
     python benchmarks/bench_structured.py [PATH] [--starts 4] [--seed 0] [--workers N]
-        [--problems AC1,HE2] [--reference]
+        [--problems AC1,HE2] [--heuristic] [--reference]
 
 (default PATH: ../shared/benchmarks/compleib/compleib_small.json beside the repository root)
 """
@@ -43,7 +43,7 @@ def run_one(name, entry, args):
     start = time.perf_counter()
     try:
         design = structured_synthesis(problem, starts=args.starts, seed=args.seed,
-                                      executor=args.executor)
+                                      heuristic=args.heuristic, executor=args.executor)
         gamma, starts = design.verified_value, [s.value for s in design.starts]
     except (SynthesisError, VerificationError) as error:
         gamma, starts = float("nan"), []
@@ -65,6 +65,8 @@ def main(argv=None):
     parser.add_argument("--workers", type=int, default=None,
                         help="run each design's starts on one pool of this many processes")
     parser.add_argument("--problems", default=None, help="comma-separated names (default all)")
+    parser.add_argument("--heuristic", action="store_true",
+                        help="add a start at the two-step LMI heuristic's gain (slow)")
     parser.add_argument("--reference", action="store_true",
                         help="also run the two-step heuristic + refinement (slow)")
     args = parser.parse_args(argv)

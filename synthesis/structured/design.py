@@ -29,13 +29,14 @@ from ..lmi.sdp import SolverStats
 from ..results import Design
 from ..sof.problem import DecayMargin, SofProblem
 from ..sof.refine import SPECTRAL_CAP, STABILITY_FLOOR, objective_floor
+from ..sof.two_step import two_step_synthesis
 from ..sof.verify import SofResult, sof_result
 from ..systems.lti import StateSpace
 from ..systems.plant import GeneralizedPlant
 from .engine import LocalResult, StructuredProblem, continue_search, local_search
 from .exchange import polish_start
 from .objective import LoopGoal, StructuredLoop
-from .structures import ControllerStructure, augment, static_gain
+from .structures import AffineGain, ControllerStructure, augment, static_gain
 
 __all__ = ["CERTIFY_MAX_STATES", "DEFAULT_STARTS", "StructuredDesign", "augmented_problem",
            "structured_synthesis"]
@@ -282,7 +283,8 @@ def _verify(problems, structure, best: LocalResult, start_time: float, certify):
 
 def structured_synthesis(problem, structure: ControllerStructure | None = None, *,
                          starts: int = DEFAULT_STARTS, seed: int = 0, initial=None,
-                         workers: int | None = None, executor: Executor | None = None,
+                         heuristic: bool = False, workers: int | None = None,
+                         executor: Executor | None = None,
                          certify: bool | None = None) -> StructuredDesign:
     """Tune a controller structure for one SOF problem or a set (see the module docstring).
 
@@ -301,6 +303,12 @@ def structured_synthesis(problem, structure: ControllerStructure | None = None, 
         θ of the first start (e.g. the gain of
         :func:`~hinfblocks.synthesis.sof.two_step.two_step_synthesis`, through
         ``structure.theta_of``); default zero.
+    heuristic : bool
+        Add a start at the two-step LMI heuristic's gain on the first problem
+        (:func:`~hinfblocks.synthesis.sof.two_step.two_step_synthesis`, its θ by
+        ``structure.theta_of``; static affine structures only). Its SDP bisection costs
+        from a fraction of a second to tens of seconds on COMPleib-size plants, so it is off
+        by default; when it finds no gain the design goes on without that start and says so.
     workers : int, optional
         Run the starts in a local process pool of this size.
     executor : concurrent.futures.Executor, optional
@@ -338,6 +346,10 @@ def structured_synthesis(problem, structure: ControllerStructure | None = None, 
         raise ValueError(f"starts must be a positive integer; got {starts}")
     structured = _structured_problem(problems, structure)
     points = start_points(structured, int(starts), int(seed), initial)
+    notes = ()
+    if heuristic:
+        theta, notes = _heuristic_start(problems[0], structure)
+        points += [("heuristic", theta)] if theta is not None else []
     results = tuple(_run(structured, points, workers, executor))
     feasible = [r for r in results if np.isfinite(r.value)]
     if not feasible:
@@ -345,7 +357,20 @@ def structured_synthesis(problem, structure: ControllerStructure | None = None, 
         raise SynthesisError(f"no start found a stabilizing controller meeting the hard goals: "
                              f"{reasons}")
     best, verifications = _best_verified(problems, structure, feasible, start_time, certify)
-    return _design(structure, best, results, verifications, start_time)
+    return _design(structure, best, results, verifications, start_time, notes)
+
+
+def _heuristic_start(problem: SofProblem, structure: ControllerStructure):
+    """``(θ, notes)`` of the two-step heuristic's gain (θ None, with a note, if it has none)."""
+    if not isinstance(structure, AffineGain) or structure.order:
+        raise ValueError("heuristic=True needs a static gain structure (static_gain or "
+                         f"AffineGain); got {type(structure).__name__} of order "
+                         f"{structure.order}")
+    try:
+        gain = two_step_synthesis(problem).gain
+    except (SynthesisError, VerificationError) as error:
+        return None, (f"the LMI heuristic gave no start: {error}",)
+    return structure.theta_of(gain), ()
 
 
 def _best_verified(problems, structure, feasible, start_time: float, certify):
@@ -360,13 +385,13 @@ def _best_verified(problems, structure, feasible, start_time: float, certify):
                             + "; ".join(failures))
 
 
-def _design(structure, best: LocalResult, results, verifications, start_time: float
-            ) -> StructuredDesign:
+def _design(structure, best: LocalResult, results, verifications, start_time: float,
+            notes=()) -> StructuredDesign:
     worst = max(verifications, key=lambda v: v.verified_value)
     stats = SolverStats()
     for v in verifications:
         stats.merge(v.solver_stats)
-    notes = tuple(note for v in verifications for note in v.notes)
+    notes = tuple(notes) + tuple(note for v in verifications for note in v.notes)
     return StructuredDesign(
         controller=structure.controller(best.theta), method="structured H∞ (multi-start BFGS)",
         design_level=max(v.design_level for v in verifications),

@@ -13,6 +13,7 @@ from scipy.optimize import minimize_scalar
 from hinfblocks.synthesis.errors import SynthesisError
 from hinfblocks.synthesis.lmi.gkyp import FrequencyRange
 from hinfblocks.synthesis.sof.problem import DecayMargin, GainBound, SofProblem
+from hinfblocks.synthesis.sof.two_step import two_step_synthesis
 from hinfblocks.synthesis.structured import (
     Pid,
     fixed_order,
@@ -214,3 +215,22 @@ def test_a_sweep_on_a_local_dask_cluster_gives_the_sequential_designs():
             assert [s.value for s in swept.starts] == [s.value for s in remote.starts]
             compared += 1
     assert compared == 4
+
+
+@pytest.mark.slow
+def test_the_heuristic_start_is_one_more_start_that_descends_from_the_lmi_gain():
+    """heuristic=True adds a start at the two-step LMI gain: one start more, of kind
+    "heuristic", whose value is at most the heuristic's own verified peak (the search only
+    descends from it), and the design is at most that too."""
+    problem = _problem_2x2()
+    plain = structured_synthesis(problem, starts=2)
+    with_lmi = structured_synthesis(problem, starts=2, heuristic=True)
+    assert [s.kind for s in with_lmi.starts] == [s.kind for s in plain.starts] + ["heuristic"]
+    lmi = two_step_synthesis(problem).verified_value
+    assert with_lmi.starts[-1].value <= lmi * (1 + 1e-7)
+    assert with_lmi.verified_value <= lmi * (1 + 1e-7)
+
+
+def test_the_heuristic_start_needs_a_static_structure():
+    with pytest.raises(ValueError, match="heuristic=True needs a static gain structure"):
+        structured_synthesis(_problem_2x2(), Pid(2, tau=0.05), heuristic=True)
