@@ -193,7 +193,7 @@ class StructuredLoop:
         system = self.goal_system(Omega, goal)
         try:
             peak = tracked_peak(system, goal.band, self._frequencies.get(goal.name, ()),
-                                poles=self._eigen(theta)[0], sigma=self._sigma_of(theta, goal))
+                                poles=self._poles(theta), sigma=self._sigma_of(theta, goal))
         except (RuntimeError, ValueError):  # no convergence at rounding level; an axis pole
             return np.inf, np.nan, None
         value = peak.value / goal.scale
