@@ -40,7 +40,7 @@ from pydrake.systems.primitives import (
     ZeroOrderHold,
 )
 
-from ..synthesis.systems.lti import StateSpace, zoh_discretization
+from ..synthesis.systems.lti import StateSpace, real_array, zoh_discretization
 
 __all__ = ["LtiController", "SEA_CONTROLLER_PORTS", "SAMPLE_TIME_RTOL", "StaticOutputFeedback",
            "check_rate", "is_design"]
@@ -138,15 +138,10 @@ def is_design(value) -> bool:
 
 def _gain_array(gain) -> np.ndarray:
     """``gain`` as a float array, or a ``TypeError`` naming what was expected."""
-    hint = " (a design's gain: design.gain)" if is_design(gain) else ""
-    if gain is None or isinstance(gain, (str, bytes, dict)) or hint:
-        raise TypeError(f"gain must be a matrix of real numbers (n_u x n_y); got "
-                        f"{type(gain).__name__}{hint}")
-    try:
-        return np.asarray(gain, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise TypeError(f"gain must be a matrix of real numbers (n_u x n_y); got "
-                        f"{type(gain).__name__}") from error
+    if is_design(gain):
+        raise TypeError("gain must be a matrix of real numbers (n_u x n_y); got "
+                        f"{type(gain).__name__} (a design's gain: design.gain)")
+    return real_array(gain, "gain")
 
 
 def _gain_matrix(K: np.ndarray, n_u: int, n_y: int, inputs) -> np.ndarray:

@@ -25,7 +25,7 @@ import numpy as np
 __all__ = [
     "STABILITY_MARGIN", "StateSpace", "as_matrix", "check_sample_time", "common_sample_time",
     "continuous_equivalent", "is_stable", "series", "transfer_function_to_state_space",
-    "balanced_coordinates", "bilinear_equivalent", "zoh_discretization",
+    "balanced_coordinates", "bilinear_equivalent", "real_array", "zoh_discretization",
 ]
 
 #: A pole counts as stable when its real part is below ``-STABILITY_MARGIN``
@@ -106,7 +106,7 @@ def is_stable(poles_or_system, dt: float | None = None, margin: float = STABILIT
     return bool(np.all(np.abs(poles) < 1.0 - margin))
 
 
-def _real_array(value, name: str) -> np.ndarray:
+def real_array(value, name: str) -> np.ndarray:
     """``value`` as a float array, or a ``TypeError`` naming ``name`` and what came."""
     if value is None or isinstance(value, (str, bytes, dict, set)) or _foreign(value):
         raise TypeError(f"{name} must be a matrix of real numbers (array_like); got "
@@ -146,7 +146,7 @@ def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = No
     real numbers (``None``, a string, a system object, complex entries) is a ``TypeError``;
     a ragged nesting, a wrong shape or a non-finite entry a ``ValueError``.
     """
-    array = np.atleast_2d(_real_array(value, name))
+    array = np.atleast_2d(real_array(value, name))
     if array.ndim != 2:
         raise ValueError(f"{name} must be a 2-D matrix; got an array with shape {array.shape}")
     if shape is not None:
@@ -196,9 +196,9 @@ class StateSpace:
 
     def __post_init__(self):
         self._check_arguments()
-        D = np.atleast_2d(_real_array(self.D, "D"))
+        D = np.atleast_2d(real_array(self.D, "D"))
         n_out, n_in = D.shape
-        A = _real_array(self.A, "A")
+        A = real_array(self.A, "A")
         A = np.atleast_2d(A) if A.size else np.zeros((0, 0))
         n = A.shape[0]
         object.__setattr__(self, "A", as_matrix(A, "A", (n, n)) if n else np.zeros((0, 0)))
