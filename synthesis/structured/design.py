@@ -44,7 +44,7 @@ __all__ = ["CERTIFY_MAX_STATES", "DEFAULT_STARTS", "StructuredDesign", "augmente
 #: Starts of a design: the given (or zero) point and three seeded random ones.
 DEFAULT_STARTS = 4
 #: Soft-phase BFGS iterations of every start before the best ones are picked, and how many of
-#: them then continue (to :data:`~.engine.PHASE_ITERATIONS`): a start whose value after
+#: them then continue (for :data:`~.engine.PHASE_ITERATIONS` more): a start whose value after
 #: this screen is far behind rarely ends ahead, and most of a start's cost is its soft phase.
 SCREEN_ITERATIONS = 30
 CONTINUED_STARTS = 2

@@ -83,7 +83,10 @@ class StructuredProblem:
         """A copy with empty caches: the loops keep the last peak frequencies (the level
         set's warm start) and eigendecompositions, so a start run on a shared problem would
         depend on the starts before it (and race with threads)."""
-        return copy.deepcopy(self)
+        twin = copy.deepcopy(self)
+        for loop in twin.loops + twin.decay_loops:
+            loop.clear_caches()
+        return twin
 
     def robust_enough(self, theta) -> bool:
         """Whether every decay loop keeps its required perturbation margin at θ."""

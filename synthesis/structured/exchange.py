@@ -127,7 +127,7 @@ class _Round:
                     continue
                 peaks = np.array([p.frequency for p in pieces], float)
                 grid = loop.piece_grid(self.theta0, goal)
-                values = loop.modal_sigma(self.theta0, goal, grid) / goal.scale
+                values = loop.grid_sigma(self.theta0, goal, grid) / goal.scale
                 grid = grid[values >= GRID_RATIO * max(p.value for p in pieces)]
                 rows.append((loop, goal, np.union1d(_around(peaks, goal.band), grid)))
         return rows
@@ -137,7 +137,7 @@ class _Round:
         p = self.problem
         counts = []
         for loop, shift in [(d, p.sigma) for d in p.decay_loops] + [(f, p.floor) for f in p.loops]:
-            real = np.sort(loop._eigen(self.theta0)[0].real + shift)[::-1]
+            real = loop._poles(self.theta0).real + shift
             counts.append((loop, shift, max(1, int(np.sum(real >= POLE_WINDOW * c)))))
         return counts
 
@@ -299,7 +299,7 @@ def _trusted_round(problem: StructuredProblem, theta, f: float, radius):
         radius = TRUST_SHRINK * (size if radius is None else min(size, radius))
         if radius <= 1e-14:
             break
-    return None, f, radius, TRUST_RETRIES + 1
+    return None, f, radius, attempt + 1
 
 
 def polish_start(problem: StructuredProblem, result: LocalResult) -> LocalResult:
@@ -309,9 +309,9 @@ def polish_start(problem: StructuredProblem, result: LocalResult) -> LocalResult
     problem = problem.fresh()
     try:
         polished = exchange_polish(problem, result.theta)
-    except (np.linalg.LinAlgError, ValueError, ArithmeticError) as error:
-        # a round's linear algebra failed (an eigensolver or SLSQP on non-finite data): the
-        # start stays as BFGS left it, and says why
+    except (np.linalg.LinAlgError, ValueError, ArithmeticError, RuntimeError) as error:
+        # a round's linear algebra failed (an eigensolver, SLSQP on non-finite data, a level
+        # set of the margin check that did not converge): the start stays as BFGS left it
         return replace(result, reason=f"{result.reason}; polish failed ({error})")
     if not polished.f < result.value:
         return result

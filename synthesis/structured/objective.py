@@ -36,7 +36,7 @@ import scipy.linalg
 from scipy.optimize import minimize_scalar
 
 from ..systems.lti import StateSpace
-from ..systems.norms import sigma_max_at, tracked_peak
+from ..systems.norms import sigma_max_at, sigma_max_on, tracked_peak
 from .structures import ControllerStructure, augment
 
 __all__ = ["PIECE_GRID_PER_DECADE", "LoopGoal", "Piece", "StructuredLoop"]
@@ -110,9 +110,15 @@ class StructuredLoop:
         (self.A, self.B1, self.B2, self.C1, self.C2, self.D11, self.D12,
          self.D21) = augment(*plant, structure.order)
         self.n = self.A.shape[0]
-        self._frequencies = {}  # goal name -> last peak frequency (warm start of the level set)
-        self._eigen_cache = (None, None)  # (θ bytes, eig of the closed loop)
-        self._poles_cache = (None, None)  # (θ bytes, its eigenvalues alone)
+        # goal name -> last peak frequency (the level set's warm start); (θ bytes, eig of the
+        # closed loop); (θ bytes, its eigenvalues alone)
+        self.clear_caches()
+
+    def clear_caches(self) -> None:
+        """Forget the last peak frequencies (the level set's warm starts) and eigensolves."""
+        self._frequencies = {}
+        self._eigen_cache = (None, None)
+        self._poles_cache = (None, None)
 
     def closed(self, Omega: np.ndarray):
         """``(A_cl, B_cl, C_cl, D_cl)`` for the gain Ω."""
@@ -206,10 +212,9 @@ class StructuredLoop:
     def goal_pieces(self, theta, goal: LoopGoal, ratio: float) -> list[Piece]:
         r"""The local maxima of the goal's :math:`\sigma_{\max}` within ``ratio`` of its peak.
 
-        The level-set peak (sound) and the local maxima of a modal grid over the band
-        (:data:`PIECE_GRID_PER_DECADE`, plus the band edges, pole frequencies and the
-        ``previous`` pieces' frequencies), each refined by a bounded scalar search; every
-        piece with its gradient. Empty when the peak is not finite.
+        The level-set peak (sound) and the local maxima of a grid over the band
+        (:meth:`piece_grid`, :meth:`grid_sigma`), each refined by a bounded scalar search;
+        every piece with its gradient. Empty when the peak is not finite.
         """
         value, frequency, _ = self.goal_value(theta, goal, gradient=False)
         if not np.isfinite(value):
@@ -230,7 +235,7 @@ class StructuredLoop:
                      ) -> list[tuple[float, float]]:
         """``[(σ, ω)]`` of the refined local maxima of the modal grid above ``level``."""
         grid = self.piece_grid(theta, goal)
-        values = self.modal_sigma(theta, goal, grid)
+        values = self.grid_sigma(theta, goal, grid)
         found = []
         for k in range(grid.size):
             left = values[k - 1] if k > 0 else -np.inf
@@ -270,6 +275,15 @@ class StructuredLoop:
         if not np.all(np.abs(np.sum(vl.conj() * vr, axis=0)) * MODAL_CONDITION_LIMIT > 1.0):
             return None
         return lambda frequencies: self.modal_sigma(theta, goal, np.asarray(frequencies, float))
+
+    def grid_sigma(self, theta, goal: LoopGoal, grid: np.ndarray) -> np.ndarray:
+        """:math:`\\sigma_{\\max}` of the goal on a grid (rad/s): :meth:`modal_sigma` while
+        every eigenvalue's condition number is below :data:`MODAL_CONDITION_LIMIT`, else
+        one stacked solve (:func:`~hinfblocks.synthesis.systems.norms.sigma_max_on`)."""
+        _, vl, vr = self._eigen(theta)
+        if np.all(np.abs(np.sum(vl.conj() * vr, axis=0)) * MODAL_CONDITION_LIMIT > 1.0):
+            return self.modal_sigma(theta, goal, grid)
+        return sigma_max_on(self.goal_system(self.structure.omega(theta), goal), grid)
 
     def modal_sigma(self, theta, goal: LoopGoal, grid: np.ndarray) -> np.ndarray:
         r""":math:`\sigma_{\max}` on the grid from the closed loop's eigendecomposition.

@@ -38,7 +38,7 @@ from .lti import StateSpace, bilinear_equivalent
 __all__ = [
     "PEAK_RTOL", "GRID_FLOOR", "GRID_CEILING", "PeakGain", "peak_gain", "hinf_norm",
     "grid_peak", "frequency_grid", "discrete_peak_gain", "bilinear_equivalent",
-    "LEVEL_SET", "GRID_RESTART", "tracked_peak", "sigma_max_at",
+    "LEVEL_SET", "GRID_RESTART", "tracked_peak", "sigma_max_at", "sigma_max_on",
 ]
 
 #: Relative accuracy of a computed peak: the true peak lies in
@@ -160,8 +160,10 @@ def frequency_grid(band: tuple[float, float], points: int, spacing: str = "log",
 def sigma_max_at(system: StateSpace, omega: float) -> float:
     """:math:`\\sigma_{\\max}(G(j\\omega))` of a continuous system at one ω (rad/s; the
     feedthrough's at ``inf``)."""
+    if not system.D.size:  # no inputs or no outputs: the gain is zero
+        return 0.0
     if np.isinf(omega):
-        return float(np.linalg.svd(system.D, compute_uv=False)[0]) if system.D.size else 0.0
+        return float(np.linalg.svd(system.D, compute_uv=False)[0])
     # svd(...)[0] is norm(..., 2) without its axis handling (the same LAPACK call and value)
     return float(np.linalg.svd(system.evaluate(1j * omega), compute_uv=False)[0])
 
@@ -418,7 +420,7 @@ def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
     refine = sigma is not None
     if sigma is None:
         def sigma(frequencies):
-            return _batched_sigma(system, np.asarray(frequencies, float))
+            return sigma_max_on(system, frequencies)
     values = sigma(np.asarray(trial, float))
     best = int(np.argmax(values))
     if values[best] == 0.0:
@@ -429,10 +431,13 @@ def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
     return PeakGain(*_level_set(system, lo, hi, value, frequency, rtol, max_iterations, sigma))
 
 
-def _batched_sigma(system: StateSpace, frequencies: np.ndarray) -> np.ndarray:
-    """:math:`\\sigma_{\\max}(G(j\\omega))` at several ω by one stacked solve (the
+def sigma_max_on(system: StateSpace, frequencies) -> np.ndarray:
+    """:math:`\\sigma_{\\max}(G(j\\omega))` at several ω (rad/s) by one stacked solve (the
     feedthrough's at ``inf``): the per-call overhead of :func:`sigma_max_at`, once."""
-    values = np.empty(frequencies.size)
+    frequencies = np.asarray(frequencies, float)
+    values = np.zeros(frequencies.size)
+    if not system.D.size:  # no inputs or no outputs: the gain is zero
+        return values
     finite = np.isfinite(frequencies)
     if (~finite).any():
         values[~finite] = sigma_max_at(system, np.inf)

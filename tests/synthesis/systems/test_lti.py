@@ -11,7 +11,15 @@ from hinfblocks.synthesis.systems.lti import (
     transfer_function_to_state_space,
     zoh_discretization,
 )
-from hinfblocks.synthesis.systems.norms import discrete_peak_gain, grid_peak, hinf_norm, peak_gain
+from hinfblocks.synthesis.systems.norms import (
+    discrete_peak_gain,
+    grid_peak,
+    hinf_norm,
+    peak_gain,
+    sigma_max_at,
+    sigma_max_on,
+    tracked_peak,
+)
 from hinfblocks.synthesis.systems.plant import GeneralizedPlant, lft_lower, lft_upper
 
 
@@ -240,3 +248,15 @@ def test_pbh_finds_exactly_the_uncontrollable_and_unobservable_modes():
     B = np.array([[1.0], [0.0], [1.0]])   # mode -2 not reached
     C = np.array([[1.0, 1.0, 0.0]])       # mode -3 not seen
     np.testing.assert_allclose(np.sort(pbh_fixed_modes(A, B, C, 1e-9).real), [-3.0, -2.0])
+
+
+def test_a_system_without_inputs_or_outputs_has_zero_gain_everywhere():
+    """No inputs (or no outputs): every σ_max is 0, and the peak functions say so instead of
+    indexing an empty singular-value array."""
+    A = np.array([[-1.0, 2.0], [0.0, -3.0]])
+    for system in (StateSpace(A, np.zeros((2, 0)), np.eye(2), np.zeros((2, 0))),
+                   StateSpace(A, np.eye(2), np.zeros((0, 2)), np.zeros((0, 2)))):
+        assert sigma_max_at(system, 1.0) == 0.0 and sigma_max_at(system, np.inf) == 0.0
+        np.testing.assert_array_equal(sigma_max_on(system, [0.0, 2.0, np.inf]), 0.0)
+        assert peak_gain(system).value == 0.0
+        assert tracked_peak(system, (0.0, np.inf)).value == 0.0
