@@ -134,6 +134,15 @@ class StructuredProblem:
                     best, grad, where = value, g, frequency
         return best, grad, where
 
+    def admissible(self, theta, hard_goals: bool = True) -> bool:
+        """Whether θ keeps :math:`c(\\theta) < 0` and (with ``hard_goals``) every hard goal
+        ≤ 1: where the barrier phases and the polish see a finite objective."""
+        c, _ = self.constraint(theta, gradient=False)
+        if not c < 0:
+            return False
+        return not (hard_goals and self.has_goals(True)
+                    and self.goal_max(theta, True, gradient=False)[0] > 1.0)
+
     def has_goals(self, hard: bool) -> bool:
         return any(goal.hard == hard for loop in self.loops for goal in loop.goals)
 
@@ -181,10 +190,7 @@ def _barrier(problem: StructuredProblem, hard: bool):
     check_hard = not hard and problem.has_goals(True)
 
     def fun(theta):
-        c, _ = problem.constraint(theta, gradient=False)
-        if not c < 0:
-            return np.inf, None
-        if check_hard and problem.goal_max(theta, True, gradient=False)[0] > 1.0:
+        if not problem.admissible(theta, check_hard):
             return np.inf, None
         value, grad, _ = problem.goal_max(theta, hard)
         return value, grad

@@ -35,7 +35,6 @@ from scipy.optimize import minimize
 
 from ..sof.refine import NEIGHBOUR_OFFSETS, SLSQP_FTOL, TRUST_GROWTH, TRUST_SHRINK
 from .engine import LocalResult, StructuredProblem
-from .objective import MODAL_CONDITION_LIMIT
 
 __all__ = ["ACTIVE_RATIO", "ExchangeResult", "exchange_polish", "polish_start"]
 
@@ -80,10 +79,7 @@ class ExchangeResult:
 
 def exact_value(problem: StructuredProblem, theta) -> float:
     """The soft objective at θ, ``inf`` where the pole constraint or a hard goal fails."""
-    c, _ = problem.constraint(theta, gradient=False)
-    if not c < 0:
-        return np.inf
-    if problem.has_goals(True) and problem.goal_max(theta, True, gradient=False)[0] > 1.0:
+    if not problem.admissible(theta):
         return np.inf
     return problem.goal_max(theta, False, gradient=False)[0]
 
@@ -232,10 +228,7 @@ def _responses(loop, goal, omegas: np.ndarray, theta):
     condition number exceeds :data:`~.objective.MODAL_CONDITION_LIMIT`, then by one solve
     per frequency.
     """
-    rows, cols = goal.outputs, goal.inputs
-    A, B, C, D = loop.closed(loop.structure.omega(theta))
-    B_w, C_z, D_zw = B[:, cols], C[rows], D[np.ix_(rows, cols)]
-    D12, D21 = loop.D12[rows], loop.D21[:, cols]
+    A, B_w, C_z, D_zw, D12, D21 = loop.goal_matrices(loop.structure.omega(theta), goal)
     finite = np.isfinite(omegas)
     shape = (omegas.size,)
     T = np.empty(shape + D_zw.shape, complex)
@@ -244,10 +237,9 @@ def _responses(loop, goal, omegas: np.ndarray, theta):
     T[~finite], L[~finite], M[~finite] = D_zw, D12, D21
     if not finite.any():
         return T, L, M
-    w, vl, vr = loop._eigen(theta)
-    overlap = np.sum(vl.conj() * vr, axis=0)
-    if np.all(np.abs(overlap) * MODAL_CONDITION_LIMIT > 1.0):
-        left = vl.conj().T / overlap[:, None]
+    if loop.modal_ok(theta):
+        w, vl, vr = loop._eigen(theta)
+        left = vl.conj().T / np.sum(vl.conj() * vr, axis=0)[:, None]
         r = 1.0 / (1j * omegas[finite, None] - w[None, :])
         CzV, C2V, WBw, WB2 = C_z @ vr, loop.C2 @ vr, left @ B_w, left @ loop.B2
         T[finite] = np.einsum("pn,fn,nm->fpm", CzV, r, WBw) + D_zw

@@ -36,7 +36,7 @@ import scipy.linalg
 from scipy.optimize import minimize_scalar
 
 from ..systems.lti import StateSpace
-from ..systems.norms import sigma_max_at, sigma_max_on, tracked_peak
+from ..systems.norms import log_frequency_maximum, sigma_max_at, sigma_max_on, tracked_peak
 from .structures import ControllerStructure, augment
 
 __all__ = ["PIECE_GRID_PER_DECADE", "LoopGoal", "Piece", "StructuredLoop"]
@@ -66,12 +66,11 @@ PIECE_MERGE_RTOL = 1e-4
 class Piece:
     r"""One local maximum of a goal's :math:`\sigma_{\max}(T(j\omega))` over its band.
 
-    ``value`` is the maximum divided by the goal's scale, ``gradient`` its gradient in θ,
-    ``frequency`` where it is attained (rad/s; ``inf`` for the feedthrough).
+    ``value`` is the maximum divided by the goal's scale, ``frequency`` where it is attained
+    (rad/s; ``inf`` for the feedthrough).
     """
 
     value: float
-    gradient: np.ndarray
     frequency: float
 
 
@@ -183,10 +182,17 @@ class StructuredLoop:
         derivatives = self.structure.omega_derivatives(theta)
         return derivatives.reshape(len(derivatives), -1) @ G.ravel()
 
-    def goal_system(self, Omega: np.ndarray, goal: LoopGoal) -> StateSpace:
+    def goal_matrices(self, Omega: np.ndarray, goal: LoopGoal):
+        """``(A_cl, B_w, C_z, D_zw, D_12, D_21)``: the closed loop of one goal's channel and
+        its plant's control-to-``z`` and ``w``-to-measurement blocks (:math:`L` and :math:`M`
+        of the module docstring come from them)."""
         A, B, C, D = self.closed(Omega)
         rows, cols = goal.outputs, goal.inputs
-        return StateSpace(A, B[:, cols], C[rows], D[np.ix_(rows, cols)])
+        return (A, B[:, cols], C[rows], D[np.ix_(rows, cols)], self.D12[rows],
+                self.D21[:, cols])
+
+    def goal_system(self, Omega: np.ndarray, goal: LoopGoal) -> StateSpace:
+        return StateSpace(*self.goal_matrices(Omega, goal)[:4])
 
     def goal_value(self, theta, goal: LoopGoal, gradient: bool = True):
         """``(value, frequency, ∂value/∂θ)`` of one goal: its band peak over ``scale``.
@@ -213,22 +219,19 @@ class StructuredLoop:
         r"""The local maxima of the goal's :math:`\sigma_{\max}` within ``ratio`` of its peak.
 
         The level-set peak (sound) and the local maxima of a grid over the band
-        (:meth:`piece_grid`, :meth:`grid_sigma`), each refined by a bounded scalar search;
-        every piece with its gradient. Empty when the peak is not finite.
+        (:meth:`piece_grid`, :meth:`grid_sigma`), each refined by a bounded scalar search.
+        Empty when the peak is not finite.
         """
         value, frequency, _ = self.goal_value(theta, goal, gradient=False)
         if not np.isfinite(value):
             return []
-        Omega = self.structure.omega(theta)
-        system = self.goal_system(Omega, goal)
+        system = self.goal_system(self.structure.omega(theta), goal)
         found = [(value * goal.scale, frequency)] + self._grid_maxima(
             theta, system, goal, ratio * value * goal.scale)
         pieces = []
         for peak, omega in sorted(found, key=lambda f: -f[0]):
-            if any(_same_frequency(omega, p.frequency) for p in pieces):
-                continue
-            grad = self._theta_gradient(theta, self._peak_gradient(Omega, goal, omega))
-            pieces.append(Piece(peak / goal.scale, grad / goal.scale, omega))
+            if not any(_same_frequency(omega, p.frequency) for p in pieces):
+                pieces.append(Piece(peak / goal.scale, omega))
         return pieces
 
     def _grid_maxima(self, theta, system: StateSpace, goal: LoopGoal, level: float
@@ -269,19 +272,23 @@ class StructuredLoop:
         """:math:`\\sigma_{\\max}` at an array of frequencies from the eigendecomposition, or
         None (one solve per frequency) below :data:`MODAL_MIN_STATES` states or when an
         eigenvalue's condition number exceeds :data:`MODAL_CONDITION_LIMIT`."""
-        if self.n < MODAL_MIN_STATES:
-            return None
-        _, vl, vr = self._eigen(theta)
-        if not np.all(np.abs(np.sum(vl.conj() * vr, axis=0)) * MODAL_CONDITION_LIMIT > 1.0):
+        if self.n < MODAL_MIN_STATES or not self.modal_ok(theta):
             return None
         return lambda frequencies: self.modal_sigma(theta, goal, np.asarray(frequencies, float))
+
+    def modal_ok(self, theta) -> bool:
+        """Whether every eigenvalue's condition number :math:`1/|y^*x|` (unit eigenvectors)
+        is below :data:`MODAL_CONDITION_LIMIT`: responses from the eigendecomposition are
+        then accurate to about that times the rounding."""
+        _, vl, vr = self._eigen(theta)
+        return bool(np.all(np.abs(np.sum(vl.conj() * vr, axis=0)) * MODAL_CONDITION_LIMIT
+                           > 1.0))
 
     def grid_sigma(self, theta, goal: LoopGoal, grid: np.ndarray) -> np.ndarray:
         """:math:`\\sigma_{\\max}` of the goal on a grid (rad/s): :meth:`modal_sigma` while
         every eigenvalue's condition number is below :data:`MODAL_CONDITION_LIMIT`, else
         one stacked solve (:func:`~hinfblocks.synthesis.systems.norms.sigma_max_on`)."""
-        _, vl, vr = self._eigen(theta)
-        if np.all(np.abs(np.sum(vl.conj() * vr, axis=0)) * MODAL_CONDITION_LIMIT > 1.0):
+        if self.modal_ok(theta):
             return self.modal_sigma(theta, goal, grid)
         return sigma_max_on(self.goal_system(self.structure.omega(theta), goal), grid)
 
@@ -294,9 +301,7 @@ class StructuredLoop:
         rounding).
         """
         w, vl, vr = self._eigen(theta)
-        A, B, C, D = self.closed(self.structure.omega(theta))
-        B_w, C_z = B[:, goal.inputs], C[goal.outputs]
-        D_zw = D[np.ix_(goal.outputs, goal.inputs)]
+        _, B_w, C_z, D_zw, _, _ = self.goal_matrices(self.structure.omega(theta), goal)
         with np.errstate(all="ignore"):
             left = (vl.conj().T @ B_w) / np.sum(vl.conj() * vr, axis=0)[:, None]
             right = C_z @ vr
@@ -309,18 +314,15 @@ class StructuredLoop:
         return np.nan_to_num(values, nan=0.0, posinf=np.finfo(float).max)
 
     def _peak_gradient(self, Omega, goal: LoopGoal, omega: float) -> np.ndarray:
-        A, B, C, D = self.closed(Omega)
-        rows, cols = goal.outputs, goal.inputs
-        B_w, C_z = B[:, cols], C[rows]
-        D12, D21 = self.D12[rows], self.D21[:, cols]
+        A, B_w, C_z, D_zw, D12, D21 = self.goal_matrices(Omega, goal)
         if np.isfinite(omega):
             X = np.linalg.solve(1j * omega * np.eye(self.n) - A, np.hstack([B_w, self.B2]))
             X_w, X_u = X[:, :B_w.shape[1]], X[:, B_w.shape[1]:]
             L = D12 + C_z @ X_u
             M = self.C2 @ X_w + D21
-            T = C_z @ X_w + D[np.ix_(rows, cols)]
+            T = C_z @ X_w + D_zw
         else:
-            L, M, T = D12.astype(complex), D21.astype(complex), D[np.ix_(rows, cols)] + 0j
+            L, M, T = D12.astype(complex), D21.astype(complex), D_zw + 0j
         U, _, Vh = np.linalg.svd(T)
         u, v = U[:, 0], Vh[0].conj()
         return np.real(np.outer(L.T @ u.conj(), M @ v))
@@ -330,16 +332,12 @@ def _refine_maximum(system: StateSpace, lo: float, hi: float) -> tuple[float, fl
     r"""``(σ, ω)``: the maximum of :math:`\sigma_{\max}` on ``[lo, hi]`` by a bounded search
     in log-frequency (linear when ``lo = 0``)."""
     if lo > 0:
-        found = minimize_scalar(lambda x: -sigma_max_at(system, float(np.exp(x))),
-                                bounds=(np.log(lo), np.log(hi)), method="bounded",
-                                options={"xatol": PIECE_XATOL})
-        omega = float(np.exp(found.x))
+        found = log_frequency_maximum(lambda w: sigma_max_at(system, w), lo, hi, PIECE_XATOL)
     else:
-        found = minimize_scalar(lambda x: -sigma_max_at(system, float(x)), bounds=(lo, hi),
-                                method="bounded", options={"xatol": PIECE_XATOL * hi})
-        omega = float(found.x)
-    best = max([(-found.fun, omega), (sigma_max_at(system, lo), lo),
-                (sigma_max_at(system, hi), hi)])
+        linear = minimize_scalar(lambda x: -sigma_max_at(system, float(x)), bounds=(lo, hi),
+                                 method="bounded", options={"xatol": PIECE_XATOL * hi})
+        found = (float(-linear.fun), float(linear.x))
+    best = max([found, (sigma_max_at(system, lo), lo), (sigma_max_at(system, hi), hi)])
     return float(best[0]), float(best[1])
 
 

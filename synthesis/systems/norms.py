@@ -39,6 +39,7 @@ __all__ = [
     "PEAK_RTOL", "GRID_FLOOR", "GRID_CEILING", "PeakGain", "peak_gain", "hinf_norm",
     "grid_peak", "frequency_grid", "discrete_peak_gain", "bilinear_equivalent",
     "LEVEL_SET", "GRID_RESTART", "tracked_peak", "sigma_max_at", "sigma_max_on",
+    "log_frequency_maximum",
 ]
 
 #: Relative accuracy of a computed peak: the true peak lies in
@@ -305,13 +306,21 @@ def _grid_search(system: StateSpace, lo: float, hi: float) -> tuple[float, float
     value, frequency = float(values[best]), float(grid[best])
     interior = np.flatnonzero((values[1:-1] >= values[:-2]) & (values[1:-1] >= values[2:])) + 1
     for k in interior[np.argsort(-values[interior])][:REFINED_MAXIMA]:
-        left = np.log(max(grid[k - 1], np.finfo(float).tiny))
-        found = minimize_scalar(lambda x: -sigma_max_at(system, float(np.exp(x))),
-                                bounds=(left, np.log(grid[k + 1])), method="bounded",
-                                options={"xatol": LOCAL_SEARCH_XATOL})
-        if -found.fun > value:
-            value, frequency = float(-found.fun), float(np.exp(found.x))
+        found = log_frequency_maximum(lambda w: sigma_max_at(system, w),
+                                      max(grid[k - 1], np.finfo(float).tiny), grid[k + 1])
+        if found[0] > value:
+            value, frequency = found
     return value, frequency
+
+
+def log_frequency_maximum(function, lo: float, hi: float,
+                          xatol: float = LOCAL_SEARCH_XATOL) -> tuple[float, float]:
+    """``(value, ω)``: a bounded scalar search for the maximum of ``function(ω)`` over
+    ``0 < lo <= ω <= hi`` (rad/s) in :math:`\\log\\omega`, to ``xatol`` in the logarithm."""
+    found = minimize_scalar(lambda x: -function(float(np.exp(x))),
+                            bounds=(np.log(lo), np.log(hi)), method="bounded",
+                            options={"xatol": xatol})
+    return float(-found.fun), float(np.exp(found.x))
 
 
 def _bracket(system: StateSpace, lo: float, hi: float, trial, rtol: float,
@@ -455,13 +464,10 @@ def _local_maximum(sigma, value: float, frequency: float, lo: float, hi: float):
     the local maximum usually finds no crossing, one eigensolve instead of two."""
     if not (np.isfinite(frequency) and lo < frequency < hi and frequency > 0):
         return value, frequency
-    window = (np.log(max(lo, frequency / TRACK_WINDOW, np.finfo(float).tiny)),
-              np.log(min(hi, frequency * TRACK_WINDOW)))
-    found = minimize_scalar(lambda x: -float(sigma(np.array([np.exp(x)]))[0]), bounds=window,
-                            method="bounded", options={"xatol": LOCAL_SEARCH_XATOL})
-    if -found.fun > value:
-        return float(-found.fun), float(np.exp(found.x))
-    return value, frequency
+    found = log_frequency_maximum(lambda w: float(sigma(np.array([w]))[0]),
+                                  max(lo, frequency / TRACK_WINDOW, np.finfo(float).tiny),
+                                  min(hi, frequency * TRACK_WINDOW))
+    return found if found[0] > value else (value, frequency)
 
 
 def _discrete_peak(system: StateSpace, band, rtol: float) -> PeakGain:
