@@ -24,6 +24,15 @@ from hinfblocks.cli.output import OutputError, OutputFiles, strict_json
 from hinfblocks.cli.reports import reproduce_sea
 from hinfblocks.synthesis.errors import SynthesisError
 
+
+def _file_fuzz(examples: int):
+    """The settings of the malformed-file tests: ``examples`` derandomized files each (a
+    fixed set, so a failure reproduces), no deadline, the tmp_path fixture reused."""
+    return settings(max_examples=examples, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                           HealthCheck.filter_too_much])
+
+
 SIMULATE = ["sea", "simulate", "--gain", "7.293,-370.63", "--stiffness-ratio", "0.6",
             "--duration", "0.5"]
 DESIGN = ["sea", "design", "--stiffness-ratio", "0.6", "--no-simulate"]
@@ -223,9 +232,7 @@ def malformed_plant_files(draw):
     return json.dumps(plants)
 
 
-@settings(max_examples=RANDOM_PLANT_FILES, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                 HealthCheck.filter_too_much])
+@_file_fuzz(RANDOM_PLANT_FILES)
 @given(content=malformed_plant_files())
 def test_random_malformed_plant_files(capsys, tmp_path, content):
     """60 derandomized malformed files: every one a one-line error naming the file."""
@@ -305,9 +312,7 @@ def malformed_sea_files(draw):
     return json.dumps(sea)
 
 
-@settings(max_examples=RANDOM_SEA_FILES, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                 HealthCheck.filter_too_much])
+@_file_fuzz(RANDOM_SEA_FILES)
 @given(content=malformed_sea_files())
 def test_random_malformed_sea_files(capsys, tmp_path, content):
     """30 derandomized malformed SEA files: every one a one-line error naming the file."""
