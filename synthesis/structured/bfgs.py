@@ -48,13 +48,15 @@ class BfgsResult:
     H: np.ndarray | None = None
 
 
-def weak_wolfe_search(fun: Callable, x, f, g, d, max_steps: int = LINE_SEARCH_STEPS):
+def weak_wolfe_search(fun: Callable, x, f, g, d, max_steps: int = LINE_SEARCH_STEPS,
+                      bounded: bool = False):
     """A step ``t`` along ``d`` meeting the weak Wolfe conditions, by bracketing and bisection.
 
     Returns ``(t, x_new, f_new, g_new, evaluations)``. When the steps run out, the longest
     step that met the decrease condition is returned (along a direction in which the function
     keeps decreasing, e.g. a linear one, the curvature condition never holds); ``t = 0`` when
-    there is none.
+    there is none. ``bounded``: call ``fun(x_new, ceiling)`` with the decrease condition's
+    right-hand side (see :func:`minimize_nonsmooth`).
     """
     with np.errstate(over="ignore", invalid="ignore"):
         slope = float(g @ d)
@@ -64,8 +66,9 @@ def weak_wolfe_search(fun: Callable, x, f, g, d, max_steps: int = LINE_SEARCH_ST
     best = (0.0, x, f, g)
     for step in range(1, max_steps + 1):
         x_new = x + t * d
-        f_new, g_new = fun(x_new)
-        if not (np.isfinite(f_new) and f_new <= f + ARMIJO * t * slope):
+        ceiling = f + ARMIJO * t * slope
+        f_new, g_new = fun(x_new, ceiling) if bounded else fun(x_new)
+        if not (np.isfinite(f_new) and f_new <= ceiling):
             hi = t
         elif float(g_new @ d) < CURVATURE * slope:
             lo, best = t, (t, x_new, f_new, g_new)
@@ -77,7 +80,7 @@ def weak_wolfe_search(fun: Callable, x, f, g, d, max_steps: int = LINE_SEARCH_ST
 
 def minimize_nonsmooth(fun: Callable, x0, *, max_iterations: int = 200,
                        stop: Callable | None = None, gradient_tol: float = 1e-10,
-                       H0=None) -> BfgsResult:
+                       H0=None, bounded: bool = False) -> BfgsResult:
     """Minimize ``fun(x) -> (f, g)`` by BFGS with weak Wolfe steps.
 
     Parameters
@@ -93,6 +96,11 @@ def minimize_nonsmooth(fun: Callable, x0, *, max_iterations: int = 200,
     H0 : ndarray, optional
         The inverse Hessian approximation to start from (a previous run's ``H``, to resume
         it); default the identity.
+    bounded : bool
+        ``fun`` takes a second argument, ``ceiling``, in the line search: where its value
+        exceeds ``ceiling`` it may return any lower bound of its value that exceeds
+        ``ceiling``, without a gradient (the step is rejected on it alone). An H∞ objective
+        that has found a σ value above the ceiling skips its level-set test and gradient.
 
     Examples
     --------
@@ -124,7 +132,7 @@ def minimize_nonsmooth(fun: Callable, x0, *, max_iterations: int = 200,
             descent = float(g @ d) < 0 and np.all(np.isfinite(d))
         if not descent:  # not a descent direction, or H overflowed: restart from the gradient
             H, d = np.eye(x.size), -g
-        t, x_new, f_new, g_new, used = weak_wolfe_search(fun, x, f, g, d)
+        t, x_new, f_new, g_new, used = weak_wolfe_search(fun, x, f, g, d, bounded=bounded)
         evaluations += used
         if t == 0.0:
             return BfgsResult(x, f, g, iteration, evaluations, "line search failed", H)

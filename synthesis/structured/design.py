@@ -8,8 +8,9 @@ holds on every plant. Several starts — the given ``initial`` θ (or θ = 0), t
 points — each run :func:`~.engine.local_search`; they are independent, so they run on any
 :class:`concurrent.futures.Executor` (``workers=`` makes a local process pool; a Dask
 ``distributed`` client's ``get_executor()`` or Ray's pool run them on a cluster) and give the
-same result for a seed whatever runs them (on machines whose BLAS runs the same number of
-threads: that number changes the rounding, and a flat optimum's θ with it). The best
+same result for a seed whatever runs them: every stage runs its BLAS on
+:data:`BLAS_THREADS` thread (the thread count changes the rounding, and a flat optimum's θ
+with it). The best
 :data:`POLISHED_STARTS` are then polished by exchange rounds (:mod:`.exchange`). The best
 start is verified like every static gain of the package, on the plant augmented for the
 controller's states (:func:`~hinfblocks.synthesis.sof.verify.sof_result`: closed-loop
@@ -18,17 +19,19 @@ stability and decay margin, level-set band peaks, GKYP certificates re-checked i
 
 from __future__ import annotations
 
+import threading
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..errors import SynthesisError, VerificationError
 from ..lmi.sdp import SolverStats
 from ..results import Design
 from ..sof.problem import DecayMargin, SofProblem
-from ..sof.refine import SPECTRAL_CAP, STABILITY_FLOOR, objective_floor
+from ..sof.refine import STABILITY_FLOOR, objective_floor
 from ..sof.two_step import two_step_synthesis
 from ..sof.verify import SofResult, sof_result
 from ..systems.lti import StateSpace
@@ -38,20 +41,37 @@ from .exchange import polish_start
 from .objective import LoopGoal, StructuredLoop
 from .structures import AffineGain, ControllerStructure, augment, static_gain
 
-__all__ = ["CERTIFY_MAX_STATES", "DEFAULT_STARTS", "StructuredDesign", "augmented_problem",
-           "structured_synthesis"]
+__all__ = ["BLAS_THREADS", "CERTIFY_MAX_STATES", "DEFAULT_STARTS", "POLE_CAP", "StructuredDesign",
+           "augmented_problem", "structured_synthesis"]
 
 #: Starts of a design: the given (or zero) point and three seeded random ones.
 DEFAULT_STARTS = 4
 #: Soft-phase BFGS iterations of every start before the best ones are picked, and how many of
 #: them then continue (for :data:`~.engine.PHASE_ITERATIONS` more): a start whose value after
 #: this screen is far behind rarely ends ahead, and most of a start's cost is its soft phase.
+#: On the 27 small COMPleib problems one continued start instead of two gave the same γ on 24,
+#: a lower one on DIS4 (0.7329 vs 0.7344), 2e-5 higher on DIS3 and a different zero on AC1
+#: (both below its floor), in 37 s instead of 43 s (with the polish's 300 SLSQP iterations);
+#: a screen of 20 iterations lost on six problems.
 SCREEN_ITERATIONS = 30
-CONTINUED_STARTS = 2
+CONTINUED_STARTS = 1
 #: The best starts (by value after their BFGS phases) that exchange rounds then polish
 #: (:func:`~.exchange.polish_start`): BFGS finds the basin cheaply, the exchange reaches its
 #: bottom, where several frequencies are active at once.
 POLISHED_STARTS = 1
+#: The closed loop's poles must stay within this multiple of the plant's fastest mode (rad/s):
+#: an H∞ peak barely depends on a very fast pole, and without a cap the search can make the
+#: loop too stiff to certify or to implement. The refinement caps at 1e3 times the larger of
+#: that mode and its start's own spectral radius (:data:`~hinfblocks.synthesis.sof.refine.
+#: SPECTRAL_CAP`); from the LMI heuristic's stiff gains its optima on COMPleib HE1, AC3 and DIS3
+#: have poles at 3.3e3, 2.8e3 and 1.1e3 times that mode, lower γ than any gain inside 1e3.
+POLE_CAP = 1e4
+#: BLAS threads of the engine's linear algebra (starts, polish, verification). Its matrices
+#: have at most a few hundred rows, where a second thread costs more in synchronization than it
+#: saves (on this project's 2-core machine, n = 100 chain: eig 7.6 → 5.1 ms, the level-set QZ
+#: 34 → 24 ms, the design 36 → 25 s), and one thread everywhere gives a design the same rounding
+#: in this process and in any executor's workers (whose BLAS may run any number of threads).
+BLAS_THREADS = 1
 #: Above this many closed-loop states the GKYP certificate (an SDP in ~n² variables) is not
 #: solved unless asked (``certify=True``): the result is then "verified, not certified" — its
 #: level-set peaks and stability are checked, no LMI. Measured on mass–spring chains: at 50
@@ -154,7 +174,7 @@ def _structured_problem(problems, structure: ControllerStructure) -> StructuredP
     sigma = max(p.decay.sigma for p in problems)
     speed = max(p.natural_frequency() for p in problems)
     return StructuredProblem(loops, decay, float(sigma), STABILITY_FLOOR * speed,
-                             SPECTRAL_CAP * speed,
+                             POLE_CAP * speed,
                              tuple(float(p.required_margin) for p in problems))
 
 
@@ -197,17 +217,58 @@ def start_points(structured: StructuredProblem, count: int, seed: int, initial=N
     return points
 
 
+class _BlasLimit:
+    """A process-wide BLAS thread limit held while any engine call of this process runs.
+
+    BLAS thread counts are global to a process, so a limit that each call set and restored
+    would race between the threads of a thread pool (one call's restore lifting another's
+    limit); here the first call to enter sets it and the last to leave restores it. Other
+    threads of the process run single-threaded BLAS meanwhile. OpenBLAS takes a count only
+    from its process's main thread: a design called there holds the limit for every task it
+    runs (a thread pool's included), a process pool's task sets it in its worker, and Dask's
+    and Ray's workers start with single-threaded BLAS (their default environment).
+    """
+
+    def __init__(self, threads: int):
+        self._threads, self._lock, self._depth, self._limiter = threads, threading.Lock(), 0, None
+
+    def __enter__(self):
+        with self._lock:
+            if self._depth == 0:
+                self._limiter = threadpool_limits(limits=self._threads, user_api="blas")
+            self._depth += 1
+
+    def __exit__(self, *exc):
+        with self._lock:
+            self._depth -= 1
+            if self._depth == 0:
+                self._limiter.restore_original_limits()
+                self._limiter = None
+
+
+_BLAS_LIMIT = _BlasLimit(BLAS_THREADS)
+
+
+def _single_threaded(function, *args):
+    """``function(*args)`` with BLAS limited to :data:`BLAS_THREADS` (in whichever process)."""
+    with _BLAS_LIMIT:
+        return function(*args)
+
+
 def _map(function, args, workers, executor) -> list:
-    """``[function(*a) for a in args]`` on the executor, a local pool, or in this process."""
+    """``[function(*a) for a in args]`` on the executor, a local pool, or in this process,
+    each call single-threaded (:func:`_single_threaded`)."""
     if executor is not None:
         if not isinstance(executor, Executor):
             raise TypeError("executor must be a concurrent.futures.Executor; got "
                             f"{type(executor).__name__}")
-        return [f.result() for f in [executor.submit(function, *a) for a in args]]
+        return [f.result() for f in [executor.submit(_single_threaded, function, *a)
+                                     for a in args]]
     if workers is not None and int(workers) > 1 and len(args) > 1:
         with ProcessPoolExecutor(max_workers=min(int(workers), len(args))) as pool:
-            return [f.result() for f in [pool.submit(function, *a) for a in args]]
-    return [function(*a) for a in args]
+            return [f.result() for f in [pool.submit(_single_threaded, function, *a)
+                                         for a in args]]
+    return [_single_threaded(function, *a) for a in args]
 
 
 def _run(structured: StructuredProblem, points, workers, executor) -> list[LocalResult]:
@@ -339,6 +400,13 @@ def structured_synthesis(problem, structure: ControllerStructure | None = None, 
     >>> design.controller.D.shape   # a static gain u = K y
     (1, 1)
     """
+    with _BLAS_LIMIT:
+        return _synthesis(problem, structure, starts, seed, initial, heuristic, workers,
+                          executor, certify)
+
+
+def _synthesis(problem, structure, starts, seed, initial, heuristic, workers, executor,
+               certify) -> StructuredDesign:
     start_time = time.perf_counter()
     problems = _problems(problem)
     structure = _check_structure(problems, structure)

@@ -122,14 +122,20 @@ class StructuredProblem:
                     best, grad = radius - self.cap, g
         return best, grad
 
-    def goal_max(self, theta, hard: bool, gradient: bool = True):
-        """``(max value, gradient, frequency)`` of the soft or hard goals (``-inf`` if none)."""
+    def goal_max(self, theta, hard: bool, gradient: bool = True, ceiling: float = np.inf):
+        """``(max value, gradient, frequency)`` of the soft or hard goals (``-inf`` if none).
+
+        ``ceiling``: the first goal found above it ends the search, its value (a lower bound of
+        the max) returned without gradient (see :meth:`StructuredLoop.goal_value`).
+        """
         best, grad, where = -np.inf, None, np.nan
         for loop in self.loops:
             for goal in loop.goals:
                 if goal.hard != hard:
                     continue
-                value, frequency, g = loop.goal_value(theta, goal, gradient)
+                value, frequency, g = loop.goal_value(theta, goal, gradient, ceiling)
+                if value > ceiling:
+                    return value, None, frequency
                 if value > best:
                     best, grad, where = value, g, frequency
         return best, grad, where
@@ -189,10 +195,10 @@ def _barrier(problem: StructuredProblem, hard: bool):
     """The phase objective: goal max with ``inf`` outside the feasible set."""
     check_hard = not hard and problem.has_goals(True)
 
-    def fun(theta):
+    def fun(theta, ceiling=np.inf):
         if not problem.admissible(theta, check_hard):
             return np.inf, None
-        value, grad, _ = problem.goal_max(theta, hard)
+        value, grad, _ = problem.goal_max(theta, hard, ceiling=ceiling)
         return value, grad
 
     return fun
@@ -215,7 +221,7 @@ def local_search(problem: StructuredProblem, theta0, index: int = 0,
         return LocalResult(index, kind, theta, np.inf, np.inf, c, iterations, evaluations,
                            time.perf_counter() - start, f"not stabilized ({reason})")
     if problem.has_goals(True):
-        result = minimize_nonsmooth(_barrier(problem, True), theta,
+        result = minimize_nonsmooth(_barrier(problem, True), theta, bounded=True,
                                     max_iterations=PHASE_ITERATIONS, stop=lambda x, f: f <= 1.0)
         theta, iterations = result.x, iterations + result.iterations
         evaluations += result.evaluations
@@ -223,7 +229,7 @@ def local_search(problem: StructuredProblem, theta0, index: int = 0,
             return LocalResult(index, kind, theta, np.inf, result.f, c, iterations, evaluations,
                                time.perf_counter() - start, "hard goals not met")
     result = minimize_nonsmooth(_barrier(problem, False), theta, max_iterations=soft_iterations,
-                                H0=hessian)
+                                H0=hessian, bounded=True)
     hard = problem.goal_max(result.x, True, gradient=False)[0]
     c, _ = problem.constraint(result.x, gradient=False)
     return LocalResult(index, kind, result.x, result.f, hard, c, iterations + result.iterations,

@@ -20,7 +20,8 @@ directions of the map from θ to the closed-loop data, so that SLSQP's first ste
 directions the loops do not see are dropped). The exact level-set objective then decides: a
 round that does not lower it (or breaks a constraint) is repeated inside a box
 :math:`\\|\\varphi\\|_\\infty \\le r` shrinking by :data:`TRUST_SHRINK` (a trust region), and
-the rounds stop when one gains less than :data:`EXCHANGE_RTOL`. This is the exchange scheme of
+the rounds stop when one gains less than :data:`EXCHANGE_RTOL` (or after
+:data:`POLISH_ITERATIONS` SLSQP iterations in all). This is the exchange scheme of
 :mod:`hinfblocks.synthesis.sof.refine` with a handful of samples per peak instead of a grid
 over the band, so that a round costs little more than the peaks it samples.
 """
@@ -36,7 +37,8 @@ from scipy.optimize import minimize
 from ..sof.refine import NEIGHBOUR_OFFSETS, SLSQP_FTOL, TRUST_GROWTH, TRUST_SHRINK
 from .engine import LocalResult, StructuredProblem
 
-__all__ = ["ACTIVE_RATIO", "ExchangeResult", "exchange_polish", "polish_start"]
+__all__ = ["ACTIVE_RATIO", "POLISH_ITERATIONS", "ExchangeResult", "exchange_polish",
+           "polish_start"]
 
 #: Local maxima within this ratio of a goal's peak are sampled: one 10 % below the peak can
 #: become the peak within a round.
@@ -58,9 +60,16 @@ EXCHANGE_RTOL = 1e-6
 #: box (the samples around each peak, SLSQP's tolerance and the box's shrink and growth are
 #: the refinement's: :data:`~hinfblocks.synthesis.sof.refine.NEIGHBOUR_OFFSETS`,
 #: ``SLSQP_FTOL``, ``TRUST_SHRINK``, ``TRUST_GROWTH``).
+#: 300 iterations: SLSQP rebuilds its Hessian each round, and on COMPleib DIS1, DIS3, DIS4 and
+#: AC3 100 ended every round at the limit with the polish 0.02–0.6 % above the refinement's γ;
+#: with 300 all but DIS4 reach it or go below (the 27 problems: 29 s → 37 s).
 MAX_ROUNDS = 12
-SLSQP_ITERATIONS = 100
+SLSQP_ITERATIONS = 300
 TRUST_RETRIES = 6
+#: SLSQP iterations of a whole polish (its rounds and retries): on the 27 small COMPleib
+#: problems every polish but HE3's used at most 2037; HE3's took 3940 (10 s) for γ 0.80538,
+#: and 2400 give 0.80549 in 6.4 s (the refinement: 0.8332).
+POLISH_ITERATIONS = 2400
 #: Singular values of the θ-to-closed-loop map below this fraction of the largest are
 #: directions the loops do not see.
 WHITENING_RTOL = 1e-9
@@ -171,9 +180,10 @@ class _Round:
                 grads.append(-g / p.cap)
         return np.array(values), np.array(grads).reshape(len(values), -1)
 
-    def solve(self, t0: float, radius: float | None) -> np.ndarray:
+    def solve(self, t0: float, radius: float | None, max_iterations: int = SLSQP_ITERATIONS
+              ) -> tuple[np.ndarray, int]:
         """SLSQP on the round's sampled problem from φ = 0 (the peaks over ``t0``, so that
-        its tolerance is relative); the φ it ends at."""
+        its tolerance is relative); the φ it ends at and its iterations."""
         r = self.W.shape[1]
         constraints = [{"type": "ineq", "fun": lambda x: x[-1] - self.evaluate(x[:-1])[0] / t0,
                         "jac": lambda x: np.hstack([-self.evaluate(x[:-1])[1] / t0,
@@ -189,8 +199,8 @@ class _Round:
             found = minimize(lambda x: x[-1], np.append(np.zeros(r), 1.0),
                              jac=lambda x: np.append(np.zeros(r), 1.0), method="SLSQP",
                              constraints=constraints, bounds=bounds,
-                             options={"maxiter": SLSQP_ITERATIONS, "ftol": SLSQP_FTOL})
-        return found.x[:-1]
+                             options={"maxiter": max_iterations, "ftol": SLSQP_FTOL})
+        return found.x[:-1], int(found.nit)
 
 
 def _stack(parts, n: int):
@@ -262,12 +272,14 @@ def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_RO
     if not np.isfinite(f):
         return ExchangeResult(theta, f, 0, 1, "infeasible start")
     evaluations, radius, reason, rounds = 1, None, "round limit", 0
+    budget = [POLISH_ITERATIONS]
     while rounds < max_rounds:
         rounds += 1
-        step = _trusted_round(problem, theta, f, radius)
+        step = _trusted_round(problem, theta, f, radius, budget)
         evaluations += step[3]
         if step[0] is None:
-            reason = "no round lowered the objective"
+            reason = "no round lowered the objective" if budget[0] > 0 else \
+                "iteration budget spent"
             break
         theta_new, f_new, radius = step[:3]
         gained = f - f_new
@@ -278,20 +290,27 @@ def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_RO
     return ExchangeResult(theta, f, rounds, evaluations, reason)
 
 
-def _trusted_round(problem: StructuredProblem, theta, f: float, radius):
-    """``(θ, f, next radius, evaluations)`` of a round that lowers ``f``, or ``(None, ...)``."""
+def _trusted_round(problem: StructuredProblem, theta, f: float, radius, budget: list):
+    """``(θ, f, next radius, evaluations)`` of a round that lowers ``f``, or ``(None, ...)``.
+
+    ``budget``: ``[SLSQP iterations left]`` of the polish, spent here."""
     rnd = _Round(problem, theta)
+    attempts = 0
     for attempt in range(TRUST_RETRIES + 1):
-        phi = rnd.solve(f, radius)
+        if budget[0] <= 0:
+            break
+        attempts = attempt + 1
+        phi, used = rnd.solve(f, radius, min(SLSQP_ITERATIONS, budget[0]))
+        budget[0] -= used
         trial = rnd.theta(phi)
         value = exact_value(problem, trial) if np.all(np.isfinite(trial)) else np.inf
         if value < f and problem.robust_enough(trial):
-            return trial, value, None if radius is None else TRUST_GROWTH * radius, attempt + 1
+            return trial, value, None if radius is None else TRUST_GROWTH * radius, attempts
         size = float(np.abs(phi).max(initial=0.0)) if np.all(np.isfinite(phi)) else 1.0
         radius = TRUST_SHRINK * (size if radius is None else min(size, radius))
         if radius <= 1e-14:
             break
-    return None, f, radius, attempt + 1
+    return None, f, radius, attempts
 
 
 def polish_start(problem: StructuredProblem, result: LocalResult) -> LocalResult:

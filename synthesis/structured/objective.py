@@ -194,21 +194,27 @@ class StructuredLoop:
     def goal_system(self, Omega: np.ndarray, goal: LoopGoal) -> StateSpace:
         return StateSpace(*self.goal_matrices(Omega, goal)[:4])
 
-    def goal_value(self, theta, goal: LoopGoal, gradient: bool = True):
+    def goal_value(self, theta, goal: LoopGoal, gradient: bool = True,
+                   ceiling: float = np.inf):
         """``(value, frequency, ∂value/∂θ)`` of one goal: its band peak over ``scale``.
 
         The value is the one attained at the peak frequency found by the level-set method
         (within :data:`~hinfblocks.synthesis.systems.norms.PEAK_RTOL` of the true peak), where
-        the gradient is taken; the verification uses the sound upper end.
+        the gradient is taken; the verification uses the sound upper end. Where a σ value
+        above ``ceiling`` turns up first, it is returned without gradient or level-set test
+        (``tracked_peak``'s ``ceiling``), and the warm start is kept.
         """
         Omega = self.structure.omega(theta)
         system = self.goal_system(Omega, goal)
         try:
             peak = tracked_peak(system, goal.band, self._frequencies.get(goal.name, ()),
-                                poles=self._poles(theta), sigma=self._sigma_of(theta, goal))
+                                poles=self._poles(theta), sigma=self._sigma_of(theta, goal),
+                                ceiling=ceiling * goal.scale)
         except (RuntimeError, ValueError):  # no convergence at rounding level; an axis pole
             return np.inf, np.nan, None
         value = peak.value / goal.scale
+        if not np.isfinite(peak.upper):
+            return value, peak.frequency, None
         self._frequencies[goal.name] = (peak.frequency,)
         if not gradient:
             return value, peak.frequency, None

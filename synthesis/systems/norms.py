@@ -65,6 +65,13 @@ AXIS_POLE_RTOL = 1e-10
 #: Absolute part of the axis-pole test (rad/s), for poles at the origin.
 AXIS_POLE_ATOL = 1e-12
 
+#: :func:`tracked_peak` (an optimizer's inner loop) tests its levels γ on the Hamiltonian
+#: matrix, half the cost of the pencil's QZ, while :math:`\sigma_{\max}(D) \le` this times γ:
+#: :math:`R = \gamma^2 I - D^TD` is then conditioned better than 1/(1 - 0.25) = 4/3, far from
+#: the near-singular :math:`R` that pushed crossings off the axis. :func:`peak_gain` (the
+#: verification) always uses the pencil.
+HAMILTONIAN_D_RATIO = 0.5
+
 #: Row/column equilibration sweeps of the level-set pencil: each halves the
 #: log-spread of the norms; 8 bring a 1e12 spread to within a factor 4.
 EQUILIBRATION_SWEEPS = 8
@@ -224,6 +231,35 @@ def _crossings(system: StateSpace, gamma: float) -> np.ndarray:
     return np.unique(np.abs(eig[on_axis].imag))
 
 
+def _hamiltonian_crossings(system: StateSpace, gamma: float) -> np.ndarray:
+    r""":func:`_crossings` from the Hamiltonian matrix, where :math:`\sigma_{\max}(D)` is at
+    most :data:`HAMILTONIAN_D_RATIO` γ (the pencil's elsewhere).
+
+    .. math::
+
+        H = \begin{bmatrix} A_R & \gamma B R^{-1} B^T \\ -\gamma C^T S^{-1} C & -A_R^T
+            \end{bmatrix}, \quad A_R = A + B R^{-1} D^T C,\ R = \gamma^2 I - D^TD,\
+            S = \gamma^2 I - DD^T,
+
+    whose imaginary eigenvalues :math:`j\omega` are the frequencies where γ is a singular
+    value of :math:`G(j\omega)` (Boyd, Balakrishnan & Kabamba, 1989): a standard eigenproblem
+    of order 2n, half the cost of the pencil's QZ. :math:`R` and :math:`S` are conditioned
+    better than 4/3 here (the near-singular :math:`R` that moved crossings off the axis, see
+    :data:`CROSSING_RTOL`, takes the pencil).
+    """
+    A, B, C, D = system.A, system.B, system.C, system.D
+    (p, m) = D.shape
+    if D.size and np.linalg.svd(D, compute_uv=False)[0] > HAMILTONIAN_D_RATIO * gamma:
+        return _crossings(system, gamma)
+    R_inv_Bt = np.linalg.solve(gamma**2 * np.eye(m) - D.T @ D, B.T)
+    A_R = A + R_inv_Bt.T @ D.T @ C
+    H = np.block([[A_R, gamma * B @ R_inv_Bt],
+                  [-gamma * C.T @ np.linalg.solve(gamma**2 * np.eye(p) - D @ D.T, C), -A_R.T]])
+    eig = np.linalg.eigvals(H)
+    on_axis = np.abs(eig.real) <= CROSSING_RTOL * np.maximum(1.0, np.abs(eig))
+    return np.unique(np.abs(eig[on_axis].imag))
+
+
 def _check_band(system: StateSpace, band, poles=None) -> tuple[float, float]:
     lo, hi = float(band[0]), float(band[1])
     if not (0.0 <= lo < hi):
@@ -248,12 +284,15 @@ def _trial_frequencies(system: StateSpace, lo: float, hi: float) -> list[float]:
 
 
 def _level_set(system: StateSpace, lo: float, hi: float, lower: float, frequency: float,
-               rtol: float, max_iterations: int, sigma=None) -> tuple[float, float, float]:
+               rtol: float, max_iterations: int, sigma=None, crossings=None
+               ) -> tuple[float, float, float]:
     """Bruinsma–Steinbuch iteration from a value ``lower`` attained at ``frequency``.
 
     ``sigma``: :math:`\\sigma_{\\max}` at an array of frequencies (default: one evaluation
-    of the system each). Returns ``(value, upper, frequency)``.
+    of the system each); ``crossings``: the level test (default :func:`_crossings`, or
+    :func:`_hamiltonian_crossings`). Returns ``(value, upper, frequency)``.
     """
+    crossings = _crossings if crossings is None else crossings
     if sigma is None:
         def sigma(frequencies):
             return np.array([sigma_max_at(system, w) for w in frequencies])
@@ -262,7 +301,7 @@ def _level_set(system: StateSpace, lo: float, hi: float, lower: float, frequency
         gamma = (1.0 + 2.0 * rtol) * lower
         if np.any(np.abs(d_singular - gamma) <= D_SINGULAR_RTOL * gamma):
             gamma *= 1.0 + 4.0 * rtol
-        omegas = _crossings(system, gamma)
+        omegas = crossings(system, gamma)
         omegas = omegas[(omegas >= lo) & (omegas <= hi)]
         if omegas.size == 0:
             return lower, gamma, frequency
@@ -400,13 +439,14 @@ def peak_gain(system: StateSpace, band: tuple[float, float] = (0.0, np.inf),
 
 def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
                  rtol: float = PEAK_RTOL, max_iterations: int = 100, poles=None,
-                 sigma=None) -> PeakGain:
+                 sigma=None, ceiling: float = np.inf) -> PeakGain:
     """The level-set peak of a continuous system started from given frequencies (rad/s).
 
     The bracket of :func:`peak_gain` without its cross-check grid: the level-set iteration
     starts from the best of ``frequencies`` (e.g. the peak frequencies of a previous, nearby
     system — an optimizer's last iterate), the band edges and the pole frequencies, and its
-    upper end bounds the peak as far as the pencil's crossings are trusted. Cheaper than
+    upper end bounds the peak as far as the level test's crossings are trusted (the
+    Hamiltonian's, :func:`_hamiltonian_crossings`, or the pencil's). Cheaper than
     :func:`peak_gain` by the grid (of up to :data:`CHECK_MAX_POINTS` points and
     :data:`REFINED_MAXIMA` local searches); meant for the inner loop of an optimizer whose
     final point :func:`peak_gain` checks. ``poles``: the system's poles when the caller has
@@ -415,7 +455,10 @@ def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
     an eigendecomposition it has, O(n) per frequency instead of a solve); with it, the best
     start frequency is first refined to its local maximum (:func:`_local_maximum`). Without
     it, the σ values of each level come from one stacked solve. The upper end stays the
-    level-set test's (the crossings come from the pencil, not from ``sigma``).
+    level-set test's (the crossings come from the level test, not from ``sigma``). ``ceiling``:
+    when the start value already exceeds it, that value (a lower bound of the peak) is returned
+    at once with ``upper = inf`` (an optimizer that rejects any point above the ceiling needs
+    no more).
     """
     if system.discrete:
         raise ValueError("tracked_peak is for continuous-time systems; use peak_gain")
@@ -435,9 +478,12 @@ def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
     if values[best] == 0.0:
         return PeakGain(0.0, 0.0, trial[best])
     value, frequency = float(values[best]), float(trial[best])
-    if refine:
+    if refine and value <= ceiling:
         value, frequency = _local_maximum(sigma, value, frequency, lo, hi)
-    return PeakGain(*_level_set(system, lo, hi, value, frequency, rtol, max_iterations, sigma))
+    if value > ceiling:
+        return PeakGain(value, np.inf, frequency)
+    return PeakGain(*_level_set(system, lo, hi, value, frequency, rtol, max_iterations, sigma,
+                                _hamiltonian_crossings))
 
 
 def sigma_max_on(system: StateSpace, frequencies) -> np.ndarray:

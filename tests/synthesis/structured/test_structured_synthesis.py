@@ -9,6 +9,7 @@ import control
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from hinfblocks.synthesis.errors import SynthesisError
 from hinfblocks.synthesis.lmi.gkyp import FrequencyRange
@@ -17,6 +18,7 @@ from hinfblocks.synthesis.sof.two_step import two_step_synthesis
 from hinfblocks.synthesis.structured import (
     Pid,
     fixed_order,
+    local_search,
     static_gain,
     structured_synthesis,
 )
@@ -192,10 +194,10 @@ def test_without_a_certificate_the_design_says_verified_not_certified():
 def test_a_sweep_on_a_local_dask_cluster_gives_the_sequential_designs():
     """Two plants × two seeds on a local two-process Dask cluster, two ways: each design as
     one task (its starts sequential inside a worker: a sweep), and each design's starts and
-    polish as tasks of the cluster's executor. Every θ agrees bit for bit (4 designs must
-    reach the comparison). Both run in the workers, whose BLAS is single-threaded (Dask sets
-    ``OMP_NUM_THREADS=1``): the thread count of BLAS changes rounding, and a flat optimum
-    (the PID's) then moves θ at 1e-3, so a sequential run in this process is no reference."""
+    polish as tasks of the cluster's executor; and each design in this process. Every θ agrees
+    bit for bit (4 designs must reach the comparison): the engine runs BLAS on
+    ``BLAS_THREADS`` thread wherever it runs (before it did, this process's multithreaded BLAS
+    moved the PID's flat optimum by 1e-3 from the workers')."""
     distributed = pytest.importorskip("distributed", reason="dask[distributed] is a test extra")
     sweep = [(_scalar_problem(), None), (_problem_2x2(), Pid(2, tau=0.05))]
     compared = 0
@@ -210,9 +212,11 @@ def test_a_sweep_on_a_local_dask_cluster_gives_the_sequential_designs():
                 [(p, st, seed) for p, st in sweep for seed in (0, 1)], tasks, strict=True):
             remote = structured_synthesis(problem, structure, starts=3, seed=seed,
                                           executor=executor)
+            local = structured_synthesis(problem, structure, starts=3, seed=seed)
             swept = task.result()
-            np.testing.assert_array_equal(swept.theta, remote.theta)
-            assert [s.value for s in swept.starts] == [s.value for s in remote.starts]
+            for other in (remote, local):
+                np.testing.assert_array_equal(swept.theta, other.theta)
+                assert [s.value for s in swept.starts] == [s.value for s in other.starts]
             compared += 1
     assert compared == 4
 
@@ -234,3 +238,28 @@ def test_the_heuristic_start_is_one_more_start_that_descends_from_the_lmi_gain()
 def test_the_heuristic_start_needs_a_static_structure():
     with pytest.raises(ValueError, match="heuristic=True needs a static gain structure"):
         structured_synthesis(_problem_2x2(), Pid(2, tau=0.05), heuristic=True)
+
+
+def _blas_threads() -> set:
+    return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+
+def test_every_start_runs_single_threaded_blas_and_the_count_is_then_restored(monkeypatch):
+    # A design from this (main) thread on a two-thread pool, under an outer limit of 2: each
+    # of its 3 starts sees BLAS_THREADS, and the 2 comes back after.
+    from hinfblocks.synthesis.structured import design
+
+    seen = []
+
+    def recording(*args):
+        seen.append(_blas_threads())
+        return local_search(*args)
+
+    monkeypatch.setattr(design, "local_search", recording)
+    with threadpool_limits(limits=2, user_api="blas"):
+        assert 2 in _blas_threads()
+        with ThreadPoolExecutor(2) as pool:
+            structured_synthesis(_scalar_problem(), starts=3, executor=pool)
+        after = _blas_threads()
+    assert seen == [{design.BLAS_THREADS}] * 3
+    assert 2 in after

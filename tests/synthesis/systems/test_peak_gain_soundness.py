@@ -11,7 +11,14 @@ import pytest
 
 from hinfblocks.synthesis.systems import norms
 from hinfblocks.synthesis.systems.lti import StateSpace, transfer_function_to_state_space
-from hinfblocks.synthesis.systems.norms import GRID_RESTART, LEVEL_SET, hinf_norm, peak_gain
+from hinfblocks.synthesis.systems.norms import (
+    GRID_RESTART,
+    HAMILTONIAN_D_RATIO,
+    LEVEL_SET,
+    hinf_norm,
+    peak_gain,
+    tracked_peak,
+)
 
 #: The reference refines this many of its grid's largest local maxima.
 REFERENCE_MAXIMA = 6
@@ -143,6 +150,70 @@ def test_upper_end_bounds_the_reference_on_15_systems_per_family(family):
 def test_upper_end_bounds_the_reference_on_130_systems_per_family(family):
     # 4 x 130 = 520 systems, none of them among the default run's.
     check_family(family, range(1000, 1130))
+
+
+def check_tracked(family, seeds) -> int:
+    """``tracked_peak`` (no cross-check grid; the Hamiltonian level test where σ_max(D) is
+    small) bounds the reference too; returns how many systems took the Hamiltonian."""
+    hamiltonian = 0
+    for seed in seeds:
+        system, band = FAMILIES[family](np.random.default_rng(seed))
+        peak = tracked_peak(system, band)
+        reference = reference_peak(system, band)
+        assert peak.upper >= reference * (1 - ROUNDING_RTOL), (family, seed, peak, reference)
+        assert peak.value == pytest.approx(reference, rel=1e-6)
+        hamiltonian += np.linalg.norm(system.D, 2) <= HAMILTONIAN_D_RATIO * peak.value
+    return hamiltonian
+
+
+def test_tracked_peak_bounds_the_reference_with_either_level_test():
+    # 60 systems; 15 lightly damped and 15 low-band ones with small D reach the Hamiltonian
+    # (counted below), the near-feedthrough ones (σ_max(D) close to the peak) the pencil.
+    counts = {family: check_tracked(family, range(15)) for family in sorted(FAMILIES)}
+    assert counts["near_feedthrough"] == 0
+    assert counts["lightly_damped"] == counts["fast_pole_low_band"] == 15
+
+
+@pytest.mark.slow
+def test_tracked_peak_bounds_the_reference_on_130_systems_per_family():
+    counts = [check_tracked(family, range(1000, 1130)) for family in sorted(FAMILIES)]
+    assert sum(counts) >= 260  # at least the two small-D families reach the Hamiltonian
+
+
+def distinct(frequencies):
+    """Sorted frequencies with the ones within 1e-9 relative of the one before merged."""
+    return frequencies[np.r_[True, np.diff(frequencies) > 1e-9 * frequencies[1:]]]
+
+
+def test_hamiltonian_and_pencil_find_the_same_crossings():
+    # 20 lightly damped systems, at levels between their feedthrough and their peak: every
+    # crossing of one level test is a crossing of the other (1e-6 relative in ω).
+    compared = 0
+    for seed in range(20):
+        system, _ = lightly_damped(np.random.default_rng(seed))
+        peak = peak_gain(system).value
+        for level in np.linspace(0.3, 0.99, 5) * peak:
+            if np.linalg.norm(system.D, 2) > HAMILTONIAN_D_RATIO * level:
+                continue
+            pencil = distinct(norms._crossings(system, level))
+            hamiltonian = distinct(norms._hamiltonian_crossings(system, level))
+            assert hamiltonian.size == pencil.size, (seed, level)
+            np.testing.assert_allclose(hamiltonian, pencil, rtol=1e-6)
+            compared += 1
+    assert compared >= 60
+
+
+def test_tracked_peak_returns_a_lower_bound_above_a_ceiling():
+    # A resonance of peak 1/(2ζ√(1-ζ²)) = 50.0025: with a ceiling of 10 the start value
+    # (above it) comes back at once, without upper end; with a ceiling above the peak the
+    # level set runs as usual.
+    wn, zeta = 3.0, 0.01
+    resonance = transfer_function_to_state_space([wn**2], [1.0, 2 * zeta * wn, wn**2])
+    exact = 1 / (2 * zeta * np.sqrt(1 - zeta**2))
+    early = tracked_peak(resonance, FULL, ceiling=10.0)
+    assert 10.0 < early.value <= exact * (1 + ROUNDING_RTOL) and early.upper == np.inf
+    full = tracked_peak(resonance, FULL, ceiling=2 * exact)
+    assert full.value == pytest.approx(exact, rel=1e-7) and full.upper >= exact
 
 
 def test_closed_loop_of_issue_10_peak_just_above_the_feedthrough():
