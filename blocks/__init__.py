@@ -6,8 +6,10 @@ Each block is a small Diagram of Drake C++ primitives or a TemplateSystem. The S
 :class:`DesiredStiffness`), the controllers (:class:`StaticOutputFeedback` for any gain,
 :class:`LtiController` for any designed LTI controller, :class:`LftScheduledController`),
 the plants (:class:`TwoLinkDirectDriveArm`, a MultibodyPlant of the same arm from
-:func:`arm_multibody_plant`, :class:`HumanArm`), the sources (:class:`HandMotion`) and
-:func:`to_drake` (a system or a designed controller as a Drake ``LinearSystem``). A new
+:func:`arm_multibody_plant`, :class:`HumanArm`), the sources (:class:`HandMotion`), the
+tunable blocks (:class:`TunableGain`, :class:`AnalysisPoint`: what
+:func:`hinfblocks.diagrams.tuning.tune` fills in and measures) and :func:`to_drake` (a system
+or a designed controller as a Drake ``LinearSystem``). A new
 block goes in a module of its own here.
 """
 
@@ -21,6 +23,7 @@ from .interop import to_drake
 from .lft_controller import LftScheduledController
 from .sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
 from .sources import HandMotion
+from .tunable import AnalysisPoint, TunableGain
 
 try:
     __version__ = version("hinfblocks")
@@ -28,6 +31,7 @@ except PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
 __all__ = [
+    "AnalysisPoint",
     "CableSEA",
     "DesiredStiffness",
     "HandMotion",
@@ -38,6 +42,7 @@ __all__ = [
     "LtiController",
     "MotorVelocityLoop",
     "StaticOutputFeedback",
+    "TunableGain",
     "TwoLinkDirectDriveArm",
     "arm_multibody_plant",
     "to_drake",

@@ -4,7 +4,9 @@ The SEA stiffness loop (:func:`make_sea_loop`, :func:`simulate_chirp`; a gain un
 controller's rate is refused, :func:`check_loop_stable`), the SEA coupled to
 a human arm (:func:`simulate_coupled`), the scheduled arm loop (:class:`ArmLoop`,
 :func:`simulate_arm`) and the linearization of a diagram at rest
-(:func:`linearize_at_rest`). A new loop or simulation goes in a module of its own here.
+(:func:`linearize_at_rest`); :mod:`hinfblocks.diagrams.tuning` tunes the
+:class:`~hinfblocks.blocks.tunable.TunableGain` blocks of any diagram for goals. A new loop or
+simulation goes in a module of its own here.
 """
 
 from importlib.metadata import PackageNotFoundError, version

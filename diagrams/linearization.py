@@ -15,13 +15,14 @@ from pydrake.systems.framework import System
 
 from ..synthesis.systems.lti import StateSpace
 
-__all__ = ["EQUILIBRIUM_TOLERANCE", "linearize_at_rest"]
+__all__ = ["EQUILIBRIUM_TOLERANCE", "autodiff_jacobian", "linearize_at_rest"]
 
 #: A rest point must have |ẋ| below this (same default as Drake's Linearize).
 EQUILIBRIUM_TOLERANCE = 1e-6
 
 
-def _gradient(values, n_variables: int) -> np.ndarray:
+def autodiff_jacobian(values, n_variables: int) -> np.ndarray:
+    """The rows ``∂values/∂variables`` of AutoDiffXd ``values`` (an empty gradient: a zero row)."""
     rows = []
     for value in np.atleast_1d(values):
         derivatives = value.derivatives()
@@ -68,7 +69,7 @@ def linearize_at_rest(system: System, input_name: str, output_names) -> StateSpa
     if values.size and np.max(np.abs(values)) > EQUILIBRIUM_TOLERANCE:
         raise ValueError(f"zero state and input are not an equilibrium: |xdot| = "
                          f"{np.max(np.abs(values)):.3g}")
-    jac_f = _gradient(xdot, n + m) if n else np.zeros((0, n + m))
-    jac_y = np.vstack([_gradient(ad.GetOutputPort(name).Eval(context), n + m)
+    jac_f = autodiff_jacobian(xdot, n + m) if n else np.zeros((0, n + m))
+    jac_y = np.vstack([autodiff_jacobian(ad.GetOutputPort(name).Eval(context), n + m)
                        for name in output_names])
     return StateSpace(jac_f[:, :n], jac_f[:, n:], jac_y[:, :n], jac_y[:, n:])

@@ -422,8 +422,11 @@ def _synthesis(problem, structure, starts, seed, initial, heuristic, workers, ex
     feasible = [r for r in results if np.isfinite(r.value)]
     if not feasible:
         reasons = "; ".join(f"start {r.index} ({r.kind}): {r.reason}" for r in results)
+        hard = [r.hard for r in results if np.isfinite(r.hard)]
+        best = (f"; the best start reached {min(hard):.6g} times the hard bounds (1 meets them)"
+                if hard else "")
         raise SynthesisError(f"no start found a stabilizing controller meeting the hard goals: "
-                             f"{reasons}")
+                             f"{reasons}{best}")
     best, verifications = _best_verified(problems, structure, feasible, start_time, certify)
     return _design(structure, best, results, verifications, start_time, notes)
 

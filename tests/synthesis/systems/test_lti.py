@@ -140,8 +140,9 @@ def test_discrete_peak_gain_against_a_dense_grid_on_the_unit_circle(seed):
     B, C, D = rng.normal(size=(n, m)), rng.normal(size=(p, n)), rng.normal(size=(p, m))
     for band in [(0.0, np.pi), (0.0, 0.3), (0.5, 2.0)]:
         theta = np.linspace(*band, 20001)
-        grid = max(np.linalg.norm(C @ np.linalg.solve(np.exp(1j * t) * np.eye(n) - A, B) + D, 2)
-                   for t in theta)
+        pencils = np.exp(1j * theta)[:, None, None] * np.eye(n) - A
+        responses = C @ np.linalg.solve(pencils, np.broadcast_to(B, (theta.size, n, m))) + D
+        grid = np.linalg.svd(responses, compute_uv=False)[:, 0].max()
         peak = discrete_peak_gain(A, B, C, D, band)
         assert grid <= peak.upper * (1 + 1e-9)
         assert peak.value == pytest.approx(grid, rel=1e-4)

@@ -1,0 +1,18 @@
+"""Tune the gains of a Drake diagram's blocks for goals, and verify them on the diagram.
+
+The user builds a diagram from blocks, with :class:`~hinfblocks.blocks.tunable.TunableGain`
+blocks where the gains go and :class:`~hinfblocks.blocks.tunable.AnalysisPoint` blocks on the
+signals the goals name (:mod:`.points`), states :class:`GainGoal` and :class:`DecayGoal`
+(:mod:`.goals`), and calls :func:`tune` (:mod:`.tuner`): it linearizes the diagram with the
+tunable blocks cut out (:mod:`.linearize`), runs the structured H∞ engine, writes the tuned
+values into the operating points' contexts and checks every goal on the re-linearized tuned
+diagram.
+"""
+
+from .goals import DecayGoal, GainGoal, Goal
+from .linearize import linearize_between
+from .points import Point, resolve_point, resolve_tunable
+from .tuner import GoalCheck, TuningResult, tune
+
+__all__ = ["DecayGoal", "GainGoal", "Goal", "GoalCheck", "Point", "TuningResult",
+           "linearize_between", "resolve_point", "resolve_tunable", "tune"]

@@ -1,0 +1,157 @@
+"""Tuning goals: what :func:`~hinfblocks.diagrams.tuning.tune` asks of a diagram's loops.
+
+A goal names analysis points (:mod:`~hinfblocks.diagrams.tuning.points`): an
+:class:`~hinfblocks.blocks.tunable.AnalysisPoint` block's name, an exported port of the
+diagram, or ``"block.port"`` (a subsystem's output port, measured only).
+
+- :class:`GainGoal`: :math:`\\sigma_{\\max}(W(j\\omega)\\,T_{zw}(j\\omega)) \\le \\gamma` on a
+  band, :math:`T_{zw}` the closed loop from a signal injected at ``source`` to the signal at
+  ``target``. With ``bound=None`` it is the soft goal: its peak is minimized.
+- :class:`DecayGoal`: every closed-loop pole the tuned blocks move has real part
+  :math:`\\le -\\sigma` (a hard goal).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...synthesis.systems.frequency_range import FrequencyRange
+from ...synthesis.systems.lti import StateSpace, transfer_function_to_state_space
+
+__all__ = ["DecayGoal", "GainGoal", "Goal"]
+
+
+def _point_name(value, what: str) -> str:
+    if not isinstance(value, str) or not value:
+        raise TypeError(f"{what} must be a point name (a non-empty string); got {value!r}")
+    return value
+
+
+def _band(band, band_hz) -> tuple[float, float]:
+    if band is not None and band_hz is not None:
+        raise ValueError("give band (rad/s) or band_hz (Hz), not both")
+    chosen = band if band is not None else (
+        None if band_hz is None else tuple(2 * np.pi * float(f) for f in band_hz))
+    if chosen is None:
+        return 0.0, np.inf
+    try:
+        lo, hi = (float(v) for v in chosen)
+    except (TypeError, ValueError):
+        raise ValueError(f"a band is (low, high) in rad/s; got {chosen!r}") from None
+    if not (0.0 <= lo < hi) or np.isnan(hi):
+        raise ValueError(f"a band needs 0 <= low < high (rad/s); got ({lo}, {hi})")
+    return lo, hi
+
+
+def _weight(weight) -> StateSpace | None:
+    """A stable, proper weight: a StateSpace or ``(numerator, denominator)`` (SISO)."""
+    if weight is None or isinstance(weight, StateSpace):
+        system = weight
+    elif isinstance(weight, tuple) and len(weight) == 2:
+        system = transfer_function_to_state_space(*weight)
+    else:
+        raise TypeError("weight must be a StateSpace or a (numerator, denominator) pair; got "
+                        f"{type(weight).__name__}")
+    if system is not None and system.dt is not None:
+        raise ValueError("the weight must be continuous-time (the tuner designs continuous "
+                         "loops)")
+    if system is not None and not system.is_stable():
+        raise ValueError(f"the weight must be stable; its poles are {system.poles()}")
+    return system
+
+
+class Goal:
+    """Base of the goals: a name and whether it is hard (a constraint)."""
+
+    name: str
+    hard: bool
+
+
+@dataclass(frozen=True)
+class GainGoal(Goal):
+    """:math:`\\sigma_{\\max}(W(j\\omega)\\,T(j\\omega)) \\le` ``bound`` for ω in the band.
+
+    :math:`T` is the closed loop from the signal injected at ``source`` to the signal at
+    ``target`` (units: those of ``target`` per unit of ``source``, times the weight's).
+
+    Parameters
+    ----------
+    source, target : str
+        Point names (module docstring).
+    bound : float, optional
+        γ of a hard goal; ``None``: the soft goal, whose peak the tuner minimizes (one per
+        tuning).
+    band : (float, float), optional
+        Frequencies in rad/s, ``0 <= low < high <= inf``; default all.
+    band_hz : (float, float), optional
+        The band in Hz instead.
+    weight : StateSpace or (numerator, denominator), optional
+        A stable weight :math:`W(s)` on the target signal (sizes: the target's).
+    name : str, optional
+        For reports; default ``"source -> target"``.
+
+    Examples
+    --------
+    >>> goal = GainGoal("handle_angle", "torque_error", band_hz=(0.0, 5.0))
+    >>> goal.hard, round(goal.band[1], 4), goal.name
+    (False, 31.4159, 'handle_angle -> torque_error')
+    """
+
+    source: str
+    target: str
+    bound: float | None = None
+    band: tuple[float, float] | None = None
+    band_hz: tuple[float, float] | None = None
+    weight: object = None
+    name: str = ""
+
+    def __post_init__(self):
+        _point_name(self.source, "source")
+        _point_name(self.target, "target")
+        object.__setattr__(self, "band", _band(self.band, self.band_hz))
+        object.__setattr__(self, "band_hz", None)
+        object.__setattr__(self, "weight", _weight(self.weight))
+        if self.bound is not None:
+            bound = float(self.bound)
+            if not (np.isfinite(bound) and bound > 0):
+                raise ValueError(f"bound must be a positive finite gain; got {self.bound!r}")
+            object.__setattr__(self, "bound", bound)
+        if not self.name:
+            object.__setattr__(self, "name", f"{self.source} -> {self.target}")
+
+    @property
+    def hard(self) -> bool:
+        return self.bound is not None
+
+    @property
+    def range(self) -> FrequencyRange:
+        """The band as a :class:`~hinfblocks.synthesis.systems.frequency_range.FrequencyRange`."""
+        lo, hi = self.band
+        if lo == 0.0:
+            return FrequencyRange.full() if np.isinf(hi) else FrequencyRange.low(hi)
+        return FrequencyRange.high(lo) if np.isinf(hi) else FrequencyRange.middle(lo, hi)
+
+
+@dataclass(frozen=True)
+class DecayGoal(Goal):
+    """Every closed-loop pole the tuned blocks move has :math:`\\mathrm{Re}\\,\\lambda \\le
+    -\\sigma` (``rate``, 1/s): transients decay at least as fast as :math:`e^{-\\sigma t}`.
+    The modes no tuned block moves (uncontrollable from its outputs or unobservable at its
+    inputs) need only be stable. A hard goal."""
+
+    rate: float
+    name: str = ""
+
+    def __post_init__(self):
+        rate = float(self.rate)
+        if not (np.isfinite(rate) and rate >= 0):
+            raise ValueError(f"rate must be a finite decay rate >= 0 (1/s); got {self.rate!r}")
+        object.__setattr__(self, "rate", rate)
+        if not self.name:
+            object.__setattr__(self, "name", f"decay {rate:g} 1/s")
+
+    @property
+    def hard(self) -> bool:
+        return True

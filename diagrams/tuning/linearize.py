@@ -1,0 +1,179 @@
+"""The linearization of a diagram between points, with its tunable blocks cut out.
+
+At an operating point (a Context of the diagram: time, continuous state, parameters, fixed
+inputs) the diagram is converted to AutoDiffXd and differentiated with respect to
+
+.. math::
+
+    \\xi = [\\,\\delta x;\\ w_1; \\dots;\\ w_p;\\ u_1; \\dots;\\ u_q\\,],
+
+the continuous state, a signal added at each injection point (an
+:class:`~hinfblocks.blocks.tunable.AnalysisPoint`'s hook, or an exported input's value), and
+the control of each cut tunable block (its hook :math:`v` with :math:`c = 1`, so that its
+output is :math:`u_i` alone). The derivatives of :math:`\\dot x`, of the measured points'
+signals :math:`z_j` and of the cut blocks' inputs :math:`y_i` give
+
+.. math::
+
+    \\dot{\\delta x} = A\\,\\delta x + B_w w + B_u u, \\qquad
+    z = C_z \\delta x + D_{zw} w + D_{zu} u, \\qquad y = C_y \\delta x + D_{yw} w,
+
+a :class:`~hinfblocks.synthesis.systems.plant.GeneralizedPlant` with inputs ``w_<point>`` and
+``u``, outputs ``z_<point>`` and ``y``. Without cut blocks (the verification) it is the closed
+loop from the injections to the measurements. No diagram is rebuilt and no port exported.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.autodiffutils import InitializeAutoDiff
+from pydrake.systems.framework import Diagram
+
+from ...synthesis.systems.lti import StateSpace
+from ...synthesis.systems.plant import GeneralizedPlant
+from ..linearization import EQUILIBRIUM_TOLERANCE, autodiff_jacobian
+from .points import Point, system_at
+
+__all__ = ["CONTROL", "MEASUREMENT", "injection_name", "linearize_between", "measurement_name"]
+
+#: The plant's input group of the cut blocks' controls and output group of their inputs.
+CONTROL, MEASUREMENT = "u", "y"
+
+
+def injection_name(point: str) -> str:
+    """The plant's input group of a signal injected at the point called ``point``."""
+    return f"w_{point}"
+
+
+def measurement_name(point: str) -> str:
+    """The plant's output group of the signal measured at the point called ``point``."""
+    return f"z_{point}"
+
+
+def autodiff_copy(diagram: Diagram) -> Diagram:
+    """``diagram.ToAutoDiffXd()``, or a ValueError naming why it does not convert."""
+    try:
+        return diagram.ToAutoDiffXd()
+    except RuntimeError as error:
+        raise ValueError(f"the diagram does not convert to AutoDiffXd, so it cannot be "
+                         f"linearized: {error}") from None
+
+
+def _check_continuous(context) -> None:
+    if context.num_discrete_state_groups() or context.num_abstract_states():
+        raise ValueError("the tuner linearizes continuous-time diagrams; this one has discrete "
+                         "or abstract state (a sampled block, a zero-order hold): tune its "
+                         "continuous-time version")
+
+
+def _fix_inputs(ad: Diagram, diagram: Diagram, context, ad_context, variables, slices) -> None:
+    """Every exported input at its operating value (zero where the context has none), plus the
+    injected variables of the injection points that are exported inputs."""
+    for i in range(diagram.num_input_ports()):
+        port = diagram.get_input_port(i)
+        value = np.asarray(port.Eval(context), float) if port.HasValue(context) else \
+            np.zeros(port.size())
+        value = value.astype(object)
+        if port.get_name() in slices:
+            value = value + variables[slices[port.get_name()]]
+        ad.get_input_port(i).FixValue(ad_context, value)
+
+
+def _signal(ad: Diagram, ad_context, point: Point):
+    if point.kind == "analysis":
+        block = system_at(ad, point.path)
+        return block.signal_output.Eval(block.GetMyContextFromRoot(ad_context))
+    if point.kind in ("output", "input"):
+        if point.kind == "input":
+            raise ValueError(f"{point.name!r} is an exported input: it injects, it cannot be "
+                             "measured (measure the signal it drives instead)")
+        return ad.GetOutputPort(point.name).Eval(ad_context)
+    owner = system_at(ad, point.path)
+    return owner.GetOutputPort(point.port).Eval(owner.GetMyContextFromRoot(ad_context))
+
+
+def _layout(n: int, injections, cut_sizes) -> tuple[dict, list, int]:
+    """Slices of ξ: the injections by point name, the cut controls in order, and its size."""
+    slices, start = {}, n
+    for point in injections:
+        slices[point.name] = slice(start, start + point.size)
+        start += point.size
+    controls = []
+    for size in cut_sizes:
+        controls.append(slice(start, start + size))
+        start += size
+    return slices, controls, start
+
+
+def linearize_between(diagram: Diagram, context, injections, measurements, cut=(),
+                      ad: Diagram | None = None) -> GeneralizedPlant:
+    """The generalized plant of the module docstring at the operating point ``context``.
+
+    Parameters
+    ----------
+    diagram : Diagram (double)
+    context : Context of ``diagram``
+        The operating point; it must be an equilibrium (:math:`|\\dot x| \\le`
+        :data:`~hinfblocks.diagrams.linearization.EQUILIBRIUM_TOLERANCE`).
+    injections, measurements : sequence of Point
+        Distinct points (:func:`~.points.resolve_point`).
+    cut : sequence of str
+        Paths of the tunable blocks to cut out (their inputs stacked into ``y``, their
+        controls into ``u``).
+    ad : Diagram, optional
+        ``diagram.ToAutoDiffXd()`` when the caller has it (a conversion per call otherwise).
+
+    Raises
+    ------
+    ValueError
+        Discrete state, a diagram that does not convert to AutoDiffXd, an operating point
+        that is not an equilibrium, or feedthrough from the cut blocks' outputs to their
+        inputs (an algebraic loop through them).
+    """
+    _check_continuous(context)
+    ad = autodiff_copy(diagram) if ad is None else ad
+    ad_context = ad.CreateDefaultContext()
+    ad_context.SetTimeStateAndParametersFrom(context)
+    n = context.num_continuous_states()
+    blocks = [system_at(ad, path) for path in cut]
+    slices, controls, size = _layout(n, injections, [b.n_u for b in blocks])
+    xi = InitializeAutoDiff(np.zeros(size)).reshape(-1)
+    x0 = context.get_continuous_state_vector().CopyToVector()
+    ad_context.SetContinuousState(x0 + xi[:n])
+    _fix_inputs(ad, diagram, context, ad_context, xi, slices)
+    for point in injections:
+        if point.kind == "analysis":
+            block = system_at(ad, point.path)
+            block.set_hooks(block.GetMyMutableContextFromRoot(ad_context), 0.0,
+                            xi[slices[point.name]])
+    for block, columns in zip(blocks, controls, strict=True):
+        block.set_hooks(block.GetMyMutableContextFromRoot(ad_context), 1.0, xi[columns])
+    xdot = ad.EvalTimeDerivatives(ad_context).CopyToVector() if n else np.zeros(0, object)
+    _check_equilibrium(xdot)
+    rows = [autodiff_jacobian(xdot, size)] if n else [np.zeros((0, size))]
+    rows += [autodiff_jacobian(_signal(ad, ad_context, point), size) for point in measurements]
+    for block in blocks:
+        block_context = block.GetMyContextFromRoot(ad_context)
+        rows += [autodiff_jacobian(port.Eval(block_context), size) for port in block._in]
+    J = np.vstack(rows)
+    inputs = [(injection_name(p.name), p.size) for p in injections] + \
+        ([(CONTROL, sum(b.n_u for b in blocks))] if blocks else [])
+    outputs = [(measurement_name(p.name), p.size) for p in measurements] + \
+        ([(MEASUREMENT, sum(b.n_y for b in blocks))] if blocks else [])
+    plant = GeneralizedPlant(StateSpace(J[:n, :n], J[:n, n:], J[n:, :n], J[n:, n:]), inputs,
+                             outputs)
+    if blocks and np.any(plant.D(MEASUREMENT, CONTROL)):
+        raise ValueError("the tuned blocks' outputs feed their own inputs without dynamics "
+                         "between (an algebraic loop through them); the tuner needs a strictly "
+                         "proper path from u to y")
+    return plant
+
+
+def _check_equilibrium(xdot) -> None:
+    values = np.array([v.value() for v in xdot], float)
+    if values.size and np.max(np.abs(values)) > EQUILIBRIUM_TOLERANCE:
+        k = int(np.argmax(np.abs(values)))
+        raise ValueError(f"the operating point is not an equilibrium: |xdot| = "
+                         f"{abs(values[k]):.3g} at state {k} (> {EQUILIBRIUM_TOLERANCE:g}); "
+                         "linearize at an equilibrium (set the state and inputs of the "
+                         "context)")

@@ -1,0 +1,162 @@
+"""tune(): the SEA tuned inside a Drake diagram, the cut linearization, and its errors."""
+
+from __future__ import annotations
+
+import json
+import runpy
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Integrator, ZeroOrderHold
+
+from hinfblocks.blocks import AnalysisPoint, TunableGain
+from hinfblocks.diagrams import linearize_loop, make_sea_loop
+from hinfblocks.diagrams.tuning import DecayGoal, GainGoal, linearize_between, tune
+from hinfblocks.diagrams.tuning.points import resolve_point, resolve_tunable
+from hinfblocks.synthesis.errors import SynthesisError
+from hinfblocks.synthesis.models.sea.model import WEIGHT_DENOMINATOR, WEIGHT_NUMERATOR
+from hinfblocks.synthesis.models.sea.problems import sea_problem
+from hinfblocks.synthesis.sof.refine import refined_synthesis
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "tune_sea_diagram.py"
+WEIGHT = (WEIGHT_NUMERATOR, WEIGHT_DENOMINATOR)
+
+
+@pytest.fixture(scope="module")
+def sea_example():
+    return runpy.run_path(str(EXAMPLE))
+
+
+def test_the_diagram_reaches_the_hand_written_plants_optimum(sea_example):
+    # `hinfblocks sea design --stiffness-ratio 0.6 --decay 0.5`: the refined gain on the
+    # paper's plant (8); the tuner works on the diagram's own linearization instead.
+    result = sea_example["result"]
+    reference = refined_synthesis(sea_problem(0.6, decay=0.5)).verified_value
+    assert result.value == pytest.approx(reference, rel=5e-3)
+    assert result.design.certified
+    decay = [c for c in result.checks if c.kind == "decay"][0]
+    assert decay.met and decay.achieved >= 0.5 * (1 - 1e-9)
+
+
+def test_the_tuned_gain_in_the_factory_loop_has_the_reported_peak(sea_example):
+    # Independent of the tuner: the same gain in make_sea_loop's StaticOutputFeedback, its
+    # linearization through python-control's frequency response on a dense 0-5 Hz grid (the
+    # peak sits at 0 rad/s, a grid point) with the weight W_e in series.
+    result, context = sea_example["result"], sea_example["context"]
+    K = result.gains["controller"].ravel()
+    controller = sea_example["controller"]
+    np.testing.assert_array_equal(
+        controller.gain(controller.GetMyContextFromRoot(context)).ravel(), K)
+    loop = linearize_loop(make_sea_loop(K, 0.6), outputs=("torque_error",))
+    weighted = control.series(control.ss(loop.A, loop.B, loop.C, loop.D), control.tf(*WEIGHT))
+    omega = np.concatenate([[0.0], np.geomspace(1e-3, 2 * np.pi * 5, 4000)])
+    grid_peak = np.abs(weighted(1j * omega)).max()
+    assert grid_peak <= result.value * (1 + 1e-9)
+    assert grid_peak == pytest.approx(result.value, rel=1e-6)
+
+
+def test_the_result_is_strict_json_with_a_goal_table(sea_example):
+    result = sea_example["result"]
+    data = json.loads(json.dumps(result.as_dict(), allow_nan=False))
+    assert [c["goal"] for c in data["checks"]] == ["handle_angle -> torque_error",
+                                                    "decay 0.5 1/s"]
+    assert all(c["met"] for c in data["checks"])
+    assert "minimized" in result.report() and "decay 0.5 1/s" in result.report()
+
+
+def _integrator_loop(hold: bool = False):
+    """ẋ = u, u = k·(x + v) through an AnalysisPoint "loop" on the measurement."""
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", Integrator(1))
+    point = builder.AddNamedSystem("loop", AnalysisPoint(1))
+    gain = builder.AddNamedSystem("k", TunableGain("y", "u", initial=[[-2.0]]))
+    builder.Connect(plant.get_output_port(), point.signal_input)
+    if hold:
+        zoh = builder.AddNamedSystem("zoh", ZeroOrderHold(0.01, 1))
+        builder.Connect(point.signal_output, zoh.get_input_port())
+        builder.Connect(zoh.get_output_port(), gain.GetInputPort("y"))
+    else:
+        builder.Connect(point.signal_output, gain.GetInputPort("y"))
+    builder.Connect(gain.GetOutputPort("u"), plant.get_input_port())
+    return builder.Build()
+
+
+def test_the_sensitivity_at_an_analysis_point_is_the_closed_form():
+    # Closed (k = -2): out = x + v, ẋ = -2 (x + v): T = 1 - 2/(s + 2) = s/(s + 2) = S(s).
+    diagram = _integrator_loop()
+    point = resolve_point(diagram, "loop", True)
+    closed = linearize_between(diagram, diagram.CreateDefaultContext(), [point], [point])
+    np.testing.assert_allclose([closed.A[0, 0], closed.B("w_loop")[0, 0],
+                                closed.C("z_loop")[0, 0], closed.D("z_loop", "w_loop")[0, 0]],
+                               [-2.0, -2.0, 1.0, 1.0])
+    # Cut: the plant seen by the gain, ẋ = u, y = x + v.
+    path, _ = resolve_tunable(diagram, "k")
+    cut = linearize_between(diagram, diagram.CreateDefaultContext(), [point], [point], [path])
+    np.testing.assert_allclose([cut.A[0, 0], cut.B("u")[0, 0], cut.C("y")[0, 0],
+                                cut.D("y", "w_loop")[0, 0], cut.D("z_loop", "u")[0, 0]],
+                               [0.0, 1.0, 1.0, 1.0, 0.0])
+
+
+def test_a_block_or_point_that_is_not_in_the_diagram_is_named(sea_example):
+    diagram = sea_example["diagram"]
+    goals = [GainGoal("handle_angle", "torque_error", band_hz=(0, 5), weight=WEIGHT)]
+    with pytest.raises(ValueError, match=r"'nope' is no subsystem .* tunable blocks are "
+                                         r"\['controller'\]"):
+        tune(diagram, ["nope"], goals)
+    with pytest.raises(ValueError, match=r"'sea' is .* \(not a tunable block\)"):
+        tune(diagram, ["sea"], goals)
+    with pytest.raises(ValueError, match=r"no point 'nowhere' in the diagram; it has "
+                                         r"analysis points \[\], exported inputs "
+                                         r"\['handle_angle'\]"):
+        tune(diagram, ["controller"], [GainGoal("handle_angle", "nowhere")])
+    with pytest.raises(ValueError, match="'torque_error' is a measurement point"):
+        tune(diagram, ["controller"], [GainGoal("torque_error", "torque_error")])
+
+
+def test_a_goal_no_gain_can_meet_names_the_goal_and_the_best_value(sea_example):
+    diagram = sea_example["diagram"]
+    goals = [GainGoal("handle_angle", "controller.commanded_speed", band_hz=(0, 5)),
+             GainGoal("handle_angle", "torque_error", bound=1e-9, band_hz=(0, 5),
+                      weight=WEIGHT, name="impossible error")]
+    with pytest.raises(SynthesisError, match=r"meets the hard goals \['impossible error'\].*"
+                                             r"the best start reached [0-9.e+]+ times"):
+        tune(diagram, ["controller"], goals, starts=2)
+
+
+def test_an_operating_point_that_is_no_equilibrium_or_sampled_is_refused(sea_example):
+    diagram = sea_example["diagram"]
+    context = diagram.CreateDefaultContext()
+    context.SetContinuousState(np.ones(context.num_continuous_states()))
+    goals = [GainGoal("handle_angle", "torque_error")]
+    with pytest.raises(ValueError, match=r"not an equilibrium: \|xdot\| = "):
+        tune(diagram, ["controller"], goals, operating_points=[context])
+    with pytest.raises(ValueError, match="linearizes continuous-time diagrams"):
+        tune(_integrator_loop(hold=True), ["k"], [GainGoal("loop", "loop")])
+
+
+@pytest.mark.parametrize("goals, error, message", [
+    ([], TypeError, "non-empty sequence of GainGoal"),
+    ([DecayGoal(0.5)], ValueError, "exactly one soft goal"),
+    ([GainGoal("loop", "loop"), GainGoal("loop", "plant.y_out", name="b")], ValueError,
+     "exactly one soft goal"),
+])
+def test_goal_sets_that_cannot_be_tuned_are_named(goals, error, message):
+    with pytest.raises(error, match=message):
+        tune(_integrator_loop(), ["k"], goals)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(source="a", target="b", band=(2.0, 1.0)), "0 <= low < high"),
+    (dict(source="a", target="b", band=(0, 1), band_hz=(0, 1)), "not both"),
+    (dict(source="a", target="b", bound=-1.0), "positive finite gain"),
+    (dict(source="a", target="b", weight=([1.0], [1.0, -1.0])), "weight must be stable"),
+    (dict(source="", target="b"), "point name"),
+])
+def test_bad_goals_are_named(kwargs, message):
+    with pytest.raises((ValueError, TypeError), match=message):
+        GainGoal(**kwargs)
+    with pytest.raises(ValueError, match="finite decay rate"):
+        DecayGoal(-1.0)
