@@ -7,7 +7,7 @@ Each block is a small Diagram of Drake C++ primitives or a TemplateSystem. The S
 :class:`LtiController` for any designed LTI controller, :class:`LftScheduledController`),
 the plants (:class:`TwoLinkDirectDriveArm`, a MultibodyPlant of the same arm from
 :func:`arm_multibody_plant`, :class:`HumanArm`), the sources (:class:`HandMotion`), the
-tunable blocks (:class:`TunableGain`, :class:`AnalysisPoint`: what
+tunable blocks (:class:`TunableGain`, :class:`TunableController`, :class:`AnalysisPoint`: what
 :func:`hinfblocks.diagrams.tuning.tune` fills in and measures) and :func:`to_drake` (a system
 or a designed controller as a Drake ``LinearSystem``). A new
 block goes in a module of its own here.
@@ -23,7 +23,7 @@ from .interop import to_drake
 from .lft_controller import LftScheduledController
 from .sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
 from .sources import HandMotion
-from .tunable import AnalysisPoint, TunableGain
+from .tunable import AnalysisPoint, TunableController, TunableGain
 
 try:
     __version__ = version("hinfblocks")
@@ -42,6 +42,7 @@ __all__ = [
     "LtiController",
     "MotorVelocityLoop",
     "StaticOutputFeedback",
+    "TunableController",
     "TunableGain",
     "TwoLinkDirectDriveArm",
     "arm_multibody_plant",

@@ -28,10 +28,10 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ..synthesis.structured.structures import AffineGain, static_gain
+from ..synthesis.structured.structures import AffineGain, ControllerStructure, static_gain
 from .controllers import _port_group
 
-__all__ = ["AnalysisPoint", "TunableGain"]
+__all__ = ["AnalysisPoint", "TunableController", "TunableGain"]
 
 
 def _ports(spec, what: str) -> tuple[tuple[str, int], ...]:
@@ -91,8 +91,8 @@ def TunableGain_(T):
         >>> block = TunableGain(["interaction_torque", "torque_error"], "commanded_speed")
         >>> context = block.CreateDefaultContext()
         >>> block.set_gain(context, [[0.5, -2.0]])
-        >>> block.GetInputPort("interaction_torque").FixValue(context, [1.0])
-        >>> block.GetInputPort("torque_error").FixValue(context, [0.5])
+        >>> _ = block.GetInputPort("interaction_torque").FixValue(context, [1.0])
+        >>> _ = block.GetInputPort("torque_error").FixValue(context, [0.5])
         >>> float(block.GetOutputPort("commanded_speed").Eval(context)[0])  # 0.5 - 2 * 0.5
         -0.5
         """
@@ -114,16 +114,8 @@ def TunableGain_(T):
                 _basic_vector(T, self.default_theta))
             self._hooks_index = self.DeclareNumericParameter(_basic_vector(T, np.zeros(1 + n_u)))
             self._basis = self.structure.basis
-            self._in = [self.DeclareVectorInputPort(name, size) for name, size in self.inputs]
-            offsets = np.cumsum([0] + [s for _, s in self.outputs])
-            for (name, size), start in zip(self.outputs, offsets[:-1], strict=True):
-                self.DeclareVectorOutputPort(
-                    name, size, lambda context, out, a=int(start), b=int(start + size):
-                    out.SetFromVector(self._law(context)[a:b]))
-            for port_name, _ in self.inputs:
-                setattr(self, f"{port_name}_input", self.GetInputPort(port_name))
-            for port_name, _ in self.outputs:
-                setattr(self, f"{port_name}_output", self.GetOutputPort(port_name))
+            self.order = 0
+            _declare_ports(self)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.inputs, other.outputs, other.free, other.ties,
@@ -149,15 +141,7 @@ def TunableGain_(T):
                     else np.zeros((self.n_u, self.n_y))
                 return (1.0 - hooks[0]) * (K @ y) + np.asarray(hooks[1:])
 
-        def set_theta(self, context, theta) -> None:
-            """Write θ (the structure's parameters) into this block's ``context``."""
-            context.get_mutable_numeric_parameter(self._theta_index).SetFromVector(
-                _theta_vector(theta, self.n_params, "theta"))
-
-        def theta(self, context) -> np.ndarray:
-            """θ in this block's ``context`` (floats)."""
-            return np.array([_value(v) for v in
-                             context.get_numeric_parameter(self._theta_index).CopyToVector()])
+        set_theta, theta, set_hooks = _set_theta, _theta, _set_hooks
 
         def set_gain(self, context, gain) -> None:
             """Write the gain :math:`K` (it must fit the structure) into ``context``."""
@@ -167,12 +151,155 @@ def TunableGain_(T):
             """:math:`K(\\theta)` of this block's ``context``."""
             return self.structure.omega(self.theta(context))
 
-        def set_hooks(self, context, cut: float, control) -> None:
-            """The tuner's hooks ``[c, v]`` (module docstring)."""
-            context.get_mutable_numeric_parameter(self._hooks_index).SetFromVector(
-                np.concatenate([[cut], control]))
+    return Impl
+
+
+@TemplateSystem.define("TunableController_")
+def TunableController_(T):
+    class Impl(LeafSystem_[T]):
+        r"""A controller of any structure θ ↦ Ω(θ) whose parameters the tuner fills in.
+
+        .. math::
+
+            \dot x_K = A_K x_K + B_K y, \qquad u = (1 - c)\,(C_K x_K + D_K y) + v,
+            \qquad \begin{bmatrix} D_K & C_K \\ B_K & A_K \end{bmatrix} = \Omega(\theta)
+
+        (:mod:`~hinfblocks.synthesis.structured.structures`; the hooks :math:`c, v` as in
+        :class:`TunableGain`). :math:`\Omega` is evaluated at θ's values: derivatives with
+        respect to θ are not carried (the tuner differentiates the structure itself). State:
+        :math:`x_K`, continuous, zero by default (for a PID: the integrated error and the
+        derivative filter's state, per channel).
+
+        .. pydrake_system::
+
+            name: TunableController
+            input_ports:
+            - (the measured ports, in order)
+            output_ports:
+            - (the control ports, in order)
+
+        Parameters
+        ----------
+        structure : ControllerStructure
+            E.g. :class:`~hinfblocks.synthesis.structured.Pid` or
+            :func:`~hinfblocks.synthesis.structured.fixed_order`.
+        inputs, outputs : str or sequence
+            The measured and control ports (module docstring), sizes summing to the
+            structure's ``n_y`` and ``n_u``.
+        initial : array_like, optional
+            θ of a default Context; default zero (a PID with tuned τ: τ = 1 s).
+
+        Examples
+        --------
+        A PI speed loop, :math:`u = 2 e + 5 \int e` (a PID with :math:`k_d = 0`):
+
+        >>> from hinfblocks.synthesis.structured import Pid
+        >>> pi = TunableController(Pid(1, tau=0.01), "speed_error", "motor_torque",
+        ...                        initial=[2.0, 5.0, 0.0])
+        >>> context = pi.CreateDefaultContext()
+        >>> _ = pi.GetInputPort("speed_error").FixValue(context, [0.5])
+        >>> context.SetContinuousState([0.2, 0.0])   # ∫e = 0.2
+        >>> float(pi.GetOutputPort("motor_torque").Eval(context)[0])   # 2·0.5 + 5·0.2
+        2.0
+        """
+
+        def _construct(self, structure, inputs, outputs, initial=None, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            if not isinstance(structure, ControllerStructure):
+                raise TypeError(f"structure must be a ControllerStructure; got "
+                                f"{type(structure).__name__}")
+            self.structure, self.initial = structure, initial
+            self.inputs = _ports(inputs, "input")
+            self.outputs = _ports(outputs, "output")
+            self.n_u, self.n_y = structure.n_u, structure.n_y
+            self.n_params, self.order = structure.n_params, structure.order
+            sizes = (sum(s for _, s in self.outputs), sum(s for _, s in self.inputs))
+            if sizes != (self.n_u, self.n_y):
+                raise ValueError(f"the ports carry {sizes[0]} controls and {sizes[1]} "
+                                 f"measurements; the structure has {self.n_u} and {self.n_y}")
+            self.default_theta = np.zeros(self.n_params) if initial is None else \
+                structure.check_theta(initial)
+            self._theta_index = self.DeclareNumericParameter(
+                _basic_vector(T, self.default_theta))
+            self._hooks_index = self.DeclareNumericParameter(
+                _basic_vector(T, np.zeros(1 + self.n_u)))
+            if self.order:
+                self.DeclareContinuousState(self.order)
+            _declare_ports(self, explicit=True)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.structure, other.inputs, other.outputs,
+                            other.default_theta, converter=converter)
+
+        def _parts(self, context):
+            Omega = self.structure.omega(self.theta(context))
+            y = np.concatenate([np.asarray(port.Eval(context)) for port in self._in])
+            x = context.get_continuous_state_vector().CopyToVector() if self.order else \
+                np.zeros(0)
+            return Omega, y, x
+
+        def _law(self, context):
+            Omega, y, x = self._parts(context)
+            hooks = context.get_numeric_parameter(self._hooks_index).CopyToVector()
+            m, p = self.n_u, self.n_y
+            with np.errstate(invalid="ignore"):  # Drake's symbolic sparsity probes use NaN
+                return (1.0 - hooks[0]) * (Omega[:m, :p] @ y + Omega[:m, p:] @ x) + \
+                    np.asarray(hooks[1:])
+
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            Omega, y, x = self._parts(context)
+            m, p = self.n_u, self.n_y
+            with np.errstate(invalid="ignore"):
+                derivatives.get_mutable_vector().SetFromVector(Omega[m:, :p] @ y +
+                                                               Omega[m:, p:] @ x)
+
+        set_theta, theta, set_hooks = _set_theta, _theta, _set_hooks
+
+        def controller(self, context):
+            """The controller :math:`(A_K, B_K, C_K, D_K)` at this ``context``'s θ."""
+            return self.structure.controller(self.theta(context))
 
     return Impl
+
+
+def _set_theta(self, context, theta) -> None:
+    """Write θ (the structure's parameters) into this block's ``context``."""
+    context.get_mutable_numeric_parameter(self._theta_index).SetFromVector(
+        _theta_vector(theta, self.n_params, "theta"))
+
+
+def _theta(self, context) -> np.ndarray:
+    """θ in this block's ``context`` (floats)."""
+    return np.array([_value(v) for v in
+                     context.get_numeric_parameter(self._theta_index).CopyToVector()])
+
+
+def _set_hooks(self, context, cut: float, control) -> None:
+    """The tuner's hooks ``[c, v]`` (module docstring)."""
+    context.get_mutable_numeric_parameter(self._hooks_index).SetFromVector(
+        np.concatenate([[cut], control]))
+
+
+def _declare_ports(block, explicit: bool = False) -> None:
+    """The measured input ports and the control output ports of a tunable block (its law's
+    outputs split in order), each also an attribute ``<name>_input`` / ``<name>_output``.
+
+    ``explicit``: the outputs depend on the inputs, parameters and state, declared so (Drake
+    then needs no symbolic evaluation of the law to know it has direct feedthrough; a law
+    evaluated at θ's values has none to offer)."""
+    block._in = [block.DeclareVectorInputPort(name, size) for name, size in block.inputs]
+    offsets = np.cumsum([0] + [s for _, s in block.outputs])
+    prerequisites = {"prerequisites_of_calc": {
+        block.all_input_ports_ticket(), block.all_parameters_ticket(),
+        block.all_state_ticket()}} if explicit else {}
+    for (name, size), start in zip(block.outputs, offsets[:-1], strict=True):
+        block.DeclareVectorOutputPort(
+            name, size, lambda context, out, a=int(start), b=int(start + size):
+            out.SetFromVector(block._law(context)[a:b]), **prerequisites)
+    for name, _ in block.inputs:
+        setattr(block, f"{name}_input", block.GetInputPort(name))
+    for name, _ in block.outputs:
+        setattr(block, f"{name}_output", block.GetOutputPort(name))
 
 
 @TemplateSystem.define("AnalysisPoint_")
@@ -244,4 +371,5 @@ def _value(entry) -> float:
 
 
 TunableGain = TunableGain_[None]
+TunableController = TunableController_[None]
 AnalysisPoint = AnalysisPoint_[None]

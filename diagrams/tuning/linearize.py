@@ -123,6 +123,9 @@ def linearize_between(diagram: Diagram, context, injections, measurements, cut=(
     ad : Diagram, optional
         ``diagram.ToAutoDiffXd()`` when the caller has it (a conversion per call otherwise).
 
+    The cut blocks' own states (a PID's integrator and filter) are left out: the structure
+    realizes them.
+
     Raises
     ------
     ValueError
@@ -155,7 +158,8 @@ def linearize_between(diagram: Diagram, context, injections, measurements, cut=(
     for block in blocks:
         block_context = block.GetMyContextFromRoot(ad_context)
         rows += [autodiff_jacobian(port.Eval(block_context), size) for port in block._in]
-    J = np.vstack(rows)
+    J = _without_states(np.vstack(rows), n, _cut_states(diagram, context, cut))
+    n -= sum(b.order for b in blocks)
     inputs = [(injection_name(p.name), p.size) for p in injections] + \
         ([(CONTROL, sum(b.n_u for b in blocks))] if blocks else [])
     outputs = [(measurement_name(p.name), p.size) for p in measurements] + \
@@ -167,6 +171,32 @@ def linearize_between(diagram: Diagram, context, injections, measurements, cut=(
                          "between (an algebraic loop through them); the tuner needs a strictly "
                          "proper path from u to y")
     return plant
+
+
+def _cut_states(diagram: Diagram, context, cut) -> np.ndarray:
+    """Indices in the diagram's continuous state of the cut blocks' own states (a cut block's
+    output no longer depends on them; the structure realizes them itself): found by marking
+    each block's states in a probe context."""
+    probe = context.Clone()
+    probe.SetContinuousState(np.zeros(probe.num_continuous_states()))
+    marks = []
+    for path in cut:
+        block_context = system_at(diagram, path).GetMyMutableContextFromRoot(probe)
+        k = block_context.num_continuous_states()
+        if k:
+            block_context.SetContinuousState(len(marks) + 1.0 + np.arange(k))
+            marks += list(range(len(marks), len(marks) + k))
+    vector = probe.get_continuous_state_vector().CopyToVector()
+    return np.flatnonzero(vector) if marks else np.zeros(0, int)
+
+
+def _without_states(J: np.ndarray, n: int, drop: np.ndarray) -> np.ndarray:
+    """The Jacobian without the rows (derivatives) and columns (states) of ``drop``."""
+    if not drop.size:
+        return J
+    keep_rows = np.setdiff1d(np.arange(J.shape[0]), drop)
+    keep_cols = np.setdiff1d(np.arange(J.shape[1]), drop)
+    return J[np.ix_(keep_rows, keep_cols)]
 
 
 def _check_equilibrium(xdot) -> None:

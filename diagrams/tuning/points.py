@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 from pydrake.systems.framework import Diagram, System
 
-from ...blocks.tunable import AnalysisPoint_, TunableGain_
+from ...blocks.tunable import AnalysisPoint_, TunableController_, TunableGain_
 
 __all__ = ["Point", "find_system", "resolve_point", "resolve_tunable"]
 
@@ -108,14 +108,20 @@ def resolve_point(diagram: Diagram, name: str, inject: bool) -> Point:
     return point
 
 
+def is_tunable(system: System) -> bool:
+    """Whether ``system`` is a :class:`~hinfblocks.blocks.tunable.TunableGain` or
+    :class:`~hinfblocks.blocks.tunable.TunableController` (any scalar type)."""
+    return _is_instance(system, TunableGain_) or _is_instance(system, TunableController_)
+
+
 def resolve_tunable(diagram: Diagram, name: str) -> tuple[str, System]:
     """``(path, block)`` of the tunable block called ``name``, or a ValueError naming the
     tunable blocks the diagram has."""
     if not isinstance(name, str) or not name:
         raise TypeError(f"a tunable block is named by a non-empty string; got {name!r}")
     found = find_system(diagram, name)
-    if found is None or not _is_instance(found[1], TunableGain_):
-        tunable = [path for path, system in _walk(diagram) if _is_instance(system, TunableGain_)]
+    if found is None or not is_tunable(found[1]):
+        tunable = [path for path, system in _walk(diagram) if is_tunable(system)]
         what = "no subsystem" if found is None else \
             f"{type(found[1]).__name__} (not a tunable block)"
         raise ValueError(f"{name!r} is {what} in the diagram; its tunable blocks are {tunable}")

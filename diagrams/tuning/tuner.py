@@ -20,7 +20,12 @@ from pydrake.systems.framework import Diagram
 
 from ...synthesis.errors import SynthesisError, VerificationError
 from ...synthesis.sof.problem import DecayMargin, GainBound, SofProblem
-from ...synthesis.structured import static_gain, structured_synthesis
+from ...synthesis.structured import (
+    AffineGain,
+    BlockDiagonal,
+    static_gain,
+    structured_synthesis,
+)
 from ...synthesis.structured.design import StructuredDesign
 from ...synthesis.systems.lti import StateSpace, balanced_coordinates, series
 from ...synthesis.systems.norms import peak_gain
@@ -88,7 +93,9 @@ class TuningResult:
     Attributes
     ----------
     gains : dict of str to ndarray
-        Each tuned block's gain :math:`K`, by its path in the diagram.
+        Each tuned block's :math:`\\Omega(\\theta)` by its path in the diagram: the gain
+        :math:`K` of a static gain, :math:`[D_K, C_K; B_K, A_K]` of a controller with states
+        (:attr:`controllers` gives it as a system).
     theta : dict of str to ndarray
         Each block's parameters θ (what :meth:`apply` writes).
     design : StructuredDesign
@@ -102,6 +109,13 @@ class TuningResult:
     design: StructuredDesign
     checks: tuple[GoalCheck, ...]
     _blocks: dict
+
+    @property
+    def controllers(self) -> dict:
+        """Each tuned block's controller :math:`(A_K, B_K, C_K, D_K)` from its inputs to its
+        outputs (no states for a static gain), by path."""
+        return {path: block.structure.controller(self.theta[path])
+                for path, block in self._blocks.items()}
 
     @property
     def value(self) -> float:
@@ -224,7 +238,10 @@ def _problem(plant: GeneralizedPlant, goals, decay) -> SofProblem:
 
 
 def _block_structure(blocks):
-    """The block-diagonal static structure of all tuned blocks (their own ties inside)."""
+    """The structure of all tuned blocks side by side: one static gain with each block's ties
+    when every block is a static gain, else their :class:`BlockDiagonal`."""
+    if any(b.order or not isinstance(b.structure, AffineGain) for b in blocks):
+        return BlockDiagonal(tuple(b.structure for b in blocks))
     n_u, n_y = sum(b.n_u for b in blocks), sum(b.n_y for b in blocks)
     ties = np.full((n_u, n_y), -1)
     row = col = offset = 0

@@ -32,6 +32,7 @@ from ..systems.lti import StateSpace, as_matrix
 
 __all__ = [
     "AffineGain",
+    "BlockDiagonal",
     "ControllerStructure",
     "Pid",
     "augment",
@@ -265,6 +266,65 @@ class Pid(ControllerStructure):
                 raise ValueError("this PID tunes tau: give tau")
             parts.append(np.log(np.broadcast_to(np.asarray(tau, float), (self.channels,))))
         return np.concatenate(parts)
+
+
+@dataclass(frozen=True)
+class BlockDiagonal(ControllerStructure):
+    r"""Several structures side by side: :math:`u_i = K_i(\theta_i)\, y_i`, no cross terms.
+
+    With :math:`u = [u_1; \dots]`, :math:`y = [y_1; \dots]`, :math:`x_K = [x_1; \dots]` and
+    :math:`\theta = [\theta_1; \dots]`, each part's :math:`D_i, C_i, B_i, A_i` sit on the
+    diagonal of the blocks of :math:`\Omega` (e.g. the tunable blocks of one diagram, one
+    of them a PID and another a static gain).
+
+    Examples
+    --------
+    >>> both = BlockDiagonal((static_gain(1, 2), Pid(1, tau=0.1)))
+    >>> (both.n_u, both.n_y, both.order, both.n_params)
+    (2, 3, 2, 5)
+    """
+
+    parts: tuple[ControllerStructure, ...]
+    n_u: int = field(init=False)
+    n_y: int = field(init=False)
+    order: int = field(init=False)
+    n_params: int = field(init=False)
+
+    def __post_init__(self):
+        parts = tuple(self.parts)
+        if not parts or not all(isinstance(p, ControllerStructure) for p in parts):
+            raise TypeError("parts must be a non-empty sequence of ControllerStructure; got "
+                            f"{[type(p).__name__ for p in parts]}")
+        object.__setattr__(self, "parts", parts)
+        for name in ("n_u", "n_y", "order", "n_params"):
+            object.__setattr__(self, name, sum(getattr(p, name) for p in parts))
+
+    def _places(self):
+        r"""Per part: its θ slice and the rows/columns of :math:`\Omega` its own rows and
+        columns go to."""
+        u = y = x = t = 0
+        for p in self.parts:
+            rows = np.r_[np.arange(u, u + p.n_u), self.n_u + np.arange(x, x + p.order)]
+            cols = np.r_[np.arange(y, y + p.n_y), self.n_y + np.arange(x, x + p.order)]
+            yield p, slice(t, t + p.n_params), rows, cols
+            u, y, x, t = u + p.n_u, y + p.n_y, x + p.order, t + p.n_params
+
+    def omega(self, theta) -> np.ndarray:
+        theta = self.check_theta(theta)
+        Omega = np.zeros((self.n_u + self.order, self.n_y + self.order))
+        for part, params, rows, cols in self._places():
+            Omega[np.ix_(rows, cols)] = part.omega(theta[params])
+        return Omega
+
+    def omega_derivatives(self, theta) -> np.ndarray:
+        theta = self.check_theta(theta)
+        D = np.zeros((self.n_params, self.n_u + self.order, self.n_y + self.order))
+        for part, params, rows, cols in self._places():
+            D[params][:, rows[:, None], cols[None, :]] = part.omega_derivatives(theta[params])
+        return D
+
+    def random_theta(self, rng: np.random.Generator, scale: float) -> np.ndarray:
+        return np.concatenate([p.random_theta(rng, scale) for p in self.parts])
 
 
 def augment(A, B1, B2, C1, C2, D11, D12, D21, order: int):

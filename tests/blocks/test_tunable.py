@@ -81,3 +81,27 @@ def test_bad_port_lists_are_named():
         TunableGain(["a", "a"], "u")
     with pytest.raises(TypeError, match=r"a name \(a scalar port\) or a \(name, size\) pair"):
         TunableGain([("a", "2")], "u")
+
+
+def test_a_tunable_pid_is_the_structures_controller_and_converts():
+    # u = C_K x_K + D_K y, ẋ_K = A_K x_K + B_K y with Ω(θ) of the PID structure; the same in
+    # AutoDiffXd (the tuner's linearization) at a state and input of its own.
+    from hinfblocks.blocks import TunableController
+    from hinfblocks.synthesis.structured import Pid
+
+    structure = Pid(1)
+    theta = structure.theta_of_gains(2.0, 5.0, 0.3, 0.02)
+    K = structure.controller(theta)
+    x, y = np.array([0.2, -0.1]), np.array([0.5])
+    for block in (TunableController(structure, "e", "u", initial=theta),
+                  TunableController(structure, "e", "u", initial=theta).ToAutoDiffXd()):
+        context = block.CreateDefaultContext()
+        context.SetContinuousState(x)
+        block.GetInputPort("e").FixValue(context, y)
+        u = block.GetOutputPort("u").Eval(context)
+        xdot = block.EvalTimeDerivatives(context).CopyToVector()
+        values = [float(getattr(v, "value", lambda v=v: v)()) for v in np.r_[u, xdot]]
+        np.testing.assert_allclose(values, np.r_[K.C @ x + K.D @ y, K.A @ x + K.B @ y],
+                                   rtol=1e-12)
+    with pytest.raises(ValueError, match="the ports carry 1 controls and 2 measurements"):
+        TunableController(structure, ["a", "b"], "u")

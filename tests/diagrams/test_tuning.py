@@ -160,3 +160,44 @@ def test_bad_goals_are_named(kwargs, message):
         GainGoal(**kwargs)
     with pytest.raises(ValueError, match="finite decay rate"):
         DecayGoal(-1.0)
+
+
+def _pid_loop():
+    """A lightly damped oscillator 1/(s² + 0.2 s + 1) with a PID (τ = 0.05 s) on its output:
+    the plant input is u + d (``d`` exported), the output ``y`` goes through the AnalysisPoint
+    ``loop`` to the PID."""
+    from pydrake.systems.primitives import Adder, LinearSystem
+
+    from hinfblocks.blocks import TunableController
+    from hinfblocks.synthesis.structured import Pid
+
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", LinearSystem([[0, 1], [-1, -0.2]], [[0], [1]],
+                                                         [[1, 0]], [[0]]))
+    total = builder.AddNamedSystem("sum", Adder(2, 1))
+    point = builder.AddNamedSystem("loop", AnalysisPoint(1))
+    pid = builder.AddNamedSystem("pid", TunableController(Pid(1, tau=0.05), "y", "u"))
+    builder.Connect(total.get_output_port(), plant.get_input_port())
+    builder.Connect(plant.get_output_port(), point.signal_input)
+    builder.Connect(point.signal_output, pid.y_input)
+    builder.Connect(pid.u_output, total.get_input_port(0))
+    builder.ExportInput(total.get_input_port(1), "d")
+    builder.ExportOutput(plant.get_output_port(), "y")
+    return builder.Build()
+
+
+def test_a_pid_in_a_diagram_is_tuned_and_python_control_agrees():
+    # Soft: d -> y over all frequencies; hard: sensitivity at the loop point <= 2 (6 dB) and
+    # decay 0.2 1/s. python-control closes the oscillator with the tuned PID itself.
+    result = tune(_pid_loop(), ["pid"], [GainGoal("d", "y"),
+                                         GainGoal("loop", "loop", bound=2.0, name="S"),
+                                         DecayGoal(0.2)], starts=3)
+    assert all(c.met for c in result.checks)
+    K = result.controllers["pid"]
+    assert K.n_states == 2  # the integrator and the derivative filter, cut out and realized
+    plant = control.ss([[0, 1], [-1, -0.2]], [[0], [1]], [[1, 0]], [[0]])
+    pid = control.ss(K.A, K.B, K.C, K.D)
+    closed = control.feedback(plant, pid, sign=+1)  # the plant's input is u + d, u = K y
+    assert control.linfnorm(closed)[0] == pytest.approx(result.value, rel=1e-6)
+    sensitivity = control.feedback(control.ss([], [], [], [[1.0]]), plant * pid, sign=+1)
+    assert control.linfnorm(sensitivity)[0] <= 2.0 * (1 + 1e-7)

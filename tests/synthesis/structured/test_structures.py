@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 
 from hinfblocks.synthesis.structured.objective import LoopGoal, StructuredLoop
-from hinfblocks.synthesis.structured.structures import Pid, augment, fixed_order, static_gain
+from hinfblocks.synthesis.structured.structures import (
+    BlockDiagonal,
+    Pid,
+    augment,
+    fixed_order,
+    static_gain,
+)
 from hinfblocks.synthesis.systems.lti import StateSpace
 from hinfblocks.synthesis.systems.plant import GeneralizedPlant, lft_lower
 
@@ -27,7 +33,7 @@ def _plant(seed: int, n=4, nw=2, nu=2, nz=3, ny=2) -> dict:
 
 def _structures():
     return [static_gain(2, 2, ties=[[0, -1], [1, 0]]), fixed_order(2, 2, 2), Pid(2),
-            Pid(2, tau=0.05)]
+            Pid(2, tau=0.05), BlockDiagonal((static_gain(1, 1), Pid(1)))]
 
 
 def _theta(structure, rng):
@@ -67,7 +73,7 @@ def test_gradients_match_central_differences(seed):
             assert fd == pytest.approx(grad[i], rel=1e-5, abs=1e-5 * value)
             assert fa == pytest.approx(grad_alpha[i], rel=1e-4, abs=1e-7)
         checked += 1
-    assert checked == 4
+    assert checked == len(_structures())
 
 
 def test_pid_realization_is_the_filtered_pid_transfer_function():
@@ -136,3 +142,19 @@ def test_a_static_structure_realizes_a_static_controller():
     K = static_gain(1, 2).controller([1.0, -2.0])
     assert isinstance(K, StateSpace) and K.n_states == 0
     np.testing.assert_array_equal(K.D, [[1.0, -2.0]])
+
+
+def test_block_diagonal_places_each_part_and_keeps_them_apart():
+    # u = [K y1; PID(y2)]: the static part's gain, the PID's realization on its own states,
+    # and nothing between them (the parts' controllers, side by side, in frequency response).
+    both = BlockDiagonal((static_gain(1, 2), Pid(1, tau=0.1)))
+    theta = np.array([2.0, -3.0, 1.5, 0.7, 0.2])
+    response = both.controller(theta).frequency_response([0.5, 5.0])
+    first = both.parts[0].controller(theta[:2]).frequency_response([0.5, 5.0])
+    second = both.parts[1].controller(theta[2:]).frequency_response([0.5, 5.0])
+    np.testing.assert_allclose(response[:, :1, :2], first, rtol=1e-12)
+    np.testing.assert_allclose(response[:, 1:, 2:], second, rtol=1e-12)
+    np.testing.assert_array_equal(response[:, :1, 2:], 0.0)
+    np.testing.assert_array_equal(response[:, 1:, :2], 0.0)
+    with pytest.raises(TypeError, match="non-empty sequence of ControllerStructure"):
+        BlockDiagonal(())
