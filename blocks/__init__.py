@@ -3,7 +3,8 @@ symbolic-) convertible.
 
 Each block is a small Diagram of Drake C++ primitives or a TemplateSystem. The SEA chain
 (:class:`MotorVelocityLoop`, :class:`CableSEA`, :class:`IdentifiedSEA`,
-:class:`DesiredStiffness`), the controllers (:class:`StaticOutputFeedback` for any gain,
+:class:`DesiredStiffness`; :class:`MotorInertia`, a motor to close a speed loop around), the
+controllers (:class:`StaticOutputFeedback` for any gain,
 :class:`LtiController` for any designed LTI controller, :class:`LftScheduledController`),
 the plants (:class:`TwoLinkDirectDriveArm`, a MultibodyPlant of the same arm from
 :func:`arm_multibody_plant`, :class:`HumanArm`), the sources (:class:`HandMotion`), the
@@ -21,6 +22,7 @@ from .controllers import LtiController, StaticOutputFeedback
 from .human import HumanArm, HumanArmParameters
 from .interop import to_drake
 from .lft_controller import LftScheduledController
+from .motor import MotorInertia
 from .sea import CableSEA, DesiredStiffness, IdentifiedSEA, MotorVelocityLoop
 from .sources import HandMotion
 from .tunable import AnalysisPoint, TunableController, TunableGain
@@ -40,6 +42,7 @@ __all__ = [
     "IdentifiedSEA",
     "LftScheduledController",
     "LtiController",
+    "MotorInertia",
     "MotorVelocityLoop",
     "StaticOutputFeedback",
     "TunableController",

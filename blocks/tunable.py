@@ -4,8 +4,8 @@
 (fixed zeros, tied entries: :func:`~hinfblocks.synthesis.structured.static_gain`), its
 parameters :math:`\\theta` a numeric parameter of the block, so that a tuned value lives in a
 Context (:meth:`TunableGain.set_theta`, :meth:`TunableGain.set_gain`). :class:`AnalysisPoint`
-is a pass-through the user drops on any signal, where the tuner injects a signal, measures
-one, or opens the loop (like a Simulink analysis point).
+is a pass-through the user drops on any signal, where the tuner injects a signal and measures
+one (like a Simulink analysis point; its hook can also open the loop there).
 
 Both are TemplateSystems (float, AutoDiffXd, Expression) with direct feedthrough and no state.
 Each carries the tuner's hooks as one more numeric parameter, zero by default (the block then
@@ -225,14 +225,22 @@ def TunableController_(T):
                 _basic_vector(T, np.zeros(1 + self.n_u)))
             if self.order:
                 self.DeclareContinuousState(self.order)
+            self._omega_cache = (None, None)
             _declare_ports(self, explicit=True)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.structure, other.inputs, other.outputs,
                             other.default_theta, converter=converter)
 
+        def _omega(self, theta: np.ndarray) -> np.ndarray:
+            """Ω(θ), kept for the last θ (a simulation evaluates the law at one θ throughout)."""
+            key = theta.tobytes()
+            if self._omega_cache[0] != key:
+                self._omega_cache = (key, self.structure.omega(theta))
+            return self._omega_cache[1]
+
         def _parts(self, context):
-            Omega = self.structure.omega(self.theta(context))
+            Omega = self._omega(self.theta(context))
             y = np.concatenate([np.asarray(port.Eval(context)) for port in self._in])
             x = context.get_continuous_state_vector().CopyToVector() if self.order else \
                 np.zeros(0)
@@ -305,7 +313,7 @@ def _declare_ports(block, explicit: bool = False) -> None:
 @TemplateSystem.define("AnalysisPoint_")
 def AnalysisPoint_(T):
     class Impl(LeafSystem_[T]):
-        """A pass-through on a signal where the tuner injects, measures and opens loops.
+        """A pass-through on a signal where the tuner injects and measures (and can open it).
 
         .. math::
 

@@ -9,9 +9,9 @@ inputs) the diagram is converted to AutoDiffXd and differentiated with respect t
 
 the continuous state, a signal added at each injection point (an
 :class:`~hinfblocks.blocks.tunable.AnalysisPoint`'s hook, or an exported input's value), and
-the control of each cut tunable block (its hook :math:`v` with :math:`c = 1`, so that its
-output is :math:`u_i` alone). The derivatives of :math:`\\dot x`, of the measured points'
-signals :math:`z_j` and of the cut blocks' inputs :math:`y_i` give
+the control of each cut tunable block (its hook :math:`v = u_{i,0} + u_i` with :math:`c = 1`:
+its output at the operating point plus :math:`u_i`). The derivatives of :math:`\\dot x`, of
+the measured points' signals :math:`z_j` and of the cut blocks' inputs :math:`y_i` give
 
 .. math::
 
@@ -34,7 +34,8 @@ from ...synthesis.systems.plant import GeneralizedPlant
 from ..linearization import EQUILIBRIUM_TOLERANCE, autodiff_jacobian
 from .points import Point, system_at
 
-__all__ = ["CONTROL", "MEASUREMENT", "injection_name", "linearize_between", "measurement_name"]
+__all__ = ["CONTROL", "MEASUREMENT", "block_signals", "injection_name", "linearize_between",
+           "measurement_name"]
 
 #: The plant's input group of the cut blocks' controls and output group of their inputs.
 CONTROL, MEASUREMENT = "u", "y"
@@ -129,9 +130,9 @@ def linearize_between(diagram: Diagram, context, injections, measurements, cut=(
     Raises
     ------
     ValueError
-        Discrete state, a diagram that does not convert to AutoDiffXd, an operating point
-        that is not an equilibrium, or feedthrough from the cut blocks' outputs to their
-        inputs (an algebraic loop through them).
+        Discrete state, a diagram that does not convert to AutoDiffXd, or an operating point
+        that is not an equilibrium. (Feedthrough from the cut blocks' outputs to their inputs,
+        a cascade's, stays in the plant's ``D`` from ``u`` to ``y``.)
     """
     _check_continuous(context)
     ad = autodiff_copy(diagram) if ad is None else ad
@@ -149,8 +150,9 @@ def linearize_between(diagram: Diagram, context, injections, measurements, cut=(
             block = system_at(ad, point.path)
             block.set_hooks(block.GetMyMutableContextFromRoot(ad_context), 0.0,
                             xi[slices[point.name]])
-    for block, columns in zip(blocks, controls, strict=True):
-        block.set_hooks(block.GetMyMutableContextFromRoot(ad_context), 1.0, xi[columns])
+    for path, block, columns in zip(cut, blocks, controls, strict=True):
+        u0 = block_signals(diagram, context, path)[1]  # the cut block keeps its output there
+        block.set_hooks(block.GetMyMutableContextFromRoot(ad_context), 1.0, u0 + xi[columns])
     xdot = ad.EvalTimeDerivatives(ad_context).CopyToVector() if n else np.zeros(0, object)
     _check_equilibrium(xdot)
     rows = [autodiff_jacobian(xdot, size)] if n else [np.zeros((0, size))]
@@ -164,13 +166,30 @@ def linearize_between(diagram: Diagram, context, injections, measurements, cut=(
         ([(CONTROL, sum(b.n_u for b in blocks))] if blocks else [])
     outputs = [(measurement_name(p.name), p.size) for p in measurements] + \
         ([(MEASUREMENT, sum(b.n_y for b in blocks))] if blocks else [])
-    plant = GeneralizedPlant(StateSpace(J[:n, :n], J[:n, n:], J[n:, :n], J[n:, n:]), inputs,
-                             outputs)
-    if blocks and np.any(plant.D(MEASUREMENT, CONTROL)):
-        raise ValueError("the tuned blocks' outputs feed their own inputs without dynamics "
-                         "between (an algebraic loop through them); the tuner needs a strictly "
-                         "proper path from u to y")
-    return plant
+    return GeneralizedPlant(StateSpace(J[:n, :n], J[:n, n:], J[n:, :n], J[n:, n:]), inputs,
+                            outputs)
+
+
+def operating_context(diagram: Diagram, context):
+    """A copy of ``context`` with every exported input fixed: at its value, zero where the
+    context has none (what the linearization assumes)."""
+    copy = context.Clone()
+    for i in range(diagram.num_input_ports()):
+        port = diagram.get_input_port(i)
+        if not port.HasValue(copy):
+            port.FixValue(copy, np.zeros(port.size()))
+    return copy
+
+
+def block_signals(diagram: Diagram, context, path: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(y, u)``: a tunable block's inputs and outputs (floats) at ``context`` of the
+    double ``diagram`` (its exported inputs as in :func:`operating_context`)."""
+    block = system_at(diagram, path)
+    block_context = block.GetMyContextFromRoot(operating_context(diagram, context))
+    y = np.concatenate([np.asarray(port.Eval(block_context), float) for port in block._in])
+    u = np.concatenate([np.asarray(block.GetOutputPort(name).Eval(block_context), float)
+                        for name, _ in block.outputs])
+    return y, u
 
 
 def _cut_states(diagram: Diagram, context, cut) -> np.ndarray:

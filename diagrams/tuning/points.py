@@ -4,7 +4,7 @@ Names, resolved in a built :class:`~pydrake.systems.framework.Diagram`:
 
 - a subsystem's name at any depth (``"controller"``), or its path from the diagram
   (``"loop/controller"``): a tunable block, or an
-  :class:`~hinfblocks.blocks.tunable.AnalysisPoint` (inject at it, measure at it, open it);
+  :class:`~hinfblocks.blocks.tunable.AnalysisPoint` (inject at it, measure at it);
 - an exported input port of the diagram (inject there: the signal is added to the port's
   value) or an exported output port (measure there);
 - ``"block.port"``: the output port ``port`` of the subsystem ``block`` (measure there).
@@ -106,6 +106,11 @@ def resolve_point(diagram: Diagram, name: str, inject: bool) -> Point:
         raise ValueError(f"{name!r} is a measurement point (an output); a goal's source must "
                          f"inject: an AnalysisPoint or an exported input ({_available(diagram)})")
     return point
+
+
+def is_gain(system: System) -> bool:
+    """Whether ``system`` is a :class:`~hinfblocks.blocks.tunable.TunableGain`."""
+    return _is_instance(system, TunableGain_)
 
 
 def is_tunable(system: System) -> bool:

@@ -20,9 +20,10 @@ from pydrake.systems.framework import Diagram
 
 from ...synthesis.errors import SynthesisError, VerificationError
 from ...synthesis.sof.problem import DecayMargin, GainBound, SofProblem
+from ...synthesis.sof.verify import DECAY_SLACK
 from ...synthesis.structured import (
-    AffineGain,
     BlockDiagonal,
+    LoopFeedthrough,
     static_gain,
     structured_synthesis,
 )
@@ -30,16 +31,18 @@ from ...synthesis.structured.design import StructuredDesign
 from ...synthesis.systems.lti import StateSpace, balanced_coordinates, series
 from ...synthesis.systems.norms import peak_gain
 from ...synthesis.systems.plant import GeneralizedPlant
+from ..sea_loop import uncontrollable_poles
 from .goals import DecayGoal, GainGoal, Goal
 from .linearize import (
     CONTROL,
     MEASUREMENT,
     autodiff_copy,
+    block_signals,
     injection_name,
     linearize_between,
     measurement_name,
 )
-from .points import resolve_point, resolve_tunable
+from .points import is_gain, resolve_point, resolve_tunable, system_at
 
 __all__ = ["AGREEMENT_RTOL", "GoalCheck", "TuningResult", "tune"]
 
@@ -49,6 +52,8 @@ AGREEMENT_RTOL = 1e-6
 #: A hard goal's achieved value may exceed its bound by this (relative): the verified peak's
 #: accuracy.
 BOUND_RTOL = 1e-7
+#: A tuned block's state must reproduce its operating output to this (relative) accuracy.
+SETTLE_RTOL = 1e-9
 #: A closed-loop eigenvalue within this distance (relative to its modulus, plus 1e-9) of a
 #: fixed mode is that mode.
 FIXED_MODE_RTOL = 1e-6
@@ -122,9 +127,13 @@ class TuningResult:
         """The soft goal's worst achieved peak over the operating points."""
         return max(c.achieved for c in self.checks if not c.hard)
 
-    def apply(self, context) -> None:
-        """Write the tuned values into a root context of the diagram (any operating point)."""
+    def apply(self, context, diagram: Diagram | None = None) -> None:
+        """Write the tuned values into ``context``: a root context of the tuned diagram or of
+        a diagram containing it, or with ``diagram`` (the root system of ``context``) of
+        another diagram with blocks of the same names (one built the same way)."""
         for path, block in self._blocks.items():
+            if diagram is not None:
+                block = system_at(diagram, path.rsplit("/", 1)[-1])
             block.set_theta(block.GetMyMutableContextFromRoot(context), self.theta[path])
 
     def report(self) -> str:
@@ -212,8 +221,9 @@ def _goal_plant(plant: GeneralizedPlant, goals) -> GeneralizedPlant:
 
 
 def well_scaled(plant: GeneralizedPlant) -> GeneralizedPlant:
-    """``plant`` in balanced coordinates (stable and minimal), else with :math:`A` balanced by
-    a diagonal scaling (:func:`scipy.linalg.matrix_balance`).
+    """``plant`` in balanced coordinates where its Gramians are positive definite (stable;
+    a non-minimal plant may pass, with a worse-conditioned transformation), else with
+    :math:`A` balanced by a diagonal scaling (:func:`scipy.linalg.matrix_balance`).
 
     A static gain does not see the state coordinates, but the synthesis's perturbation margin
     (relative perturbations of :math:`A`) and its LMIs do: a diagram's realization (companion
@@ -239,8 +249,9 @@ def _problem(plant: GeneralizedPlant, goals, decay) -> SofProblem:
 
 def _block_structure(blocks):
     """The structure of all tuned blocks side by side: one static gain with each block's ties
-    when every block is a static gain, else their :class:`BlockDiagonal`."""
-    if any(b.order or not isinstance(b.structure, AffineGain) for b in blocks):
+    when every block is a :class:`~hinfblocks.blocks.tunable.TunableGain` (zero offset, a 0/1
+    basis of disjoint entries), else their :class:`BlockDiagonal`."""
+    if not all(is_gain(b) for b in blocks):
         return BlockDiagonal(tuple(b.structure for b in blocks))
     n_u, n_y = sum(b.n_u for b in blocks), sum(b.n_y for b in blocks)
     ties = np.full((n_u, n_y), -1)
@@ -254,6 +265,33 @@ def _block_structure(blocks):
     return static_gain(n_u, n_y, ties=ties)
 
 
+def _without_feedthrough(plants, structure):
+    """The plants without their ``u -> y`` feedthrough and the structure seen through it
+    (:class:`~hinfblocks.synthesis.structured.LoopFeedthrough`): a cascade's outer block drives
+    the inner one's input directly."""
+    D22 = plants[0].D(MEASUREMENT, CONTROL)
+    if not np.any(D22):
+        return plants, structure
+    for k, plant in enumerate(plants[1:], start=1):
+        if not np.allclose(plant.D(MEASUREMENT, CONTROL), D22, rtol=1e-12, atol=1e-12):
+            raise ValueError(f"the tuned blocks' outputs reach their inputs through a "
+                             f"feedthrough that differs between operating points 0 and {k}")
+    try:
+        seen = LoopFeedthrough(structure, D22)
+    except ValueError:
+        raise ValueError("the tuned blocks' outputs feed their own inputs without dynamics "
+                         "between (an algebraic loop through them); the tuner needs each "
+                         "such path to end in another block (a cascade)") from None
+    stripped = []
+    for plant in plants:
+        system = plant.system
+        D = system.D.copy()
+        D[plant.output_slice(MEASUREMENT), plant.input_slice(CONTROL)] = 0.0
+        stripped.append(GeneralizedPlant(StateSpace(system.A, system.B, system.C, D),
+                                         plant.inputs, plant.outputs))
+    return stripped, seen
+
+
 def tune(diagram: Diagram, blocks, goals, *, operating_points=None, starts: int = 4,
          seed: int = 0, workers: int | None = None, executor=None) -> TuningResult:
     """Tune the blocks ``blocks`` of ``diagram`` for ``goals`` at every operating point.
@@ -263,7 +301,8 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, starts: int 
     diagram : Diagram
         The user's built diagram (double), continuous-time, AutoDiffXd-convertible.
     blocks : sequence of str
-        Names (or paths) of its :class:`~hinfblocks.blocks.tunable.TunableGain` blocks.
+        Names (or paths) of its :class:`~hinfblocks.blocks.tunable.TunableGain` and
+        :class:`~hinfblocks.blocks.tunable.TunableController` blocks.
     goals : sequence of GainGoal and DecayGoal
         Exactly one soft :class:`~.goals.GainGoal` (minimized); the others hard.
     operating_points : sequence of Context, optional
@@ -299,27 +338,51 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, starts: int 
     targets = _unique([resolve_point(diagram, g.target, False) for g in gain_goals])
     ad = autodiff_copy(diagram)
     plants = [linearize_between(diagram, c, sources, targets, paths, ad) for c in contexts]
+    plants, structure = _without_feedthrough(plants, _block_structure([b for _, b in resolved]))
     problems = [_problem(p, gain_goals, decay_goals) for p in plants]
-    structure = _block_structure([b for _, b in resolved])
     theta0 = np.concatenate([b.theta(b.GetMyContextFromRoot(contexts[0])) for _, b in resolved])
     try:
         design = structured_synthesis(problems, structure, starts=starts, seed=seed,
                                       initial=theta0, workers=workers, executor=executor)
     except SynthesisError as error:
-        raise SynthesisError(f"no gain of {paths} meets the hard goals "
-                             f"{[g.name for g in gain_goals + decay_goals if g.hard]}: "
+        raise SynthesisError(f"tuning {paths} for the goals "
+                             f"{[g.name for g in gain_goals + decay_goals]} (hard: "
+                             f"{[g.name for g in gain_goals + decay_goals if g.hard]}): "
                              f"{error}") from None
     theta = _split(design.theta, [b for _, b in resolved], paths)
     result_blocks = dict(resolved)
-    for c in contexts:
-        for path, block in resolved:
+    for k, c in enumerate(contexts):
+        signals = [block_signals(diagram, c, path) for path in paths]
+        for (path, block), (y0, u0) in zip(resolved, signals, strict=True):
             block.set_theta(block.GetMyMutableContextFromRoot(c), theta[path])
+            _settle(block, block.GetMyMutableContextFromRoot(c), y0, u0, path, k)
     checks = tuple(check for k, c in enumerate(contexts) for check in
                    _verify(diagram, ad, c, k, sources, targets, gain_goals, decay_goals,
-                           problems[k]))
+                           plants[k]))
     _check_agreement(checks, design)
     gains = {path: block.structure.omega(theta[path]) for path, block in resolved}
     return TuningResult(gains, theta, design, checks, result_blocks)
+
+
+def _settle(block, block_context, y0, u0, path: str, index: int) -> None:
+    """Put a tuned block's own states where it outputs ``u0`` at rest for the input ``y0``,
+    so that the operating point stays an equilibrium; a ValueError if no state does.
+
+    :math:`C_K x_K = u_0 - D_K y_0` and :math:`A_K x_K = -B_K y_0` (least squares; a static
+    gain must give :math:`K y_0 = u_0` itself).
+    """
+    K = block.structure.controller(block.theta(block_context))
+    lhs = np.vstack([K.C, K.A]) if K.n_states else np.zeros((K.n_outputs, 0))
+    rhs = np.concatenate([u0 - K.D @ y0, -K.B @ y0]) if K.n_states else u0 - K.D @ y0
+    x = np.linalg.lstsq(lhs, rhs, rcond=None)[0] if K.n_states else np.zeros(0)
+    residual = np.abs(lhs @ x - rhs).max(initial=0.0)
+    if residual > SETTLE_RTOL * max(1.0, np.abs(u0).max(initial=0.0), np.abs(y0).max(initial=0.0)):
+        raise ValueError(f"the tuned {path!r} moves operating point {index}: no state of it "
+                         f"outputs {u0.tolist()} at rest for the input {y0.tolist()} "
+                         f"(residual {residual:.3g}); linearize where its output is zero, or "
+                         "give it an integrator")
+    if K.n_states:
+        block_context.SetContinuousState(x)
 
 
 def _unique(points):
@@ -340,7 +403,7 @@ def _split(theta, blocks, paths) -> dict:
 
 
 def _verify(diagram, ad, context, index, sources, targets, gain_goals, decay_goals,
-            problem) -> list[GoalCheck]:
+            plant) -> list[GoalCheck]:
     """Every goal on the tuned diagram linearized again at ``context`` (nothing cut)."""
     closed = linearize_between(diagram, context, sources, targets, (), ad)
     checks = []
@@ -357,17 +420,27 @@ def _verify(diagram, ad, context, index, sources, targets, gain_goals, decay_goa
         checks.append(GoalCheck(goal.name, "gain", goal.hard, index, goal.bound, peak.upper,
                                 peak.frequency, met))
     for goal in decay_goals:
-        pole = _slowest_movable(closed.A, problem)
+        pole = _slowest_movable(closed.A, plant)
         achieved = -pole.real
+        met = achieved > 0 and achieved >= goal.rate * (1 - 1e-9) - DECAY_SLACK
         checks.append(GoalCheck(goal.name, "decay", True, index, goal.rate, achieved,
-                                complex(pole), achieved >= goal.rate * (1 - 1e-9) - 1e-7))
+                                complex(pole), met))
     return checks
 
 
-def _slowest_movable(A: np.ndarray, problem: SofProblem) -> complex:
+def _fixed_modes(plant: GeneralizedPlant) -> np.ndarray:
+    """The cut plant's modes no tuned block moves: uncontrollable from ``u`` or unobservable
+    at ``y`` (PBH tests; the goals' weights are not in this plant)."""
+    loop = StateSpace(plant.A, plant.B(CONTROL), plant.C(MEASUREMENT),
+                      np.zeros((plant.size(MEASUREMENT), plant.size(CONTROL))))
+    dual = StateSpace(loop.A.T, loop.C.T, loop.B.T, loop.D.T)
+    return np.concatenate([uncontrollable_poles(loop), uncontrollable_poles(dual)])
+
+
+def _slowest_movable(A: np.ndarray, plant: GeneralizedPlant) -> complex:
     """The rightmost closed-loop eigenvalue that is not a fixed mode of the cut plant."""
     poles = list(np.linalg.eigvals(A)) if A.size else []
-    _, fixed = problem.decay_loop()
+    fixed = _fixed_modes(plant)
     for mode in fixed:
         if not poles:
             break

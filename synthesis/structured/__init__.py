@@ -13,8 +13,8 @@ _SOURCES = {
     ".design": ("StructuredDesign", "augmented_problem", "structured_synthesis"),
     ".engine": ("StructuredProblem", "local_search"),
     ".objective": ("LoopGoal", "StructuredLoop"),
-    ".structures": ("AffineGain", "BlockDiagonal", "ControllerStructure", "Pid", "fixed_order",
-                    "static_gain"),
+    ".structures": ("AffineGain", "BlockDiagonal", "ControllerStructure", "LoopFeedthrough",
+                    "Pid", "fixed_order", "proportional_integral", "static_gain"),
 }
 
 #: Every name of ``_SOURCES`` (a submodule listed with ``""`` exports itself).

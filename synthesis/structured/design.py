@@ -223,10 +223,11 @@ class _BlasLimit:
     BLAS thread counts are global to a process, so a limit that each call set and restored
     would race between the threads of a thread pool (one call's restore lifting another's
     limit); here the first call to enter sets it and the last to leave restores it. Other
-    threads of the process run single-threaded BLAS meanwhile. OpenBLAS takes a count only
-    from its process's main thread: a design called there holds the limit for every task it
-    runs (a thread pool's included), a process pool's task sets it in its worker, and Dask's
-    and Ray's workers start with single-threaded BLAS (their default environment).
+    threads of the process run single-threaded BLAS meanwhile. A design holds the limit for
+    every task it runs (a thread pool's included), a process pool's task sets it in its
+    worker, and Dask's and Ray's workers start with single-threaded BLAS (their default
+    environment). Whether a count set from a thread other than the main one reaches every
+    thread depends on the BLAS build (one OpenBLAS here showed it only in that thread).
     """
 
     def __init__(self, threads: int):

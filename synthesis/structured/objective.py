@@ -206,10 +206,16 @@ class StructuredLoop:
         """
         Omega = self.structure.omega(theta)
         system = self.goal_system(Omega, goal)
+        sigma = self._sigma_of(theta, goal)
         try:
             peak = tracked_peak(system, goal.band, self._frequencies.get(goal.name, ()),
-                                poles=self._poles(theta), sigma=self._sigma_of(theta, goal),
+                                poles=self._poles(theta), sigma=sigma,
                                 ceiling=ceiling * goal.scale)
+            if not np.isfinite(peak.upper) and not peak.value / goal.scale > ceiling:
+                # above the ceiling in σ, not after the division by the scale (rounding): the
+                # caller would accept this value, so it needs the level set and the gradient
+                peak = tracked_peak(system, goal.band, self._frequencies.get(goal.name, ()),
+                                    poles=self._poles(theta), sigma=sigma)
         except (RuntimeError, ValueError):  # no convergence at rounding level; an axis pole
             return np.inf, np.nan, None
         value = peak.value / goal.scale

@@ -34,9 +34,11 @@ __all__ = [
     "AffineGain",
     "BlockDiagonal",
     "ControllerStructure",
+    "LoopFeedthrough",
     "Pid",
     "augment",
     "fixed_order",
+    "proportional_integral",
     "static_gain",
 ]
 
@@ -174,6 +176,31 @@ def fixed_order(order: int, n_u: int, n_y: int) -> AffineGain:
     rows, cols = n_u + order, n_y + order
     basis = np.eye(rows * cols).reshape(rows * cols, rows, cols)
     return AffineGain(np.zeros((rows, cols)), basis, int(n_u), int(n_y), order)
+
+
+def proportional_integral(channels: int) -> AffineGain:
+    r"""Decentralized PI: :math:`u_i = k_{p,i}\, y_i + k_{i,i} \int y_i`, no derivative term.
+
+    Realized with an integrator :math:`\dot x_I = y_i` per channel: :math:`\Omega =
+    \begin{bmatrix} \operatorname{diag} k_p & \operatorname{diag} k_i \\ I & 0
+    \end{bmatrix}`; θ is :math:`(k_p, k_i)` per channel (affine).
+
+    Examples
+    --------
+    >>> pi = proportional_integral(1)
+    >>> pi.controller([2.0, 5.0]).frequency_response([1.0])[0, 0, 0]   # 2 + 5/j
+    np.complex128(2-5j)
+    """
+    q = int(channels)
+    if q < 1:
+        raise ValueError(f"channels must be a positive integer; got {channels}")
+    offset = np.zeros((2 * q, 2 * q))
+    offset[q:, :q] = np.eye(q)
+    basis = np.zeros((2 * q, 2 * q, 2 * q))
+    i = np.arange(q)
+    basis[i, i, i] = 1.0
+    basis[q + i, i, q + i] = 1.0
+    return AffineGain(offset, basis, q, q, q)
 
 
 @dataclass(frozen=True)
@@ -325,6 +352,84 @@ class BlockDiagonal(ControllerStructure):
 
     def random_theta(self, rng: np.random.Generator, scale: float) -> np.ndarray:
         return np.concatenate([p.random_theta(rng, scale) for p in self.parts])
+
+
+@dataclass(frozen=True)
+class LoopFeedthrough(ControllerStructure):
+    r"""A structure seen through the plant's own feedthrough :math:`D_{22}` from ``u`` to ``y``.
+
+    With :math:`y = \tilde y + D_{22} u` (:math:`\tilde y` the measurement without it), the
+    controller :math:`u = \Omega(\theta)\, y` is :math:`u = \tilde\Omega(\theta)\,\tilde y` with
+
+    .. math::
+
+        \tilde\Omega = (I - \Omega D)^{-1}\Omega, \qquad
+        \partial\tilde\Omega = (I - \Omega D)^{-1}\, \partial\Omega\, (I + D\tilde\Omega),
+
+    :math:`D = \operatorname{diag}(D_{22}, 0)` (the controller's states are measured without
+    feedthrough): the engine tunes :math:`\theta` on the plant without :math:`D_{22}`. Only for
+    a feedthrough that closes no algebraic loop through the structure (:math:`\Omega D`
+    nilpotent for every θ, e.g. a cascade: the outer controller's output is the inner one's
+    reference), where the inverse always exists.
+
+    Parameters
+    ----------
+    structure : ControllerStructure
+    feedthrough : array_like, shape (n_y, n_u)
+        :math:`D_{22}`.
+    """
+
+    structure: ControllerStructure
+    feedthrough: np.ndarray
+    n_u: int = field(init=False)
+    n_y: int = field(init=False)
+    order: int = field(init=False)
+    n_params: int = field(init=False)
+
+    def __post_init__(self):
+        base = self.structure
+        D22 = as_matrix(self.feedthrough, "feedthrough", (base.n_y, base.n_u))
+        D = np.zeros((base.n_y + base.order, base.n_u + base.order))
+        D[:base.n_y, :base.n_u] = D22
+        object.__setattr__(self, "feedthrough", D)
+        for name in ("n_u", "n_y", "order", "n_params"):
+            object.__setattr__(self, name, getattr(base, name))
+        if not _nilpotent(_pattern(base) @ (D != 0)):
+            raise ValueError("the feedthrough closes an algebraic loop through the structure "
+                             "(u reaches y and comes back without dynamics)")
+
+    def _inverse(self, Omega):
+        return np.linalg.inv(np.eye(Omega.shape[0]) - Omega @ self.feedthrough)
+
+    def omega(self, theta) -> np.ndarray:
+        Omega = self.structure.omega(theta)
+        return self._inverse(Omega) @ Omega
+
+    def omega_derivatives(self, theta) -> np.ndarray:
+        Omega = self.structure.omega(theta)
+        M = self._inverse(Omega)
+        right = np.eye(Omega.shape[1]) + self.feedthrough @ (M @ Omega)
+        return M @ self.structure.omega_derivatives(theta) @ right
+
+    def random_theta(self, rng: np.random.Generator, scale: float) -> np.ndarray:
+        return self.structure.random_theta(rng, scale)
+
+
+def _pattern(structure: ControllerStructure) -> np.ndarray:
+    r"""Where :math:`\Omega(\theta)` may be nonzero (at a random θ and at θ = 0), as 0/1."""
+    rng = np.random.default_rng(0)
+    probes = [np.zeros(structure.n_params), rng.standard_normal(structure.n_params)]
+    pattern = sum(np.abs(structure.omega(t)) for t in probes)
+    pattern += np.abs(structure.omega_derivatives(probes[1])).sum(axis=0)
+    return (pattern != 0).astype(float)
+
+
+def _nilpotent(adjacency: np.ndarray) -> bool:
+    """Whether a 0/1 adjacency matrix has no cycle (its power of its size vanishes)."""
+    power = np.eye(adjacency.shape[0])
+    for _ in range(adjacency.shape[0]):
+        power = np.minimum(power @ adjacency, 1.0)
+    return not power.any()
 
 
 def augment(A, B1, B2, C1, C2, D11, D12, D21, order: int):

@@ -247,17 +247,23 @@ def _hamiltonian_crossings(system: StateSpace, gamma: float) -> np.ndarray:
     better than 4/3 here (the near-singular :math:`R` that moved crossings off the axis, see
     :data:`CROSSING_RTOL`, takes the pencil).
     """
-    A, B, C, D = system.A, system.B, system.C, system.D
-    (p, m) = D.shape
+    D = system.D
     if D.size and np.linalg.svd(D, compute_uv=False)[0] > HAMILTONIAN_D_RATIO * gamma:
         return _crossings(system, gamma)
-    R_inv_Bt = np.linalg.solve(gamma**2 * np.eye(m) - D.T @ D, B.T)
-    A_R = A + R_inv_Bt.T @ D.T @ C
-    H = np.block([[A_R, gamma * B @ R_inv_Bt],
-                  [-gamma * C.T @ np.linalg.solve(gamma**2 * np.eye(p) - D @ D.T, C), -A_R.T]])
-    eig = np.linalg.eigvals(H)
+    eig = np.linalg.eigvals(_hamiltonian(system, gamma))
     on_axis = np.abs(eig.real) <= CROSSING_RTOL * np.maximum(1.0, np.abs(eig))
     return np.unique(np.abs(eig[on_axis].imag))
+
+
+def _hamiltonian(system: StateSpace, gamma: float) -> np.ndarray:
+    """:math:`H` of :func:`_hamiltonian_crossings` (γ above σ_max(D))."""
+    A, B, C, D = system.A, system.B, system.C, system.D
+    (p, m) = D.shape
+    R_inv_Bt = np.linalg.solve(gamma**2 * np.eye(m) - D.T @ D, B.T)
+    A_R = A + R_inv_Bt.T @ D.T @ C
+    return np.block([[A_R, gamma * B @ R_inv_Bt],
+                     [-gamma * C.T @ np.linalg.solve(gamma**2 * np.eye(p) - D @ D.T, C),
+                      -A_R.T]])
 
 
 def _check_band(system: StateSpace, band, poles=None) -> tuple[float, float]:
@@ -446,11 +452,14 @@ def tracked_peak(system: StateSpace, band: tuple[float, float], frequencies=(),
     starts from the best of ``frequencies`` (e.g. the peak frequencies of a previous, nearby
     system — an optimizer's last iterate), the band edges and the pole frequencies, and its
     upper end bounds the peak as far as the level test's crossings are trusted (the
-    Hamiltonian's, :func:`_hamiltonian_crossings`, or the pencil's). Cheaper than
+    Hamiltonian's, :func:`_hamiltonian_crossings`, or the pencil's; the Hamiltonian can miss a
+    nearly double crossing of a badly scaled system: with poles at 1e6–1e9 rad/s and states
+    scaled by 10^±5 an upper end 2.5e-6 below the peak was seen). Cheaper than
     :func:`peak_gain` by the grid (of up to :data:`CHECK_MAX_POINTS` points and
     :data:`REFINED_MAXIMA` local searches); meant for the inner loop of an optimizer whose
-    final point :func:`peak_gain` checks. ``poles``: the system's poles when the caller has
-    them already (they decide whether a pole on the axis makes the peak infinite).
+    final point :func:`peak_gain` (the pencil, and a grid) checks. ``poles``: the system's
+    poles when the caller has them already (they decide whether a pole on the axis makes the
+    peak infinite).
     ``sigma``: the caller's :math:`\\sigma_{\\max}` at an array of frequencies (e.g. from
     an eigendecomposition it has, O(n) per frequency instead of a solve); with it, the best
     start frequency is first refined to its local maximum (:func:`_local_maximum`). Without

@@ -121,7 +121,7 @@ def test_a_goal_no_gain_can_meet_names_the_goal_and_the_best_value(sea_example):
     goals = [GainGoal("handle_angle", "controller.commanded_speed", band_hz=(0, 5)),
              GainGoal("handle_angle", "torque_error", bound=1e-9, band_hz=(0, 5),
                       weight=WEIGHT, name="impossible error")]
-    with pytest.raises(SynthesisError, match=r"meets the hard goals \['impossible error'\].*"
+    with pytest.raises(SynthesisError, match=r"\(hard: \[.impossible error.\]\).*"
                                              r"the best start reached [0-9.e+]+ times"):
         tune(diagram, ["controller"], goals, starts=2)
 
@@ -201,3 +201,38 @@ def test_a_pid_in_a_diagram_is_tuned_and_python_control_agrees():
     assert control.linfnorm(closed)[0] == pytest.approx(result.value, rel=1e-6)
     sensitivity = control.feedback(control.ss([], [], [], [[1.0]]), plant * pid, sign=+1)
     assert control.linfnorm(sensitivity)[0] <= 2.0 * (1 + 1e-7)
+
+
+def test_an_operating_point_held_by_the_integrator_stays_an_equilibrium():
+    # ẋ = -x + u + d at d = 1 (a constant load, fixed in the context): a PI on e = -x holds
+    # x = 0 with u = ki·x_I = -1. The cut keeps that output; after tuning, the PI's state is
+    # put at -1/ki of the tuned ki, so the re-linearization runs at the same equilibrium.
+    from pydrake.systems.primitives import Gain, LinearSystem, Multiplexer
+
+    from hinfblocks.blocks import TunableController
+    from hinfblocks.synthesis.structured import proportional_integral
+
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", LinearSystem([[-1.0]], [[1.0, 1.0]], [[1.0]],
+                                                         [[0.0, 0.0]]))
+    inputs = builder.AddNamedSystem("inputs", Multiplexer([1, 1]))
+    error = builder.AddNamedSystem("error", Gain(-1.0, 1))
+    pi = builder.AddNamedSystem("pi", TunableController(proportional_integral(1), "e", "u",
+                                                        initial=[1.0, 1.0]))
+    builder.Connect(inputs.get_output_port(), plant.get_input_port())
+    builder.Connect(plant.get_output_port(), error.get_input_port())
+    builder.Connect(error.get_output_port(), pi.e_input)
+    builder.Connect(pi.u_output, inputs.get_input_port(0))
+    builder.ExportInput(inputs.get_input_port(1), "d")
+    builder.ExportOutput(plant.get_output_port(), "x")
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    diagram.GetInputPort("d").FixValue(context, [1.0])
+    pi.GetMyMutableContextFromRoot(context).SetContinuousState([-1.0])  # u = ki x_I = -1
+    result = tune(diagram, ["pi"], [GainGoal("d", "x"), DecayGoal(0.5)],
+                  operating_points=[context], starts=2)
+    assert all(c.met for c in result.checks)
+    kp, ki = result.theta["pi"]
+    np.testing.assert_allclose(pi.GetMyContextFromRoot(context).get_continuous_state_vector()
+                               .CopyToVector(), [-1.0 / ki], rtol=1e-12)
+    assert np.abs(diagram.EvalTimeDerivatives(context).CopyToVector()).max() < 1e-12

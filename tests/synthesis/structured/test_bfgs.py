@@ -69,3 +69,28 @@ def test_bounded_search_takes_the_same_steps_with_lower_bounds_above_the_ceiling
 def test_a_start_without_a_finite_value_is_refused():
     with pytest.raises(ValueError, match="start point must have a finite value; got inf"):
         minimize_nonsmooth(lambda x: (np.inf, None), [0.0])
+
+
+def test_a_goal_at_its_ceiling_to_rounding_still_has_its_gradient():
+    # The line search accepts a value <= its ceiling and then needs the gradient: at a ceiling
+    # equal to the value (and one ulp either side; the goal's scale 1.3 makes the division
+    # round), a value that is not above the ceiling comes with its gradient. 3 ceilings checked.
+    from hinfblocks.synthesis.structured import static_gain
+    from hinfblocks.synthesis.structured.objective import LoopGoal, StructuredLoop
+
+    rng = np.random.default_rng(0)
+    n = 3
+    plant = dict(A=-np.eye(n) + 0.3 * rng.standard_normal((n, n)),
+                 B1=rng.standard_normal((n, 1)), B2=rng.standard_normal((n, 1)),
+                 C1=rng.standard_normal((1, n)), C2=rng.standard_normal((1, n)),
+                 D11=np.zeros((1, 1)), D12=np.zeros((1, 1)), D21=np.zeros((1, 1)))
+    goal = LoopGoal(np.arange(1), np.arange(1), (0.0, np.inf), 1.3, "g", False)
+    loop = StructuredLoop(plant, static_gain(1, 1), [goal])
+    value = loop.goal_value([0.1], goal)[0]
+    checked = 0
+    for ceiling in (value, np.nextafter(value, 0.0), np.nextafter(value, 2.0)):
+        loop.clear_caches()
+        found, _, gradient = loop.goal_value([0.1], goal, True, ceiling)
+        assert found > ceiling or gradient is not None, (found, ceiling)
+        checked += 1
+    assert checked == 3

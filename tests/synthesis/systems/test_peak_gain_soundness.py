@@ -152,31 +152,39 @@ def test_upper_end_bounds_the_reference_on_130_systems_per_family(family):
     check_family(family, range(1000, 1130))
 
 
-def check_tracked(family, seeds) -> int:
+def check_tracked(family, seeds, monkeypatch) -> int:
     """``tracked_peak`` (no cross-check grid; the Hamiltonian level test where σ_max(D) is
-    small) bounds the reference too; returns how many systems took the Hamiltonian."""
+    small) bounds the reference too; returns how many systems had a level tested on the
+    Hamiltonian (its matrix built, counted)."""
+    built = []
+    original = norms._hamiltonian
+    monkeypatch.setattr(norms, "_hamiltonian",
+                        lambda system, gamma: built.append(system) or original(system, gamma))
     hamiltonian = 0
     for seed in seeds:
         system, band = FAMILIES[family](np.random.default_rng(seed))
+        built.clear()
         peak = tracked_peak(system, band)
         reference = reference_peak(system, band)
         assert peak.upper >= reference * (1 - ROUNDING_RTOL), (family, seed, peak, reference)
         assert peak.value == pytest.approx(reference, rel=1e-6)
-        hamiltonian += np.linalg.norm(system.D, 2) <= HAMILTONIAN_D_RATIO * peak.value
+        hamiltonian += bool(built)
     return hamiltonian
 
 
-def test_tracked_peak_bounds_the_reference_with_either_level_test():
+def test_tracked_peak_bounds_the_reference_with_either_level_test(monkeypatch):
     # 60 systems; 15 lightly damped and 15 low-band ones with small D reach the Hamiltonian
     # (counted below), the near-feedthrough ones (σ_max(D) close to the peak) the pencil.
-    counts = {family: check_tracked(family, range(15)) for family in sorted(FAMILIES)}
+    counts = {family: check_tracked(family, range(15), monkeypatch)
+              for family in sorted(FAMILIES)}
     assert counts["near_feedthrough"] == 0
     assert counts["lightly_damped"] == counts["fast_pole_low_band"] == 15
 
 
 @pytest.mark.slow
-def test_tracked_peak_bounds_the_reference_on_130_systems_per_family():
-    counts = [check_tracked(family, range(1000, 1130)) for family in sorted(FAMILIES)]
+def test_tracked_peak_bounds_the_reference_on_130_systems_per_family(monkeypatch):
+    counts = [check_tracked(family, range(1000, 1130), monkeypatch)
+              for family in sorted(FAMILIES)]
     assert sum(counts) >= 260  # at least the two small-D families reach the Hamiltonian
 
 
