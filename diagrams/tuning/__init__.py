@@ -6,13 +6,14 @@ signals the goals name (:mod:`.points`), states :class:`GainGoal` and :class:`De
 (:mod:`.goals`), and calls :func:`tune` (:mod:`.tuner`): it linearizes the diagram with the
 tunable blocks cut out (:mod:`.linearize`), runs the structured H∞ engine, writes the tuned
 values into the operating points' contexts and checks every goal on the re-linearized tuned
-diagram.
+diagram; :func:`plot_goals` (:mod:`.report`) draws a panel per goal.
 """
 
 from .goals import DecayGoal, GainGoal, Goal
 from .linearize import linearize_between
 from .points import Point, resolve_point, resolve_tunable
+from .report import plot_goals
 from .tuner import GoalCheck, TuningResult, tune
 
 __all__ = ["DecayGoal", "GainGoal", "Goal", "GoalCheck", "Point", "TuningResult",
-           "linearize_between", "resolve_point", "resolve_tunable", "tune"]
+           "linearize_between", "plot_goals", "resolve_point", "resolve_tunable", "tune"]

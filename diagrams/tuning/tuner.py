@@ -12,7 +12,7 @@ independently of the plant the design was made on.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
@@ -76,6 +76,11 @@ class GoalCheck:
     achieved: float
     where: complex | float
     met: bool
+    #: The checked closed-loop channel (weight included) and its band (gain goals), or the
+    #: closed loop's poles (decay goals): what :func:`~.report.plot_goals` draws.
+    system: StateSpace | None = field(default=None, repr=False, compare=False)
+    band: tuple[float, float] | None = field(default=None, repr=False, compare=False)
+    poles: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def as_dict(self) -> dict:
         where = self.where
@@ -413,18 +418,19 @@ def _verify(diagram, ad, context, index, sources, targets, gain_goals, decay_goa
             system = series(system, goal.weight)
         if not system.is_stable():
             checks.append(GoalCheck(goal.name, "gain", goal.hard, index, goal.bound, np.inf,
-                                    np.nan, False))
+                                    np.nan, False, system, goal.band))
             continue
         peak = peak_gain(system, goal.band)
         met = goal.bound is None or peak.upper <= goal.bound * (1 + BOUND_RTOL)
         checks.append(GoalCheck(goal.name, "gain", goal.hard, index, goal.bound, peak.upper,
-                                peak.frequency, met))
+                                peak.frequency, met, system, goal.band))
     for goal in decay_goals:
         pole = _slowest_movable(closed.A, plant)
         achieved = -pole.real
         met = achieved > 0 and achieved >= goal.rate * (1 - 1e-9) - DECAY_SLACK
         checks.append(GoalCheck(goal.name, "decay", True, index, goal.rate, achieved,
-                                complex(pole), met))
+                                complex(pole), met,
+                                poles=np.linalg.eigvals(closed.A) if closed.A.size else None))
     return checks
 
 

@@ -236,3 +236,20 @@ def test_an_operating_point_held_by_the_integrator_stays_an_equilibrium():
     np.testing.assert_allclose(pi.GetMyContextFromRoot(context).get_continuous_state_vector()
                                .CopyToVector(), [-1.0 / ki], rtol=1e-12)
     assert np.abs(diagram.EvalTimeDerivatives(context).CopyToVector()).max() < 1e-12
+
+
+def test_the_goal_views_draw_every_check_below_its_reported_peak(sea_example, tmp_path):
+    # One panel per check, the file written; each gain goal's curve (400 log-spaced points and
+    # its peak frequency) stays below the check's sound upper end and reaches its value there.
+    from hinfblocks.diagrams.tuning import plot_goals
+    from hinfblocks.diagrams.tuning.report import goal_curve
+
+    result = sea_example["result"]
+    figure = plot_goals(result, tmp_path / "goals.png")
+    assert (tmp_path / "goals.png").stat().st_size > 1000
+    assert len(figure.axes) == len(result.checks) == 2
+    gain = [c for c in result.checks if c.kind == "gain"][0]
+    omega, sigma = goal_curve(gain)
+    inside = (omega >= gain.band[0]) & (omega <= gain.band[1])
+    assert sigma[inside].max() <= gain.achieved * (1 + 1e-12)
+    assert sigma[inside].max() == pytest.approx(gain.achieved, rel=1e-6)

@@ -1,0 +1,82 @@
+"""The goal views of a tuning: one panel per goal and operating point, like systune's.
+
+A gain goal's panel is :math:`\\sigma_{\\max}` of its checked closed-loop channel (the tuned
+diagram linearized again, weight included) over its band and a decade either side, with the
+bound (or, for the soft goal, the achieved peak) and the band marked; a decay goal's panel is the
+closed loop's poles with the line :math:`\\mathrm{Re}\\,s = -\\sigma`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...synthesis.systems.norms import sigma_max_on
+from .tuner import GoalCheck, TuningResult
+
+__all__ = ["PLOT_POINTS", "goal_curve", "plot_goals"]
+
+#: Frequencies of a gain goal's curve (log-spaced), plus its peak's.
+PLOT_POINTS = 400
+
+
+def goal_curve(check: GoalCheck) -> tuple[np.ndarray, np.ndarray]:
+    """``(ω in rad/s, σ_max)`` of a gain goal's checked channel over its band and a decade
+    either side (the poles' decades for an unbounded band), the band's finite edges and the
+    peak frequency included (a log axis leaves out ω = 0)."""
+    lo, hi = check.band
+    moduli = np.abs(check.system.poles())
+    moduli = moduli[moduli > 0]
+    bottom = lo / 10 if lo > 0 else (moduli.min() / 100 if moduli.size else 1e-2)
+    top = hi * 10 if np.isfinite(hi) else (moduli.max() * 100 if moduli.size else 1e2)
+    extra = [w for w in (lo, hi, check.where) if np.isfinite(w)]
+    omega = np.unique(np.concatenate([np.geomspace(bottom, top, PLOT_POINTS), extra]))
+    return omega, sigma_max_on(check.system, omega)
+
+
+def plot_goals(result: TuningResult, path=None):
+    """A figure with one panel per goal check; written to ``path`` (PNG, PDF, ...) if given.
+
+    Returns the Matplotlib figure.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    checks = result.checks
+    figure, axes = plt.subplots(len(checks), 1, figsize=(6.4, 2.6 * len(checks)), squeeze=False)
+    for ax, check in zip(axes[:, 0], checks, strict=True):
+        if check.kind == "gain":
+            _gain_panel(ax, check)
+        else:
+            _decay_panel(ax, check)
+        verdict = "met" if check.met else "NOT MET"
+        ax.set_title(f"{check.goal} (operating point {check.operating_point}): {verdict}",
+                     fontsize=9)
+    figure.tight_layout()
+    if path is not None:
+        figure.savefig(path, dpi=120)
+    return figure
+
+
+def _gain_panel(ax, check: GoalCheck) -> None:
+    omega, sigma = goal_curve(check)
+    positive = omega > 0
+    ax.loglog(omega[positive], sigma[positive], label="σ_max")
+    level = check.required if check.required is not None else check.achieved
+    ax.axhline(level, color="tab:red", linestyle="--",
+               label="bound" if check.required is not None else "achieved peak")
+    lo, hi = check.band
+    ax.axvspan(max(lo, omega[positive][0]), min(hi, omega[-1]), color="tab:gray", alpha=0.15,
+               label="band")
+    ax.set_xlabel("ω (rad/s)")
+    ax.legend(fontsize=7)
+
+
+def _decay_panel(ax, check: GoalCheck) -> None:
+    poles = check.poles if check.poles is not None else np.zeros(0)
+    ax.plot(poles.real, poles.imag, "x", label="closed-loop poles")
+    ax.axvline(-check.required, color="tab:red", linestyle="--", label="Re s = -σ")
+    ax.set_xlabel("Re s (1/s)")
+    ax.set_ylabel("Im s (rad/s)")
+    ax.legend(fontsize=7)
