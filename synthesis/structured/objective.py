@@ -148,7 +148,8 @@ class StructuredLoop:
         """:math:`\\partial\\,\\mathrm{Re}(\\bar c\\,\\lambda_k)/\\partial\\theta`, λ_k simple."""
         _, vl, vr = self._eigen(theta)
         x, y = vr[:, k], vl[:, k]
-        d_lambda = np.outer(y.conj() @ self.B2, self.C2 @ x) / (y.conj() @ x)
+        with np.errstate(divide="ignore", invalid="ignore"):  # a defective λ: no gradient
+            d_lambda = np.outer(y.conj() @ self.B2, self.C2 @ x) / (y.conj() @ x)
         return self._theta_gradient(theta, np.real(np.conj(weight) * d_lambda))
 
     def spectral_radius(self, theta, gradient: bool = True):
