@@ -9,6 +9,8 @@ diagram, or ``"block.port"`` (a subsystem's output port, measured only).
   ``target``. With ``bound=None`` it is the soft goal: its peak is minimized.
 - :class:`DecayGoal`: every closed-loop pole the tuned blocks move has real part
   :math:`\\le -\\sigma` (a hard goal).
+- :func:`tracking_goal` and :func:`margin_goal`: gain goals stated the way one asks for them
+  (a response time and a steady-state error; gain and phase margins at a loop point).
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ import numpy as np
 from ...synthesis.systems.frequency_range import FrequencyRange
 from ...synthesis.systems.lti import StateSpace, transfer_function_to_state_space
 
-__all__ = ["DecayGoal", "GainGoal", "Goal"]
+__all__ = ["DecayGoal", "GainGoal", "Goal", "margin_goal", "sensitivity_bound",
+           "tracking_goal"]
 
 
 def _point_name(value, what: str) -> str:
@@ -155,3 +158,72 @@ class DecayGoal(Goal):
     @property
     def hard(self) -> bool:
         return True
+
+
+def tracking_goal(reference: str, error: str, *, bandwidth: float,
+                  steady_state_error: float = 0.01, hard: bool = True,
+                  name: str = "") -> GainGoal:
+    r"""The tracking error stays below a first-order profile: :math:`|T_{re}(j\omega)| \le
+    |(j\omega/\omega_b + e_{ss})/(j\omega/\omega_b + 1)|` at every ω.
+
+    The error relative to the reference is at most :math:`e_{ss}` at low frequency, rises
+    past :math:`\omega_b` (``bandwidth``, rad/s: tracking within about :math:`1/\omega_b`
+    s) and may reach 1 (no tracking) far above it: a :class:`GainGoal` from ``reference`` to
+    ``error`` with the weight :math:`W = (s/\omega_b + 1)/(s/\omega_b + e_{ss})` and bound 1
+    (``hard``), or minimized (its peak then says by how much the profile is missed or met).
+
+    Examples
+    --------
+    >>> goal = tracking_goal("reference", "error", bandwidth=2.0, steady_state_error=0.01)
+    >>> w = goal.weight.frequency_response([0.0, 1e6])[:, 0, 0].real   # 1/e_ss, then 1
+    >>> goal.bound, round(float(w[0]), 6), round(float(w[1]), 3)
+    (1.0, 100.0, 1.0)
+    """
+    wb, ess = float(bandwidth), float(steady_state_error)
+    if not (np.isfinite(wb) and wb > 0):
+        raise ValueError(f"bandwidth must be a positive frequency in rad/s; got {bandwidth!r}")
+    if not (np.isfinite(ess) and 0 < ess < 1):
+        raise ValueError(f"steady_state_error must be in (0, 1) (relative); got "
+                         f"{steady_state_error!r}")
+    weight = transfer_function_to_state_space([1.0 / wb, 1.0], [1.0 / wb, ess])
+    return GainGoal(reference, error, bound=1.0 if hard else None, weight=weight,
+                    name=name or f"tracking {reference} -> {error}")
+
+
+def sensitivity_bound(gain_margin_db: float, phase_margin_deg: float) -> float:
+    r"""The sensitivity peak :math:`M_s` that guarantees both margins.
+
+    :math:`|S| \le M_s` gives a gain margin :math:`\ge M_s/(M_s - 1)` and a phase margin
+    :math:`\ge 2\arcsin(1/(2M_s))`; the smaller of :math:`g/(g - 1)` (:math:`g` the gain
+    margin, linear) and :math:`1/(2\sin(\varphi/2))` gives both.
+
+    Examples
+    --------
+    >>> round(sensitivity_bound(6.0, 30.0), 4), round(sensitivity_bound(20.0, 60.0), 4)
+    (1.9319, 1.0)
+    """
+    g = 10.0 ** (float(gain_margin_db) / 20.0)
+    phi = np.deg2rad(float(phase_margin_deg))
+    if not (np.isfinite(g) and g > 1):
+        raise ValueError(f"gain_margin_db must be positive (dB); got {gain_margin_db!r}")
+    if not (0 < phi < np.pi):
+        raise ValueError(f"phase_margin_deg must be in (0, 180) degrees; got "
+                         f"{phase_margin_deg!r}")
+    return float(min(g / (g - 1.0), 1.0 / (2.0 * np.sin(phi / 2.0))))
+
+
+def margin_goal(point: str, *, gain_margin_db: float = 6.0, phase_margin_deg: float = 30.0,
+                name: str = "") -> GainGoal:
+    """Gain and phase margins of the loop through an analysis point, with the other loops
+    closed: the hard :class:`GainGoal` ``point -> point`` (the sensitivity there) with the
+    bound :func:`sensitivity_bound` (a sufficient condition: margins at least these).
+
+    Examples
+    --------
+    >>> margin_goal("speed_loop", gain_margin_db=6.0, phase_margin_deg=45.0).bound
+    1.3065629648763766
+    """
+    bound = sensitivity_bound(gain_margin_db, phase_margin_deg)
+    return GainGoal(point, point, bound=bound,
+                    name=name or f"margins at {point} ({gain_margin_db:g} dB, "
+                                 f"{phase_margin_deg:g} deg)")

@@ -29,7 +29,7 @@ from ..systems.lti import StateSpace
 from .bfgs import minimize_nonsmooth
 from .objective import StructuredLoop
 
-__all__ = ["STABILIZE_TARGET", "LocalResult", "StructuredProblem", "continue_search",
+__all__ = ["HARD_LEVEL", "STABILIZE_TARGET", "LocalResult", "StructuredProblem", "continue_search",
            "local_search"]
 
 #: Stabilization of a start that misses the constraint stops once :math:`c(\\theta)` is below
@@ -43,6 +43,13 @@ STABILIZE_TARGET = 1e-3
 #: have not reached the target: the target may be out of reach (a mode that no gain speeds up
 #: much), and the barrier phases only need a feasible point.
 FEASIBLE_ITERATIONS = 10
+
+#: Hard goals are kept at or below this fraction of their bounds (the barrier phases, and the
+#: polish's sampled constraints): a start that ends on an active bound must still verify
+#: below it, GKYP certificate included. At 1 - 1e-6 the certificate of a sensitivity bound
+#: failed (within the LMIs' strictness margin); the cascade's torque goal at 1 - 1e-4
+#: certifies.
+HARD_LEVEL = 1.0 - 1e-4
 
 #: Iterations of each phase of one start.
 PHASE_ITERATIONS = 100
@@ -147,7 +154,7 @@ class StructuredProblem:
         if not c < 0:
             return False
         return not (hard_goals and self.has_goals(True)
-                    and self.goal_max(theta, True, gradient=False)[0] > 1.0)
+                    and self.goal_max(theta, True, gradient=False)[0] > HARD_LEVEL)
 
     def has_goals(self, hard: bool) -> bool:
         return any(goal.hard == hard for loop in self.loops for goal in loop.goals)
@@ -222,10 +229,11 @@ def local_search(problem: StructuredProblem, theta0, index: int = 0,
                            time.perf_counter() - start, f"not stabilized ({reason})")
     if problem.has_goals(True):
         result = minimize_nonsmooth(_barrier(problem, True), theta, bounded=True,
-                                    max_iterations=PHASE_ITERATIONS, stop=lambda x, f: f <= 1.0)
+                                    max_iterations=PHASE_ITERATIONS,
+                                    stop=lambda x, f: f <= HARD_LEVEL)
         theta, iterations = result.x, iterations + result.iterations
         evaluations += result.evaluations
-        if result.f > 1.0:
+        if result.f > HARD_LEVEL:
             return LocalResult(index, kind, theta, np.inf, result.f, c, iterations, evaluations,
                                time.perf_counter() - start, "hard goals not met")
     result = minimize_nonsmooth(_barrier(problem, False), theta, max_iterations=soft_iterations,

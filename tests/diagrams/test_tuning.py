@@ -186,6 +186,7 @@ def _pid_loop():
     return builder.Build()
 
 
+@pytest.mark.slow  # 1 s; the tracking test below tunes a PID in a diagram by default
 def test_a_pid_in_a_diagram_is_tuned_and_python_control_agrees():
     # Soft: d -> y over all frequencies; hard: sensitivity at the loop point <= 2 (6 dB) and
     # decay 0.2 1/s. python-control closes the oscillator with the tuned PID itself.
@@ -253,3 +254,60 @@ def test_the_goal_views_draw_every_check_below_its_reported_peak(sea_example, tm
     inside = (omega >= gain.band[0]) & (omega <= gain.band[1])
     assert sigma[inside].max() <= gain.achieved * (1 + 1e-12)
     assert sigma[inside].max() == pytest.approx(gain.achieved, rel=1e-6)
+
+
+def test_tracking_and_margin_goals_hold_on_a_dense_grid():
+    # ẍ = -x - 0.2 ẋ + u, u = PID(r - x): the tracking profile (bandwidth 1 rad/s, 1 %
+    # steady-state error) minimized, margins of 6 dB / 45 deg at the loop point (|S| <= 1.3066)
+    # hard. On a dense grid of the tuned loop (python-control): |E/R| <= achieved x profile,
+    # and the measured margins are at least the asked ones.
+    from pydrake.systems.primitives import Adder, Gain, LinearSystem
+
+    from hinfblocks.blocks import TunableController
+    from hinfblocks.diagrams.tuning import margin_goal, tracking_goal
+    from hinfblocks.synthesis.structured import Pid
+
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", LinearSystem([[0, 1], [-1, -0.2]], [[0], [1]],
+                                                         [[1, 0]], [[0]]))
+    error = builder.AddNamedSystem("error", Adder(2, 1))
+    negate = builder.AddNamedSystem("negate", Gain(-1.0, 1))
+    point = builder.AddNamedSystem("loop", AnalysisPoint(1))
+    pid = builder.AddNamedSystem("pid", TunableController(Pid(1, tau=0.05), "e", "u"))
+    builder.Connect(plant.get_output_port(), negate.get_input_port())
+    builder.Connect(negate.get_output_port(), error.get_input_port(1))
+    builder.Connect(error.get_output_port(), pid.e_input)
+    builder.Connect(pid.u_output, point.signal_input)
+    builder.Connect(point.signal_output, plant.get_input_port())
+    builder.ExportInput(error.get_input_port(0), "r")
+    diagram = builder.Build()
+    tracking = tracking_goal("r", "error.sum", bandwidth=1.0, steady_state_error=0.01,
+                             hard=False)
+    margins = margin_goal("loop", gain_margin_db=6.0, phase_margin_deg=45.0)
+    result = tune(diagram, ["pid"], [tracking, margins], starts=2)
+    assert all(c.met for c in result.checks)
+    K = result.controllers["pid"]
+    L = control.ss([[0, 1], [-1, -0.2]], [[0], [1]], [[1, 0]], [[0]]) * \
+        control.ss(K.A, K.B, K.C, K.D)
+    omega = np.geomspace(1e-3, 1e3, 20000)
+    s = 1j * omega
+    E = 1.0 / (1.0 + L(s))  # e/r with u = K e, e = r - y
+    profile = np.abs((s / 1.0 + 0.01) / (s / 1.0 + 1.0))
+    assert np.all(np.abs(E) <= result.value * profile * (1 + 1e-6))
+    gm, pm = control.stability_margins(L)[:2]
+    assert 20 * np.log10(gm) >= 6.0 - 1e-6 and pm >= 45.0 - 1e-6
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: __import__("hinfblocks.diagrams.tuning", fromlist=["x"]).tracking_goal(
+        "r", "e", bandwidth=0.0), "bandwidth must be a positive"),
+    (lambda: __import__("hinfblocks.diagrams.tuning", fromlist=["x"]).tracking_goal(
+        "r", "e", bandwidth=1.0, steady_state_error=1.5), r"steady_state_error must be in"),
+    (lambda: __import__("hinfblocks.diagrams.tuning", fromlist=["x"]).margin_goal(
+        "p", gain_margin_db=-1.0), "gain_margin_db must be positive"),
+    (lambda: __import__("hinfblocks.diagrams.tuning", fromlist=["x"]).margin_goal(
+        "p", phase_margin_deg=200.0), r"phase_margin_deg must be in \(0, 180\)"),
+])
+def test_bad_tracking_and_margin_requests_are_named(call, message):
+    with pytest.raises(ValueError, match=message):
+        call()

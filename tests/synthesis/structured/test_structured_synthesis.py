@@ -106,6 +106,7 @@ def _control_norm(plant: GeneralizedPlant, K) -> float:
     return float(control.linfnorm(loop)[0])
 
 
+@pytest.mark.slow  # 2 s; the default suite checks PIDs against python-control in the tuner's
 def test_decentralized_pid_norm_agrees_with_python_control():
     """A decentralized PID (tuned filter) on the 2 × 2 plant: python-control's H∞ norm of its
     closed loop equals the reported value to 1e-6, and the off-diagonal terms stay zero."""
