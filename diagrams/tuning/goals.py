@@ -161,31 +161,39 @@ class DecayGoal(Goal):
 
 
 def tracking_goal(reference: str, error: str, *, bandwidth: float,
-                  steady_state_error: float = 0.01, hard: bool = True,
-                  name: str = "") -> GainGoal:
-    r"""The tracking error stays below a first-order profile: :math:`|T_{re}(j\omega)| \le
-    |(j\omega/\omega_b + e_{ss})/(j\omega/\omega_b + 1)|` at every ω.
+                  steady_state_error: float = 0.01, peak_error: float = 2.0,
+                  hard: bool = False, name: str = "") -> GainGoal:
+    r"""The tracking error stays below a first-order profile,
 
-    The error relative to the reference is at most :math:`e_{ss}` at low frequency, rises
-    past :math:`\omega_b` (``bandwidth``, rad/s: tracking within about :math:`1/\omega_b`
-    s) and may reach 1 (no tracking) far above it: a :class:`GainGoal` from ``reference`` to
-    ``error`` with the weight :math:`W = (s/\omega_b + 1)/(s/\omega_b + e_{ss})` and bound 1
-    (``hard``), or minimized (its peak then says by how much the profile is missed or met).
+    .. math::
+
+        |T_{re}(j\omega)| \le e_{\max}(j\omega) = \left|\frac{j\omega + e_{ss}\,\omega_b}
+        {j\omega / e_{pk} + \omega_b}\right|,
+
+    :math:`e_{ss}` (``steady_state_error``, relative) at low frequency, rising past
+    :math:`\omega_b` (``bandwidth``, rad/s: tracking within about :math:`1/\omega_b` s) to
+    :math:`e_{pk}` (``peak_error`` > 1) far above it, where a strictly proper loop's error
+    equals its reference (and, by Bode's integral, exceeds it somewhere): a :class:`GainGoal`
+    from ``reference`` to ``error`` with the weight :math:`1/e_{\max}`, minimized (the default:
+    its peak says by how much the profile is met or missed) or ``hard`` with bound 1.
 
     Examples
     --------
     >>> goal = tracking_goal("reference", "error", bandwidth=2.0, steady_state_error=0.01)
-    >>> w = goal.weight.frequency_response([0.0, 1e6])[:, 0, 0].real   # 1/e_ss, then 1
-    >>> goal.bound, round(float(w[0]), 6), round(float(w[1]), 3)
-    (1.0, 100.0, 1.0)
+    >>> w = goal.weight.frequency_response([0.0, 1e9])[:, 0, 0].real   # 1/e_ss, then 1/e_pk
+    >>> goal.hard, round(float(w[0]), 6), round(float(w[1]), 6)
+    (False, 100.0, 0.5)
     """
-    wb, ess = float(bandwidth), float(steady_state_error)
+    wb, ess, epk = float(bandwidth), float(steady_state_error), float(peak_error)
     if not (np.isfinite(wb) and wb > 0):
         raise ValueError(f"bandwidth must be a positive frequency in rad/s; got {bandwidth!r}")
     if not (np.isfinite(ess) and 0 < ess < 1):
         raise ValueError(f"steady_state_error must be in (0, 1) (relative); got "
                          f"{steady_state_error!r}")
-    weight = transfer_function_to_state_space([1.0 / wb, 1.0], [1.0 / wb, ess])
+    if not (np.isfinite(epk) and epk > 1):
+        raise ValueError(f"peak_error must be above 1 (a strictly proper loop's error reaches "
+                         f"its reference); got {peak_error!r}")
+    weight = transfer_function_to_state_space([1.0 / epk, wb], [1.0, ess * wb])
     return GainGoal(reference, error, bound=1.0 if hard else None, weight=weight,
                     name=name or f"tracking {reference} -> {error}")
 
@@ -199,8 +207,11 @@ def sensitivity_bound(gain_margin_db: float, phase_margin_deg: float) -> float:
 
     Examples
     --------
-    >>> round(sensitivity_bound(6.0, 30.0), 4), round(sensitivity_bound(20.0, 60.0), 4)
-    (1.9319, 1.0)
+    >>> round(sensitivity_bound(6.0, 30.0), 4), round(sensitivity_bound(10.0, 45.0), 4)
+    (1.9319, 1.3066)
+
+    Margins that need :math:`M_s \le 1` (a phase margin of 60° or more) are refused: the
+    sensitivity of a strictly proper loop is 1 at infinite frequency.
     """
     g = 10.0 ** (float(gain_margin_db) / 20.0)
     phi = np.deg2rad(float(phase_margin_deg))
@@ -209,7 +220,12 @@ def sensitivity_bound(gain_margin_db: float, phase_margin_deg: float) -> float:
     if not (0 < phi < np.pi):
         raise ValueError(f"phase_margin_deg must be in (0, 180) degrees; got "
                          f"{phase_margin_deg!r}")
-    return float(min(g / (g - 1.0), 1.0 / (2.0 * np.sin(phi / 2.0))))
+    bound = float(min(g / (g - 1.0), 1.0 / (2.0 * np.sin(phi / 2.0))))
+    if bound <= 1.0 + 1e-9:  # 60 deg gives 1 up to rounding
+        raise ValueError(f"{gain_margin_db:g} dB and {phase_margin_deg:g} deg need a sensitivity "
+                         f"peak of {bound:.4g} <= 1, which no strictly proper loop has (|S| = 1 "
+                         "at infinite frequency); ask a phase margin below 60 deg")
+    return bound
 
 
 def margin_goal(point: str, *, gain_margin_db: float = 6.0, phase_margin_deg: float = 30.0,

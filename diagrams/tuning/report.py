@@ -22,7 +22,8 @@ PLOT_POINTS = 400
 def goal_curve(check: GoalCheck) -> tuple[np.ndarray, np.ndarray]:
     """``(ω in rad/s, σ_max)`` of a gain goal's checked channel over its band and a decade
     either side (the poles' decades for an unbounded band), the band's finite edges and the
-    peak frequency included (a log axis leaves out ω = 0)."""
+    peak frequency included (a log axis leaves out ω = 0; a peak at ω = ∞, the feedthrough's,
+    is the curve's right end approached)."""
     lo, hi = check.band
     moduli = np.abs(check.system.poles())
     moduli = moduli[moduli > 0]
@@ -38,13 +39,13 @@ def plot_goals(result: TuningResult, path=None):
 
     Returns the Matplotlib figure.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     checks = result.checks
-    figure, axes = plt.subplots(len(checks), 1, figsize=(6.4, 2.6 * len(checks)), squeeze=False)
+    figure = Figure(figsize=(6.4, 2.6 * len(checks)))
+    FigureCanvasAgg(figure)  # draws without touching the process's pyplot backend
+    axes = figure.subplots(len(checks), 1, squeeze=False)
     for ax, check in zip(axes[:, 0], checks, strict=True):
         if check.kind == "gain":
             _gain_panel(ax, check)

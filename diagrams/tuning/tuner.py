@@ -109,7 +109,10 @@ class TuningResult:
     theta : dict of str to ndarray
         Each block's parameters θ (what :meth:`apply` writes).
     design : StructuredDesign
-        The engine's verified design on the cut plants.
+        The engine's verified design on the cut plants (for a cascade its ``controller`` is
+        the equivalent one on the plant without the blocks' feedthrough,
+        :class:`~hinfblocks.synthesis.structured.LoopFeedthrough`; ``gains`` and
+        :attr:`controllers` are the blocks' own).
     checks : tuple of GoalCheck
         Every goal at every operating point, on the re-linearized tuned diagram.
     """
@@ -135,11 +138,18 @@ class TuningResult:
     def apply(self, context, diagram: Diagram | None = None) -> None:
         """Write the tuned values into ``context``: a root context of the tuned diagram or of
         a diagram containing it, or with ``diagram`` (the root system of ``context``) of
-        another diagram with blocks of the same names (one built the same way)."""
+        another diagram with blocks of the same names (one built the same way). A tuned
+        controller's own states are then put where it gives the output it gave before (its
+        operating point stays an equilibrium), when its inputs can be evaluated in
+        ``context``."""
         for path, block in self._blocks.items():
             if diagram is not None:
                 block = system_at(diagram, path.rsplit("/", 1)[-1])
-            block.set_theta(block.GetMyMutableContextFromRoot(context), self.theta[path])
+            block_context = block.GetMyMutableContextFromRoot(context)
+            signals = _evaluated(block, block_context) if block.order else None
+            block.set_theta(block_context, self.theta[path])
+            if signals is not None:
+                _settle(block, block_context, *signals, path, 0)
 
     def report(self) -> str:
         """A table per goal: required, achieved, where it is active, met."""
@@ -275,7 +285,7 @@ def _without_feedthrough(plants, structure):
     (:class:`~hinfblocks.synthesis.structured.LoopFeedthrough`): a cascade's outer block drives
     the inner one's input directly."""
     D22 = plants[0].D(MEASUREMENT, CONTROL)
-    if not np.any(D22):
+    if not any(np.any(p.D(MEASUREMENT, CONTROL)) for p in plants):
         return plants, structure
     for k, plant in enumerate(plants[1:], start=1):
         if not np.allclose(plant.D(MEASUREMENT, CONTROL), D22, rtol=1e-12, atol=1e-12):
@@ -343,6 +353,7 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, starts: int 
     targets = _unique([resolve_point(diagram, g.target, False) for g in gain_goals])
     ad = autodiff_copy(diagram)
     plants = [linearize_between(diagram, c, sources, targets, paths, ad) for c in contexts]
+    _check_static_inputs(resolved, diagram, contexts)
     plants, structure = _without_feedthrough(plants, _block_structure([b for _, b in resolved]))
     problems = [_problem(p, gain_goals, decay_goals) for p in plants]
     theta0 = np.concatenate([b.theta(b.GetMyContextFromRoot(contexts[0])) for _, b in resolved])
@@ -367,6 +378,32 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, starts: int 
     _check_agreement(checks, design)
     gains = {path: block.structure.omega(theta[path]) for path, block in resolved}
     return TuningResult(gains, theta, design, checks, result_blocks)
+
+
+def _evaluated(block, block_context):
+    """``(y, u)`` of a tunable block in its context, or None where an input is not connected
+    or fixed (a context of a diagram whose exported inputs are free)."""
+    try:
+        y = np.concatenate([np.asarray(port.Eval(block_context), float) for port in block._in])
+        u = np.concatenate([np.asarray(block.GetOutputPort(name).Eval(block_context), float)
+                            for name, _ in block.outputs])
+    except RuntimeError:
+        return None
+    return y, u
+
+
+def _check_static_inputs(resolved, diagram, contexts) -> None:
+    """A tuned static block must see a zero input at every operating point: ``K y_0`` with a
+    new ``K`` would move the point (checked before the synthesis)."""
+    for k, c in enumerate(contexts):
+        for path, block in resolved:
+            if block.order == 0:
+                y0, _ = block_signals(diagram, c, path)
+                if np.any(np.abs(y0) > SETTLE_RTOL * max(1.0, np.abs(y0).max())):
+                    raise ValueError(f"the tuned gain {path!r} sees the input {y0.tolist()} at "
+                                     f"operating point {k}: a new gain would move the point; "
+                                     "linearize where its input is zero, or tune a controller "
+                                     "with an integrator")
 
 
 def _settle(block, block_context, y0, u0, path: str, index: int) -> None:

@@ -36,7 +36,7 @@ from ..sof.two_step import two_step_synthesis
 from ..sof.verify import SofResult, sof_result
 from ..systems.lti import StateSpace
 from ..systems.plant import GeneralizedPlant
-from .engine import LocalResult, StructuredProblem, continue_search, local_search
+from .engine import HARD_LEVEL, LocalResult, StructuredProblem, continue_search, local_search
 from .exchange import polish_start
 from .objective import LoopGoal, StructuredLoop
 from .structures import AffineGain, ControllerStructure, augment, static_gain
@@ -424,8 +424,8 @@ def _synthesis(problem, structure, starts, seed, initial, heuristic, workers, ex
     if not feasible:
         reasons = "; ".join(f"start {r.index} ({r.kind}): {r.reason}" for r in results)
         hard = [r.hard for r in results if np.isfinite(r.hard)]
-        best = (f"; the best start reached {min(hard):.6g} times the hard bounds (1 meets them)"
-                if hard else "")
+        best = (f"; the best start reached {min(hard):.6g} times the hard bounds (at most "
+                f"{HARD_LEVEL} meets them)" if hard else "")
         raise SynthesisError(f"no start found a stabilizing controller meeting the hard goals: "
                              f"{reasons}{best}")
     best, verifications = _best_verified(problems, structure, feasible, start_time, certify)

@@ -6,9 +6,9 @@ Every start runs three phases of :func:`~.bfgs.minimize_nonsmooth` on θ:
    \\alpha(\\theta))` — the decay loop's spectral abscissa above the margin :math:`-\\sigma` and
    the full closed loop's — until :math:`c < -\\epsilon`;
 2. **hard goals**: minimize :math:`h(\\theta) = \\max_j f_j(\\theta)/\\gamma_j` until it is
-   :math:`\\le 1`, with :math:`f = \\infty` where :math:`c \\ge 0`;
+   at most :data:`HARD_LEVEL` (just below 1), with :math:`f = \\infty` where :math:`c \\ge 0`;
 3. **soft goals**: minimize :math:`\\max_i f_i(\\theta)/s_i` with :math:`f = \\infty` where
-   :math:`c \\ge 0` or :math:`h > 1`.
+   :math:`c \\ge 0` or :math:`h >` :data:`HARD_LEVEL`.
 
 Infinite values are barriers: the weak Wolfe line search backs off from them, so a start stays
 stabilizing and feasible once it is. The starts are independent and deterministic (each has its
@@ -62,7 +62,8 @@ class StructuredProblem:
     Attributes
     ----------
     loops : tuple of StructuredLoop
-        Each plant with its goals (soft ones are minimized, hard ones kept ≤ 1).
+        Each plant with its goals (soft ones are minimized, hard ones kept at most
+        :data:`HARD_LEVEL`).
     decay_loops : tuple of StructuredLoop
         The ``u -> y`` loop of each plant whose poles must have real part ≤ ``-sigma``.
     sigma : float
@@ -149,7 +150,8 @@ class StructuredProblem:
 
     def admissible(self, theta, hard_goals: bool = True) -> bool:
         """Whether θ keeps :math:`c(\\theta) < 0` and (with ``hard_goals``) every hard goal
-        ≤ 1: where the barrier phases and the polish see a finite objective."""
+        at most :data:`HARD_LEVEL`: where the barrier phases and the polish see a finite
+        objective."""
         c, _ = self.constraint(theta, gradient=False)
         if not c < 0:
             return False

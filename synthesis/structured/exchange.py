@@ -49,6 +49,9 @@ ACTIVE_RATIO = 0.9
 GRID_RATIO = 0.5
 #: Poles within this multiple of the constraint's value (< 0) are constrained in a round.
 POLE_WINDOW = 4.0
+#: Hard goals are imposed on the samples this much (relative) below the level the exact check
+#: asks (:data:`~.engine.HARD_LEVEL`): the exact peak between samples can be higher.
+SAMPLE_BACKOFF = 1e-4
 #: The poles' bound in a round: ``-POLE_SLACK * (1 + σ)`` (the exact check asks ``c < 0``).
 POLE_SLACK = 1e-9
 #: Stop when a round lowers the exact objective by less than this (relative).
@@ -156,7 +159,7 @@ class _Round:
             soft, soft_j = _stack([_sampled(lp, g, w, theta) for lp, g, w in self.soft], n)
             hard, hard_j = _stack([_sampled(lp, g, w, theta) for lp, g, w in self.hard], n)
             poles, poles_j = self._pole_values(theta)
-            self._cache = (key, (soft, soft_j @ self.W, HARD_LEVEL - hard,
+            self._cache = (key, (soft, soft_j @ self.W, HARD_LEVEL - SAMPLE_BACKOFF - hard,
                                  -hard_j @ self.W, poles, poles_j.reshape(-1, n) @ self.W))
         return self._cache[1]
 

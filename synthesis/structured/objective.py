@@ -181,7 +181,8 @@ class StructuredLoop:
 
     def _theta_gradient(self, theta, G: np.ndarray) -> np.ndarray:
         derivatives = self.structure.omega_derivatives(theta)
-        return derivatives.reshape(len(derivatives), -1) @ G.ravel()
+        with np.errstate(invalid="ignore"):  # a defective eigenvalue's G is not finite
+            return derivatives.reshape(len(derivatives), -1) @ G.ravel()
 
     def goal_matrices(self, Omega: np.ndarray, goal: LoopGoal):
         """``(A_cl, B_w, C_z, D_zw, D_12, D_21)``: the closed loop of one goal's channel and

@@ -237,6 +237,12 @@ def test_an_operating_point_held_by_the_integrator_stays_an_equilibrium():
     np.testing.assert_allclose(pi.GetMyContextFromRoot(context).get_continuous_state_vector()
                                .CopyToVector(), [-1.0 / ki], rtol=1e-12)
     assert np.abs(diagram.EvalTimeDerivatives(context).CopyToVector()).max() < 1e-12
+    # apply() on a fresh context at the same point settles the PI the same way
+    fresh = diagram.CreateDefaultContext()
+    diagram.GetInputPort("d").FixValue(fresh, [1.0])
+    pi.GetMyMutableContextFromRoot(fresh).SetContinuousState([-1.0])
+    result.apply(fresh)
+    assert np.abs(diagram.EvalTimeDerivatives(fresh).CopyToVector()).max() < 1e-12
 
 
 def test_the_goal_views_draw_every_check_below_its_reported_peak(sea_example, tmp_path):
@@ -258,9 +264,9 @@ def test_the_goal_views_draw_every_check_below_its_reported_peak(sea_example, tm
 
 def test_tracking_and_margin_goals_hold_on_a_dense_grid():
     # ẍ = -x - 0.2 ẋ + u, u = PID(r - x): the tracking profile (bandwidth 1 rad/s, 1 %
-    # steady-state error) minimized, margins of 6 dB / 45 deg at the loop point (|S| <= 1.3066)
-    # hard. On a dense grid of the tuned loop (python-control): |E/R| <= achieved x profile,
-    # and the measured margins are at least the asked ones.
+    # steady-state error, at most 2 far above) minimized, margins of 6 dB / 45 deg at the
+    # loop point (|S| <= 1.3066) hard. On a dense grid of the tuned loop (python-control):
+    # |E/R| <= achieved x profile, and the measured margins are at least the asked ones.
     from pydrake.systems.primitives import Adder, Gain, LinearSystem
 
     from hinfblocks.blocks import TunableController
@@ -292,7 +298,7 @@ def test_tracking_and_margin_goals_hold_on_a_dense_grid():
     omega = np.geomspace(1e-3, 1e3, 20000)
     s = 1j * omega
     E = 1.0 / (1.0 + L(s))  # e/r with u = K e, e = r - y
-    profile = np.abs((s / 1.0 + 0.01) / (s / 1.0 + 1.0))
+    profile = np.abs((s + 0.01 * 1.0) / (s / 2.0 + 1.0))  # e_ss = 0.01, ω_b = 1, e_pk = 2
     assert np.all(np.abs(E) <= result.value * profile * (1 + 1e-6))
     gm, pm = control.stability_margins(L)[:2]
     assert 20 * np.log10(gm) >= 6.0 - 1e-6 and pm >= 45.0 - 1e-6
@@ -307,6 +313,10 @@ def test_tracking_and_margin_goals_hold_on_a_dense_grid():
         "p", gain_margin_db=-1.0), "gain_margin_db must be positive"),
     (lambda: __import__("hinfblocks.diagrams.tuning", fromlist=["x"]).margin_goal(
         "p", phase_margin_deg=200.0), r"phase_margin_deg must be in \(0, 180\)"),
+    (lambda: __import__("hinfblocks.diagrams.tuning", fromlist=["x"]).margin_goal(
+        "p", phase_margin_deg=60.0), r"need a sensitivity peak of 1 <= 1"),
+    (lambda: __import__("hinfblocks.diagrams.tuning", fromlist=["x"]).tracking_goal(
+        "r", "e", bandwidth=1.0, peak_error=1.0), "peak_error must be above 1"),
 ])
 def test_bad_tracking_and_margin_requests_are_named(call, message):
     with pytest.raises(ValueError, match=message):

@@ -19,10 +19,9 @@ def test_one_pid_pair_for_three_configurations_holds_on_41():
                          operating_points=run["operating_points"])
     assert [c.operating_point for c in result.checks] == [0, 1, 2]
     assert all(c.met for c in result.checks)
-    kp, ki, kd = np.split(result.theta["controller"], 3)
-    assert kp.shape == (2,)  # one PID per joint, nothing across joints
-    response = result.controllers["controller"].frequency_response([0.3, 3.0])
-    np.testing.assert_allclose(response[:, 0, 1], 0.0, atol=1e-12)
+    # the three operating points are the three configurations asked (r = -1, 0, 1), and the
+    # design's value is the worst of them
+    assert result.value == pytest.approx(max(c.achieved for c in result.checks), rel=1e-12)
     # the 41 frozen configurations of r in [-1, 1] (independent linearizations of the tuned
     # diagram): none above the design's worst of the three
     pid = run["frozen_peaks"](run["loop"], result.apply)

@@ -21,9 +21,10 @@ def test_the_cascade_meets_its_goals_and_the_chirp_matches_the_linear_loop():
     by_goal = {check.goal: check for check in result.checks}
     assert by_goal["speed-loop sensitivity"].achieved <= 2.0 * (1 + 1e-7)
     assert by_goal["motor torque"].achieved <= run["TORQUE_LIMIT"] * (1 + 1e-7)
-    # the motor-torque channel of the tuned loop, re-linearized: its peak on a dense grid
-    # (python-control's linfnorm returns 0.0873 here, the feedthrough, where the response at
-    # 246 rad/s is 0.09999)
+    # the motor-torque channel of the tuned loop, re-linearized: its peak on a dense grid and
+    # at infinite frequency (the feedthrough). python-control's linfnorm is not used: on an
+    # earlier design of this loop it returned the feedthrough 0.0873 where the response at
+    # 246 rad/s was 0.09999.
     context = run["loop"].CreateDefaultContext()
     result.apply(context)
     closed = run["linearize_between"](
@@ -32,7 +33,7 @@ def test_the_cascade_meets_its_goals_and_the_chirp_matches_the_linear_loop():
     torque = closed.subsystem(["z_motor_torque"], ["w_handle_angle"])
     omega = np.geomspace(1e-2, 1e5, 40000)
     response = control.ss(torque.A, torque.B, torque.C, torque.D)(1j * omega)
-    grid_peak = np.abs(np.asarray(response).ravel()).max()
+    grid_peak = max(np.abs(np.asarray(response).ravel()).max(), abs(float(torque.D[0, 0])))
     assert grid_peak <= by_goal["motor torque"].achieved
     assert grid_peak == pytest.approx(by_goal["motor torque"].achieved, rel=1e-6)
     # the Drake simulation of a copy of the loop with the tuned values, on the 10 s chirp

@@ -11,9 +11,11 @@ import pytest
 from hinfblocks.synthesis.structured.objective import LoopGoal, StructuredLoop
 from hinfblocks.synthesis.structured.structures import (
     BlockDiagonal,
+    LoopFeedthrough,
     Pid,
     augment,
     fixed_order,
+    proportional_integral,
     static_gain,
 )
 from hinfblocks.synthesis.systems.lti import StateSpace
@@ -158,3 +160,22 @@ def test_block_diagonal_places_each_part_and_keeps_them_apart():
     np.testing.assert_array_equal(response[:, 1:, :2], 0.0)
     with pytest.raises(TypeError, match="non-empty sequence of ControllerStructure"):
         BlockDiagonal(())
+
+
+def test_a_cascade_seen_through_its_feedthrough():
+    # u = [ω_d; τ] = [K y; PI(ẽ + ω_d)]: with D22 taking ω_d into the PI's input, Ω̃ is
+    # (I - Ω D)^{-1} Ω. Its closed form on the PI row, central differences of its derivative,
+    # and the refusal of a gain that feeds its own input.
+    base = BlockDiagonal((static_gain(1, 2), proportional_integral(1)))
+    D22 = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0]])
+    seen = LoopFeedthrough(base, D22)
+    theta = np.array([0.3, -2.0, 1.5, 4.0])
+    Omega = seen.omega(theta)
+    np.testing.assert_allclose(Omega[1, :2], 1.5 * np.array([0.3, -2.0]), rtol=1e-12)
+    np.testing.assert_allclose(Omega[2, :3], [0.3, -2.0, 1.0], rtol=1e-12)  # ẋ_I = ẽ + ω_d
+    step = 1e-6
+    numeric = np.array([(seen.omega(theta + step * e) - seen.omega(theta - step * e)) / (2 * step)
+                        for e in np.eye(4)])
+    np.testing.assert_allclose(seen.omega_derivatives(theta), numeric, atol=1e-8)
+    with pytest.raises(ValueError, match="closes an algebraic loop"):
+        LoopFeedthrough(static_gain(1, 1), [[1.0]])
