@@ -82,7 +82,9 @@ def test_refined_design_is_near_the_global_optimum(ratio, sigma, assert_certific
     assert result.certificate.lmi_max_eigenvalue < 0
 
 
-@pytest.mark.parametrize("ratio", sorted(TABLE1_GAMMA))
+# Z_d/K_s = 0.8 takes 2 s (its refinement runs longest); the default suite runs the other rows
+@pytest.mark.parametrize("ratio", [pytest.param(r, marks=pytest.mark.slow) if r == 0.8 else r
+                                   for r in sorted(TABLE1_GAMMA)])
 def test_every_table1_row_gives_a_stable_certified_gain(ratio, assert_certificates_hold):
     problem = sea_problem(ratio)
     paper = two_step_synthesis(problem, TABLE1_GAMMA[ratio])
