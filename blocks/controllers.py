@@ -75,6 +75,13 @@ def _port_group(entry, what: str) -> tuple[str, int]:
                     f"got {entry!r}")
 
 
+def _check_port_names(groups, what: str) -> None:
+    """At least one port, with distinct non-empty names (a ValueError naming them)."""
+    names = [name for name, _ in groups]
+    if not groups or len(set(names)) != len(names) or not all(names):
+        raise ValueError(f"{what} ports need distinct non-empty names; got {names}")
+
+
 def _port_groups(spec, total: int, what: str) -> tuple[tuple[str, int], ...]:
     """``(name, size)`` of each port from a port list (module docstring), sizes summing to
     ``total``."""
@@ -85,9 +92,7 @@ def _port_groups(spec, total: int, what: str) -> tuple[tuple[str, int], ...]:
     else:
         raise TypeError(f"{what} ports must be a name or a sequence of names / (name, size) "
                         f"pairs; got {type(spec).__name__}")
-    names = [name for name, _ in groups]
-    if not groups or len(set(names)) != len(names) or not all(names):
-        raise ValueError(f"{what} ports need distinct non-empty names; got {names}")
+    _check_port_names(groups, what)
     if any(size < 1 for _, size in groups) or sum(size for _, size in groups) != total:
         raise ValueError(f"{what} ports {list(groups)} must have positive sizes summing to "
                          f"the controller's {total} {what}s")

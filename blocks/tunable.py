@@ -29,7 +29,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..synthesis.structured.structures import AffineGain, ControllerStructure, static_gain
-from .controllers import _port_group
+from .controllers import _check_port_names, _port_group
 
 __all__ = ["AnalysisPoint", "TunableController", "TunableGain"]
 
@@ -38,9 +38,7 @@ def _ports(spec, what: str) -> tuple[tuple[str, int], ...]:
     """``(name, size)`` per port of a port list whose sizes it states (a name: size 1)."""
     entries = (spec,) if isinstance(spec, str) else tuple(spec)
     groups = tuple(_port_group(entry, what) for entry in entries)
-    names = [name for name, _ in groups]
-    if not groups or len(set(names)) != len(names) or not all(names):
-        raise ValueError(f"{what} ports need distinct non-empty names; got {names}")
+    _check_port_names(groups, what)
     if any(size < 1 for _, size in groups):
         raise ValueError(f"{what} port sizes must be positive; got {list(groups)}")
     return groups

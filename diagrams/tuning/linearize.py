@@ -34,8 +34,8 @@ from ...synthesis.systems.plant import GeneralizedPlant
 from ..linearization import EQUILIBRIUM_TOLERANCE, autodiff_jacobian
 from .points import Point, system_at
 
-__all__ = ["CONTROL", "MEASUREMENT", "block_signals", "injection_name", "linearize_between",
-           "measurement_name"]
+__all__ = ["CONTROL", "MEASUREMENT", "block_io", "injection_name", "linearize_between",
+           "measurement_name", "operating_context"]
 
 #: The plant's input group of the cut blocks' controls and output group of their inputs.
 CONTROL, MEASUREMENT = "u", "y"
@@ -67,14 +67,12 @@ def _check_continuous(context) -> None:
                          "continuous-time version")
 
 
-def _fix_inputs(ad: Diagram, diagram: Diagram, context, ad_context, variables, slices) -> None:
-    """Every exported input at its operating value (zero where the context has none), plus the
-    injected variables of the injection points that are exported inputs."""
+def _fix_inputs(ad: Diagram, diagram: Diagram, operating, ad_context, variables, slices) -> None:
+    """Every exported input at its value in ``operating`` (an :func:`operating_context`), plus
+    the injected variables of the injection points that are exported inputs."""
     for i in range(diagram.num_input_ports()):
         port = diagram.get_input_port(i)
-        value = np.asarray(port.Eval(context), float) if port.HasValue(context) else \
-            np.zeros(port.size())
-        value = value.astype(object)
+        value = np.asarray(port.Eval(operating), float).astype(object)
         if port.get_name() in slices:
             value = value + variables[slices[port.get_name()]]
         ad.get_input_port(i).FixValue(ad_context, value)
@@ -144,14 +142,15 @@ def linearize_between(diagram: Diagram, context, injections, measurements, cut=(
     xi = InitializeAutoDiff(np.zeros(size)).reshape(-1)
     x0 = context.get_continuous_state_vector().CopyToVector()
     ad_context.SetContinuousState(x0 + xi[:n])
-    _fix_inputs(ad, diagram, context, ad_context, xi, slices)
+    operating = operating_context(diagram, context)
+    _fix_inputs(ad, diagram, operating, ad_context, xi, slices)
     for point in injections:
         if point.kind == "analysis":
             block = system_at(ad, point.path)
             block.set_hooks(block.GetMyMutableContextFromRoot(ad_context), 0.0,
                             xi[slices[point.name]])
     for path, block, columns in zip(cut, blocks, controls, strict=True):
-        u0 = block_signals(diagram, context, path)[1]  # the cut block keeps its output there
+        u0 = block_io(system_at(diagram, path), operating)[1]  # the cut block keeps its output
         block.set_hooks(block.GetMyMutableContextFromRoot(ad_context), 1.0, u0 + xi[columns])
     xdot = ad.EvalTimeDerivatives(ad_context).CopyToVector() if n else np.zeros(0, object)
     _check_equilibrium(xdot)
@@ -181,11 +180,10 @@ def operating_context(diagram: Diagram, context):
     return copy
 
 
-def block_signals(diagram: Diagram, context, path: str) -> tuple[np.ndarray, np.ndarray]:
-    """``(y, u)``: a tunable block's inputs and outputs (floats) at ``context`` of the
-    double ``diagram`` (its exported inputs as in :func:`operating_context`)."""
-    block = system_at(diagram, path)
-    block_context = block.GetMyContextFromRoot(operating_context(diagram, context))
+def block_io(block, root_context) -> tuple[np.ndarray, np.ndarray]:
+    """``(y, u)``: a tunable block's inputs and outputs (floats) in a root context whose
+    inputs can be evaluated (an :func:`operating_context`, a simulation's)."""
+    block_context = block.GetMyContextFromRoot(root_context)
     y = np.concatenate([np.asarray(port.Eval(block_context), float) for port in block._in])
     u = np.concatenate([np.asarray(block.GetOutputPort(name).Eval(block_context), float)
                         for name, _ in block.outputs])

@@ -37,10 +37,11 @@ from .linearize import (
     CONTROL,
     MEASUREMENT,
     autodiff_copy,
-    block_signals,
+    block_io,
     injection_name,
     linearize_between,
     measurement_name,
+    operating_context,
 )
 from .points import is_gain, resolve_point, resolve_tunable, system_at
 
@@ -146,7 +147,7 @@ class TuningResult:
             if diagram is not None:
                 block = system_at(diagram, path.rsplit("/", 1)[-1])
             block_context = block.GetMyMutableContextFromRoot(context)
-            signals = _evaluated(block, block_context) if block.order else None
+            signals = _evaluated(block, context) if block.order else None
             block.set_theta(block_context, self.theta[path])
             if signals is not None:
                 _settle(block, block_context, *signals, path, 0)
@@ -353,7 +354,8 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, starts: int 
     targets = _unique([resolve_point(diagram, g.target, False) for g in gain_goals])
     ad = autodiff_copy(diagram)
     plants = [linearize_between(diagram, c, sources, targets, paths, ad) for c in contexts]
-    _check_static_inputs(resolved, diagram, contexts)
+    operating = [operating_context(diagram, c) for c in contexts]
+    _check_static_inputs(resolved, operating)
     plants, structure = _without_feedthrough(plants, _block_structure([b for _, b in resolved]))
     problems = [_problem(p, gain_goals, decay_goals) for p in plants]
     theta0 = np.concatenate([b.theta(b.GetMyContextFromRoot(contexts[0])) for _, b in resolved])
@@ -367,9 +369,9 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, starts: int 
                              f"{error}") from None
     theta = _split(design.theta, [b for _, b in resolved], paths)
     result_blocks = dict(resolved)
-    for k, c in enumerate(contexts):
-        signals = [block_signals(diagram, c, path) for path in paths]
-        for (path, block), (y0, u0) in zip(resolved, signals, strict=True):
+    for k, (c, before) in enumerate(zip(contexts, operating, strict=True)):
+        for path, block in resolved:
+            y0, u0 = block_io(block, before)  # the operating point before θ changes
             block.set_theta(block.GetMyMutableContextFromRoot(c), theta[path])
             _settle(block, block.GetMyMutableContextFromRoot(c), y0, u0, path, k)
     checks = tuple(check for k, c in enumerate(contexts) for check in
@@ -380,25 +382,23 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, starts: int 
     return TuningResult(gains, theta, design, checks, result_blocks)
 
 
-def _evaluated(block, block_context):
-    """``(y, u)`` of a tunable block in its context, or None where an input is not connected
-    or fixed (a context of a diagram whose exported inputs are free)."""
+def _evaluated(block, root_context):
+    """:func:`~.linearize.block_io`, or None where an input is not connected or fixed (a
+    context of a diagram whose exported inputs are free)."""
     try:
-        y = np.concatenate([np.asarray(port.Eval(block_context), float) for port in block._in])
-        u = np.concatenate([np.asarray(block.GetOutputPort(name).Eval(block_context), float)
-                            for name, _ in block.outputs])
+        return block_io(block, root_context)
     except RuntimeError:
         return None
-    return y, u
 
 
-def _check_static_inputs(resolved, diagram, contexts) -> None:
-    """A tuned static block must see a zero input at every operating point: ``K y_0`` with a
-    new ``K`` would move the point (checked before the synthesis)."""
-    for k, c in enumerate(contexts):
+def _check_static_inputs(resolved, operating) -> None:
+    """A tuned static block must see a zero input at every operating point (``operating``:
+    their :func:`~.linearize.operating_context`): ``K y_0`` with a new ``K`` would move the
+    point (checked before the synthesis)."""
+    for k, c in enumerate(operating):
         for path, block in resolved:
             if block.order == 0:
-                y0, _ = block_signals(diagram, c, path)
+                y0, _ = block_io(block, c)
                 if np.any(np.abs(y0) > SETTLE_RTOL * max(1.0, np.abs(y0).max())):
                     raise ValueError(f"the tuned gain {path!r} sees the input {y0.tolist()} at "
                                      f"operating point {k}: a new gain would move the point; "

@@ -226,9 +226,7 @@ def _crossings(system: StateSpace, gamma: float) -> np.ndarray:
     N = np.zeros_like(M)
     N[:2 * n, :2 * n] = np.eye(2 * n)
     eig = eigvals(*_equilibrated(M, N))
-    eig = eig[np.isfinite(eig)]
-    on_axis = np.abs(eig.real) <= CROSSING_RTOL * np.maximum(1.0, np.abs(eig))
-    return np.unique(np.abs(eig[on_axis].imag))
+    return _axis_frequencies(eig[np.isfinite(eig)])
 
 
 def _hamiltonian_crossings(system: StateSpace, gamma: float) -> np.ndarray:
@@ -250,7 +248,11 @@ def _hamiltonian_crossings(system: StateSpace, gamma: float) -> np.ndarray:
     D = system.D
     if D.size and np.linalg.svd(D, compute_uv=False)[0] > HAMILTONIAN_D_RATIO * gamma:
         return _crossings(system, gamma)
-    eig = np.linalg.eigvals(_hamiltonian(system, gamma))
+    return _axis_frequencies(np.linalg.eigvals(_hamiltonian(system, gamma)))
+
+
+def _axis_frequencies(eig: np.ndarray) -> np.ndarray:
+    """``|Im λ|`` of the eigenvalues within :data:`CROSSING_RTOL` of the imaginary axis."""
     on_axis = np.abs(eig.real) <= CROSSING_RTOL * np.maximum(1.0, np.abs(eig))
     return np.unique(np.abs(eig[on_axis].imag))
 
