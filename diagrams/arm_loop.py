@@ -19,6 +19,7 @@ Python blocks :class:`~hinfblocks.blocks.TwoLinkDirectDriveArm` and
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -47,6 +48,7 @@ __all__ = [
     "ArmLoop",
     "ArmManoeuvre",
     "ArmRun",
+    "minimum_jerk_manoeuvre",
     "simulate_arm",
     "sweep_manoeuvre",
 ]
@@ -73,6 +75,17 @@ class ArmManoeuvre:
         \\theta_{2d}(t) = o_2 + A_2 \\sin(2\\pi f_2 t)
                          + \\tfrac{S}{2}\\,(1 - \\cos(2\\pi t / T)).
 
+    With a move time :math:`T_m > 0` each jump of joint 1 becomes a minimum-jerk move of
+    that duration from the level before (the initial angle for the first move),
+
+    .. math::
+
+        \\theta_{1d} = a + (b - a)\\,(10 s^3 - 15 s^4 + 6 s^5), \\qquad
+        s = \\min(1, (t - t_k) / T_m),
+
+    which is smooth (continuous acceleration) and peaks at
+    :math:`\\ddot\\theta_{1d} = 5.77\\,(b - a) / T_m^2`.
+
     Defaults: the paper's manoeuvre, joint 1 a 0.125 Hz square wave, joint 2
     :math:`0.5 + 0.5\\sin(0.25\\pi t)`. The paper prints no amplitude for the
     square wave; we take :math:`0.5 \\pm 0.5` rad in phase with joint 2, which
@@ -95,6 +108,9 @@ class ArmManoeuvre:
         :math:`S` in rad.
     duration : float
         :math:`T` in s.
+    joint1_move_time : float
+        :math:`T_m` in s: 0 for the paper's steps, else at most the half period
+        :math:`1/(2 f_1)`.
     initial_state : tuple of 4 floats
         :math:`(\\theta_1, \\theta_2, \\dot\\theta_1, \\dot\\theta_2)` at t = 0 in rad, rad/s.
     """
@@ -109,6 +125,7 @@ class ArmManoeuvre:
     joint2_sweep: float = 0.0
     duration: float = 16.0
     initial_state: tuple = (0.5, 0.5, 0.0, 0.0)
+    joint1_move_time: float = 0.0
 
     def __post_init__(self):
         values = [self.joint1_offset, self.joint1_amplitude, self.joint1_frequency_hz,
@@ -122,17 +139,44 @@ class ArmManoeuvre:
                 f"manoeuvre {self.name!r}: duration and joint-1 frequency must be positive and "
                 f"joint-2 frequency non-negative; got duration {self.duration} s, "
                 f"f1 {self.joint1_frequency_hz} Hz, f2 {self.joint2_frequency_hz} Hz")
+        half = 0.5 / self.joint1_frequency_hz
+        if not (np.isfinite(self.joint1_move_time) and 0 <= self.joint1_move_time <= half):
+            raise ValueError(f"manoeuvre {self.name!r}: joint1_move_time must be in [0, {half:g}] "
+                             f"s (half the joint-1 period); got {self.joint1_move_time}")
         state = np.asarray(self.initial_state, dtype=float).ravel()
         if state.size != 4 or not np.all(np.isfinite(state)):
             raise ValueError(f"initial_state must be 4 finite numbers (θ1, θ2, θ1', θ2'); "
                              f"got {self.initial_state}")
         object.__setattr__(self, "initial_state", tuple(state.tolist()))
 
-    def joint1(self, t) -> np.ndarray:
-        """:math:`\\theta_{1d}(t)` (rad); at a switching instant the new value."""
-        t = np.asarray(t, dtype=float)
-        phase = np.mod(t * self.joint1_frequency_hz, 1.0)
+    def _level(self, t) -> np.ndarray:
+        """The square wave's level at ``t`` (rad)."""
+        phase = np.mod(np.asarray(t, dtype=float) * self.joint1_frequency_hz, 1.0)
         return self.joint1_offset + self.joint1_amplitude * np.where(phase < 0.5, 1.0, -1.0)
+
+    def _move(self, t):
+        """``(a, b - a, s)`` of the minimum-jerk move under way at ``t``: the level before, the
+        step and the normalized time (``s = 1`` once the move is over)."""
+        t = np.asarray(t, dtype=float)
+        half = 0.5 / self.joint1_frequency_hz
+        start = np.floor(t / half) * half
+        before = np.where(start > 0, self._level(start - 0.5 * half), self.initial_state[0])
+        s = np.clip((t - start) / self.joint1_move_time, 0.0, 1.0)
+        return before, self._level(t) - before, s
+
+    def joint1(self, t) -> np.ndarray:
+        """:math:`\\theta_{1d}(t)` (rad); with steps, at a switching instant the new value."""
+        if self.joint1_move_time == 0:
+            return self._level(t)
+        before, step, s = self._move(t)
+        return before + step * s**3 * (10 - 15 * s + 6 * s**2)
+
+    def joint1_rate(self, t) -> np.ndarray:
+        """:math:`\\dot\\theta_{1d}(t)` (rad/s; 0 between the steps of the paper's wave)."""
+        if self.joint1_move_time == 0:
+            return np.zeros_like(np.asarray(t, dtype=float))
+        _, step, s = self._move(t)
+        return step * 30 * s**2 * (1 - s) ** 2 / self.joint1_move_time
 
     def joint2(self, t) -> np.ndarray:
         """:math:`\\theta_{2d}(t)` (rad)."""
@@ -153,7 +197,14 @@ class ArmManoeuvre:
         return np.arange(half, self.duration - 1e-12, half)
 
     def trajectory(self) -> PiecewisePolynomial:
-        """Both references as one piecewise-cubic trajectory (steps exact at the switches)."""
+        """Both references as one piecewise-cubic trajectory (steps exact at the switches;
+        with minimum-jerk moves one Hermite interpolant with exact slopes)."""
+        if self.joint1_move_time > 0:
+            count = max(2, int(np.ceil(self.duration / REFERENCE_KNOT_SPACING)) + 1)
+            t = np.linspace(0.0, self.duration, count)
+            return PiecewisePolynomial.CubicHermite(
+                t, np.vstack([self.joint1(t), self.joint2(t)]),
+                np.vstack([self.joint1_rate(t), self.joint2_rate(t)]))
         edges = np.concatenate([[0.0], self.switch_times(), [self.duration]])
         pieces = None
         for start, end in zip(edges[:-1], edges[1:], strict=True):
@@ -181,6 +232,18 @@ def sweep_manoeuvre(duration: float = 16.0) -> ArmManoeuvre:
     return ArmManoeuvre(name="sweep", joint1_offset=0.0, joint1_amplitude=0.25,
                         joint2_offset=0.0, joint2_amplitude=0.5, joint2_sweep=np.pi,
                         duration=duration, initial_state=(0.0, 0.0, 0.0, 0.0))
+
+
+def minimum_jerk_manoeuvre(manoeuvre: ArmManoeuvre, move_time: float = 2.0) -> ArmManoeuvre:
+    """``manoeuvre`` with each joint-1 step made a minimum-jerk move of ``move_time`` s
+    (named ``"<name>-smooth"``); e.g. the paper's 1 rad steps as 1 rad moves in 2 s.
+
+    >>> smooth = minimum_jerk_manoeuvre(ArmManoeuvre())
+    >>> smooth.name, float(smooth.joint1(4.0)), float(smooth.joint1(5.0)), float(smooth.joint1(6.0))
+    ('paper-smooth', 1.0, 0.5, 0.0)
+    """
+    return dataclasses.replace(manoeuvre, name=f"{manoeuvre.name}-smooth",
+                               joint1_move_time=move_time)
 
 
 def _controller_system(controller):

@@ -6,7 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["JointMetrics", "joint_metrics"]
+__all__ = ["SETTLING_BAND", "JointMetrics", "joint_metrics"]
+
+#: Settling band, as a fraction of the step: the usual 2% criterion.
+SETTLING_BAND = 0.02
 
 
 @dataclass(frozen=True)
@@ -27,6 +30,10 @@ class JointMetrics:
         reached 90% before the next one; ``None`` without steps).
     steps : int
         Number of reference steps measured.
+    settling_time_s : float or None
+        Mean over the steps of the time from the step until the angle stays within
+        :data:`SETTLING_BAND` of the step of the new level, s (``nan`` if a step never
+        settled before the next one; ``None`` without steps).
     """
 
     rms_error: float
@@ -34,6 +41,7 @@ class JointMetrics:
     overshoot_percent: float | None
     rise_time_s: float | None
     steps: int
+    settling_time_s: float | None = None
 
     def to_dict(self) -> dict:
         def clean(v):
@@ -41,7 +49,8 @@ class JointMetrics:
 
         return {"rms_error_rad": float(self.rms_error), "max_abs_torque_Nm": self.max_abs_torque,
                 "overshoot_percent": clean(self.overshoot_percent),
-                "rise_time_s": clean(self.rise_time_s), "steps": self.steps}
+                "rise_time_s": clean(self.rise_time_s), "steps": self.steps,
+                "settling_time_s": clean(self.settling_time_s)}
 
 
 def _first_crossing(t, progress, level) -> float:
@@ -72,7 +81,7 @@ def joint_metrics(t, reference, angle, torque, switch_times=None) -> JointMetric
     if switch_times is None or len(switch_times) == 0:
         return JointMetrics(rms, peak, None, None, 0)
     edges = list(switch_times) + [t[-1]]
-    overshoots, rises = [], []
+    overshoots, rises, settles = [], [], []
     for start, end in zip(edges[:-1], edges[1:], strict=True):
         before = reference[t < start]
         window = (t >= start) & (t < end)
@@ -85,6 +94,19 @@ def joint_metrics(t, reference, angle, torque, switch_times=None) -> JointMetric
         tw = t[window]
         overshoots.append(max(0.0, float(progress.max()) - 1.0) * 100.0)
         rises.append(_first_crossing(tw, progress, 0.9) - _first_crossing(tw, progress, 0.1))
+        settles.append(_settling_time(tw, progress, start))
     if not overshoots:
         return JointMetrics(rms, peak, None, None, 0)
-    return JointMetrics(rms, peak, float(max(overshoots)), float(np.mean(rises)), len(overshoots))
+    return JointMetrics(rms, peak, float(max(overshoots)), float(np.mean(rises)), len(overshoots),
+                        float(np.mean(settles)))
+
+
+def _settling_time(t, progress, start: float) -> float:
+    """Time from ``start`` after which ``|progress - 1| <= SETTLING_BAND`` to the window's end
+    (``nan`` if the last sample is outside the band)."""
+    outside = np.nonzero(np.abs(progress - 1.0) > SETTLING_BAND)[0]
+    if outside.size == 0:
+        return float(t[0] - start)
+    if outside[-1] == progress.size - 1:
+        return np.nan
+    return float(t[outside[-1] + 1] - start)

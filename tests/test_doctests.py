@@ -22,6 +22,9 @@ ENTRY_POINTS = [
     "hinfblocks.blocks.controllers.StaticOutputFeedback",
     "hinfblocks.diagrams.sea_loop.make_sea_loop",
     "hinfblocks.diagrams.symbolic.multibody_model",
+    "hinfblocks.synthesis.lpv.quasi_lpv.quasi_lpv_factorization",
+    "hinfblocks.synthesis.lpv.tracking.tracking_plant",
+    "hinfblocks.synthesis.models.arm.tracking.design_arm_tracking",
 ]
 
 

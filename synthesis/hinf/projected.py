@@ -58,7 +58,7 @@ from ..systems.plant import GeneralizedPlant, lft_lower
 from .standard_form import StandardForm, x_lmi, y_lmi
 
 __all__ = [
-    "CENTRAL_MARGIN_FRACTION",
+    "CENTRAL_MARGIN_FRACTIONS",
     "CONTROLLER_MARGIN_FRACTION",
     "DEFAULT_BACKOFF",
     "GAMMA_OPT_RTOL",
@@ -88,9 +88,11 @@ VERIFY_RTOL = 1e-6
 #: Fraction of the largest achievable margin of LMI (20) demanded of Ω.
 CONTROLLER_MARGIN_FRACTION = 0.5
 
-#: Fraction of the largest margin of the projected LMIs kept by the central
-#: solution: half leaves room on both sides (strictness and small norms).
-CENTRAL_MARGIN_FRACTION = 0.5
+#: Fractions of the largest margin of the projected LMIs kept by the central solution, tried
+#: in turn: half leaves room on both sides (strictness and small norms); when the
+#: norm-minimizing SDP at half does not converge (on the arm's tracking plant Clarabel stops
+#: with insufficient progress while the norms grow), a smaller margin leaves the norms room.
+CENTRAL_MARGIN_FRACTIONS = (0.5, 0.25, 0.1)
 
 #: Cap on the norms of X, Y, L, J. The optimal γ is an infimum approached as
 #: Y (and L_3) grow without bound; with the cap the SDP stays well posed and
@@ -342,8 +344,9 @@ class ProjectedLmis:
         """The central solution at ``gamma``: half the largest margin, smallest norms.
 
         Two SDPs: the largest margin :math:`t^*` (:meth:`max_margin`), then the
-        smallest bounds :math:`\\lambda_{\\max}(X) + \\lambda_{\\max}(Y) (+
-        \\lambda_{\\max}(L) + \\lambda_{\\max}(J))` with the LMIs :math:`\\preceq -t^* I/2`.
+        smallest bounds (at the first of :data:`CENTRAL_MARGIN_FRACTIONS` of :math:`t^*` whose
+        SDP the solver solves) :math:`\\lambda_{\\max}(X) + \\lambda_{\\max}(Y) (+
+        \\lambda_{\\max}(L) + \\lambda_{\\max}(J))` with the LMIs :math:`\\preceq -f t^* I`.
         Near the optimal γ, :math:`t^* \\to 0` and these norms grow without bound.
 
         Raises
@@ -358,9 +361,16 @@ class ProjectedLmis:
                 f"{what}: the LMIs are infeasible at γ = {gamma:.6g} (largest margin {t_max:.3g}); "
                 "raise γ"
             )
-        self.margin.value = CENTRAL_MARGIN_FRACTION * t_max
-        stats = solve_or_raise(self._central, f"{what} at γ = {gamma:.6g}", self.stats)
-        return self._result(gamma, stats)
+        for fraction in CENTRAL_MARGIN_FRACTIONS:
+            self.margin.value = fraction * t_max
+            try:
+                stats = solve_or_raise(self._central, f"{what} at γ = {gamma:.6g} (margin "
+                                       f"{fraction:g} of the largest)", self.stats)
+            except SdpFailure:
+                if fraction == CENTRAL_MARGIN_FRACTIONS[-1]:
+                    raise
+                continue
+            return self._result(gamma, stats)
 
     def feasible(self, gamma: float) -> bool:
         """Whether the LMIs hold at ``gamma`` with a margin above the strictness margin."""

@@ -5,12 +5,14 @@ from ..._lazy import lazy_exports
 
 _SOURCES = {
     ".analysis": ("reference_r_range", "torque_sensitivity", "velocity_term_study"),
-    ".bounds": ("dc_lower_bound", "dc_lower_bound_over_range"),
+    ".bounds": ("dc_lower_bound", "dc_lower_bound_over_range", "minimum_move_time"),
     ".design": ("DEFAULT_ARM_BACKOFF", "PAPER_GAMMA", "ArmDesigns", "design_arm", "rejects_gamma"),
     ".model": ("PAPER_A", "PAPER_B", "PAPER_C", "ArmParameters", "arm_dynamics", "bias_terms"),
     ".plant": ("PAPER_Q", "PAPER_RHO", "ArmEquations", "arm_equations", "arm_generalized_plant",
                "arm_lft", "arm_lpv"),
     ".simulation": ("LoopTrajectory", "simulate_loop"),
+    ".tracking": ("ARM_TRACKING_WEIGHTS", "ArmTrackingDesigns", "arm_tracking_plant",
+                  "design_arm_tracking"),
 }
 
 #: Every name of ``_SOURCES`` (a submodule listed with ``""`` exports itself).

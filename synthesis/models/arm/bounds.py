@@ -28,6 +28,7 @@ from .plant import PAPER_RHO
 __all__ = [
     "dc_lower_bound",
     "dc_lower_bound_over_range",
+    "minimum_move_time",
 ]
 
 
@@ -46,3 +47,37 @@ def dc_lower_bound_over_range(exact: bool = False, params: ArmParameters | None 
     values = np.array([dc_lower_bound(r, exact, params, rho) for r in grid])
     k = int(np.argmax(values))
     return float(values[k]), float(grid[k])
+
+
+def minimum_move_time(step: float, torque_limit: float, M0, M1, joint: int = 0,
+                      points: int = 2001) -> dict:
+    """The shortest rest-to-rest move of one joint by ``step`` (rad) with every torque within
+    ``±torque_limit`` (N·m), velocity terms neglected: bang-bang at the largest acceleration.
+
+    .. math::
+
+        |\\ddot\\theta_j| \\le \\alpha = \\tau_{\\max} \\max_{|r| \\le 1}
+        \\bigl\\lVert e_j^\\top M(r)^{-1} \\bigr\\rVert_1, \\qquad
+        T_{\\min} = 2 \\sqrt{|\\Delta| / \\alpha},
+
+    since :math:`\\ddot\\theta = M(r)^{-1}\\tau` at rest and the largest entry-wise bounded
+    :math:`\\tau` gives the row's 1-norm. For the arm, :math:`\\lVert e_1^\\top M^{-1}\\rVert_1 =
+    (c + b|r|)/(ac - b^2 r^2)` grows with :math:`|r|`, so the grid maximum is at :math:`|r| = 1`.
+    The velocity terms :math:`h` are left out (at the paper's joint-2 rates,
+    :math:`b\\dot\\theta_2^2 \\le 0.23` N·m, 1.5% of a 15 N·m limit): a yardstick, not a
+    certificate.
+
+    Returns
+    -------
+    dict
+        ``time_s`` (:math:`T_{\\min}`), ``max_acceleration`` (α, rad/s²), ``at_r`` (where).
+    """
+    if not (np.isfinite(step) and step != 0 and np.isfinite(torque_limit) and torque_limit > 0):
+        raise ValueError(f"step must be a nonzero angle (rad) and torque_limit a positive torque "
+                         f"(N·m); got {step}, {torque_limit}")
+    grid = np.linspace(-1.0, 1.0, points)
+    rows = [np.abs(np.linalg.inv(np.asarray(M0) + r * np.asarray(M1))[joint]).sum() for r in grid]
+    k = int(np.argmax(rows))
+    alpha = float(torque_limit * rows[k])
+    return {"time_s": 2.0 * float(np.sqrt(abs(step) / alpha)), "max_acceleration": alpha,
+            "at_r": float(grid[k])}

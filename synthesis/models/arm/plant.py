@@ -35,8 +35,9 @@ Both are built by :mod:`hinfblocks.synthesis.lpv.lft` from the LPV models of
 forms above are what that construction returns (pinned by the tests).
 
 Every function takes the arm's equations from the hand-written eq. (1) by default, or from an
-:class:`ArmEquations` (``equations=``): any model of the arm in absolute angles with the mass
-matrix coefficients :math:`M_0, M_1` read off that model's own mass matrix (e.g.
+:class:`ArmEquations` (``equations=``): any model of the arm (in absolute angles, or e.g. a serial
+arm's joint angles; :class:`ArmEquations` says what is required) with the mass matrix
+coefficients :math:`M_0, M_1` read off that model's own mass matrix (e.g.
 :func:`hinfblocks.diagrams.urdf_arm.urdf_arm_equations` from the URDF), through the same chain.
 
 Closing :math:`w_r = r z_r` with
@@ -134,18 +135,26 @@ class ArmEquations:
 
     .. math::
 
-        M(\\theta)\\,\\ddot\\theta + h(\\theta, \\dot\\theta) = \\tau, \\qquad
-        M = M_0 + r M_1, \\quad r = \\cos(\\theta_2 - \\theta_1) \\in [-1, 1].
+        M(\\xi)\\,\\ddot\\xi + h(\\xi, \\dot\\xi) = u, \\qquad
+        M = M_0 + r M_1, \\quad r \\in [-1, 1],
+
+    in any coordinates :math:`\\xi` meeting what the chain checks (below): e.g. the paper's
+    absolute angles :math:`\\theta` (:math:`r = \\cos(\\theta_2 - \\theta_1)`, eq. (1)) or
+    a serial arm's joint angles :math:`q` (:math:`r = \\cos q_2`), with gravity absent or
+    compensated (:func:`hinfblocks.diagrams.urdf_arm.urdf_arm_equations`).
 
     Attributes
     ----------
     model : SymbolicModel
-        :math:`\\dot x = f(x, u)` with :math:`x = [\\theta_1, \\theta_2, \\dot\\theta_1,
-        \\dot\\theta_2]` (absolute angles, rad and rad/s), :math:`u = [\\tau_1, \\tau_2]`
-        (N·m), output :math:`y = x`, and the one scheduling parameter ``r`` on ``R_RANGE``
-        (it enters through the equilibrium family of :func:`arm_lpv`).
+        :math:`\\dot x = f(x, u)` with 4 states :math:`x = [\\xi_1, \\xi_2, \\dot\\xi_1,
+        \\dot\\xi_2]` (rad and rad/s), 2 inputs :math:`u` (N·m), output :math:`y = x`, and
+        the one scheduling parameter ``r`` on ``R_RANGE`` (checked here). ``r`` enters through
+        the family :math:`x_e = (0, -\\arccos r, 0, 0)`, :math:`u_e = 0` of :func:`arm_lpv`,
+        which must be an equilibrium (checked by ``arm_lpv(exact=True)``);
+        ``arm_lft(exact=True)`` also requires the Jacobians there to be :math:`A, C, D`
+        independent of ``r`` and :math:`B(r) = [0; M(r)^{-1}]` (checked against the LFT).
     M0, M1 : numpy.ndarray
-        The 2×2 symmetric coefficients (kg·m²) of the model's mass matrix in absolute angles;
+        The 2×2 symmetric coefficients (kg·m²) of the model's mass matrix in its coordinates;
         :math:`M(r)` must be positive definite on :math:`[-1, 1]` (checked at :math:`r = \\pm 1`,
         enough for an affine :math:`M`). That they are the model's own is verified by
         :func:`arm_lft` (``exact=True``, against the model's Jacobians).
