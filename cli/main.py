@@ -35,6 +35,7 @@ SUBCOMMAND_MODULES = [
     "hinfblocks.cli.commands.arm_linearize",
     "hinfblocks.cli.commands.arm_design",
     "hinfblocks.cli.reports.reproduce_arm",
+    "hinfblocks.cli.reports.reproduce_urdf",
 ]
 
 GROUPS = {

@@ -23,6 +23,7 @@ from .arm_loop import (
     minimum_jerk_manoeuvre,
     simulate_arm,
     sweep_manoeuvre,
+    workspace_manoeuvre,
 )
 from .arm_metrics import JointMetrics, joint_metrics
 from .coupled_sea import CoupledResult, simulate_coupled
@@ -101,4 +102,5 @@ __all__ = [
     "to_casadi",
     "urdf_arm_equations",
     "vertical_arm_plant",
+    "workspace_manoeuvre",
 ]

@@ -51,6 +51,7 @@ __all__ = [
     "minimum_jerk_manoeuvre",
     "simulate_arm",
     "sweep_manoeuvre",
+    "workspace_manoeuvre",
 ]
 
 #: Integrator accuracy (relative, RK3 error control). Between 1e-4 and 1e-6 the
@@ -232,6 +233,22 @@ def sweep_manoeuvre(duration: float = 16.0) -> ArmManoeuvre:
     return ArmManoeuvre(name="sweep", joint1_offset=0.0, joint1_amplitude=0.25,
                         joint2_offset=0.0, joint2_amplitude=0.5, joint2_sweep=np.pi,
                         duration=duration, initial_state=(0.0, 0.0, 0.0, 0.0))
+
+
+def workspace_manoeuvre(duration: float = 16.0, move_time: float = 2.0) -> ArmManoeuvre:
+    """A manoeuvre through a vertical arm's workspace: minimum-jerk moves of the shoulder
+    between ±1.2 rad (±69° about the horizontal) and the elbow swept over half a turn.
+
+    In absolute angles: joint 1 a 0.125 Hz square wave of ±1.2 rad about 0 with each step a
+    ``move_time`` s minimum-jerk move (2.4 rad in 2 s: peak 3.5 rad/s²); joint 2 the sweep
+    :math:`\\tfrac{\\pi}{2}(1 - \\cos(2\\pi t/T))` plus :math:`0.5\\sin(0.25\\pi t)`, so the
+    elbow angle :math:`q_2 = \\theta_2 - \\theta_1` runs over about [-1.7, π + 1.7] rad and
+    :math:`r = \\cos q_2` across [-1, 1]. From rest, stretched horizontally.
+    """
+    return ArmManoeuvre(name="workspace", joint1_offset=0.0, joint1_amplitude=1.2,
+                        joint2_offset=0.0, joint2_amplitude=0.5, joint2_sweep=np.pi,
+                        duration=duration, initial_state=(0.0, 0.0, 0.0, 0.0),
+                        joint1_move_time=move_time)
 
 
 def minimum_jerk_manoeuvre(manoeuvre: ArmManoeuvre, move_time: float = 2.0) -> ArmManoeuvre:

@@ -771,13 +771,42 @@ def test_arm_design_and_simulate_keys(capsys):
     assert_keys(ARM_SIMULATE, [run_json(capsys, ["arm", "simulate"])])
 
 
+#: ``reproduce urdf`` (reproduce.json, key urdf), for both arms.
+REPRODUCE_URDF = frozenset({
+    "elapsed_s", "figures", "figures.horizontal", "figures.vertical", "settings",
+    "settings.backoff", "settings.move_time_s", "settings.rms_target",
+    "horizontal.model_check", "horizontal.model_check.lft_max_difference_approximate",
+    "horizontal.model_check.lft_max_difference_exact",
+    "horizontal.model_check.gamma_optimal_approximate_urdf",
+    "horizontal.model_check.gamma_optimal_approximate_hand_written",
+    "horizontal.model_check.gamma_optimal_exact_urdf",
+    "horizontal.model_check.gamma_optimal_exact_hand_written",
+    "horizontal.minimum_move_time", "horizontal.minimum_move_time.time_s",
+    "horizontal.minimum_move_time.max_acceleration", "horizontal.minimum_move_time.at_r",
+    *(f"{arm}.{key}" for arm in ("horizontal", "vertical") for key in (
+        "designs", "rows", "rms_ratio", "computed_torque", "torque_limits_Nm",
+        "tracking_weights", "computed_torque.natural_frequency_rad_s",
+        "computed_torque.damping_ratio",
+        *(f"designs.{d}.{f}" for d in ("paper_weights_scheduled", "tracking_scheduled",
+                                       "tracking_robust_lti")
+          for f in ("gamma_optimal", "design_level", "frozen_worst_norm", "certified")),
+        *(f"rows[].{f}" for f in ("controller", "manoeuvre", "rms_error_rad",
+                                  "max_abs_error_rad", "max_abs_torque_Nm",
+                                  "saturated_fraction", "settling_time_s",
+                                  "scheduling_left_range")))),
+})
+
+
 @pytest.mark.slow
 def test_reproduce_keys(tmp_path, capsys):
-    """``hinfblocks reproduce`` (both papers, about a minute) and its files."""
+    """``hinfblocks reproduce`` (both papers and the URDF arms, about two minutes) and its
+    files."""
     out = run_json(capsys, ["reproduce", "--out", str(tmp_path)])
-    assert set(out) == {"sea", "arm"}
+    assert set(out) == {"sea", "arm", "urdf"}
     assert_keys(REPRODUCE_SEA, [out["sea"]])
     assert_keys(REPRODUCE_ARM, [out["arm"]])
-    for name, pinned in (("sea_report.json", REPRODUCE_SEA), ("arm_report.json", REPRODUCE_ARM)):
+    assert_keys(REPRODUCE_URDF, [out["urdf"]])
+    for name, pinned in (("sea_report.json", REPRODUCE_SEA), ("arm_report.json", REPRODUCE_ARM),
+                         ("urdf_report.json", REPRODUCE_URDF)):
         saved = json.loads((tmp_path / name).read_text())
         assert_keys(pinned - {"report"}, [saved])

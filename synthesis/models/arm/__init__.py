@@ -11,8 +11,8 @@ _SOURCES = {
     ".plant": ("PAPER_Q", "PAPER_RHO", "ArmEquations", "arm_equations", "arm_generalized_plant",
                "arm_lft", "arm_lpv"),
     ".simulation": ("LoopTrajectory", "simulate_loop"),
-    ".tracking": ("ARM_TRACKING_WEIGHTS", "ArmTrackingDesigns", "arm_tracking_plant",
-                  "design_arm_tracking"),
+    ".tracking": ("ARM_TRACKING_WEIGHTS", "VERTICAL_ARM_TRACKING_WEIGHTS", "ArmTrackingDesigns",
+                  "arm_tracking_plant", "design_arm_tracking"),
 }
 
 #: Every name of ``_SOURCES`` (a submodule listed with ``""`` exports itself).

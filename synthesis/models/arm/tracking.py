@@ -17,6 +17,7 @@ error :math:`e = \\theta_d - \\theta` that a loop implements
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,8 +29,8 @@ from ...systems.plant import GeneralizedPlant
 from .design import DEFAULT_ARM_BACKOFF
 from .plant import N_STATES, N_TORQUES, ArmEquations, arm_lft
 
-__all__ = ["ARM_TRACKING_WEIGHTS", "ArmTrackingDesigns", "arm_tracking_plant",
-           "design_arm_tracking"]
+__all__ = ["ARM_TRACKING_WEIGHTS", "VERTICAL_ARM_TRACKING_WEIGHTS", "ArmTrackingDesigns",
+           "arm_tracking_plant", "design_arm_tracking"]
 
 #: Where the disturbance enters: the joint accelerations (rad/s²). A reference's own
 #: acceleration θ̈_d enters the error dynamics there whatever r is (θ̈_d − M(r)⁻¹τ), and so do
@@ -50,6 +51,16 @@ ACCELERATION_INPUT = np.vstack([np.zeros((N_TORQUES, N_TORQUES)), np.eye(N_TORQU
 ARM_TRACKING_WEIGHTS = TrackingWeights(
     integral=10.0, error=10.0, effort=0.1, disturbance=2.0, noise=0.02, integral_noise=0.01,
     state=np.hstack([np.zeros((N_TORQUES, N_TORQUES)), np.eye(N_TORQUES)]))
+
+
+#: Tracking weights for the vertical arm of ``blocks/models/two_link_vertical.urdf`` (joint
+#: coordinates, gravity compensated): its workspace moves are 2.4 rad in 2 s (peak
+#: 3.5 rad/s², hence W_d = 4 rad/s²) on inertias about a fifth of the paper arm's, so the
+#: effort costs less (ρ = 0.05) and the error weights are doubled (W_i = W_e = 20). With the
+#: paper arm's weights the workspace error peaks at 0.19 rad; with these at 0.07 rad. Heavier
+#: still (W_i = W_e = 40, W_d = 6, or ρ = 0.02) the central LMI solution does not converge.
+VERTICAL_ARM_TRACKING_WEIGHTS = dataclasses.replace(
+    ARM_TRACKING_WEIGHTS, integral=20.0, error=20.0, effort=0.05, disturbance=4.0)
 
 
 def arm_tracking_plant(weights: TrackingWeights = ARM_TRACKING_WEIGHTS, *,
