@@ -125,9 +125,12 @@ def matched_computed_torque(plant_or_urdf, manoeuvre: ArmManoeuvre, peak_torque:
                             max_iterations: int = 30, **loop_options) -> ComputedTorque:
     """Computed torque with PD whose peak torque on ``manoeuvre`` is ``peak_torque`` (N·m).
 
-    Bisection on :math:`\\log\\omega` over [0.3, 100] rad/s (both joints the same ω and ζ):
-    the peak torque of computed torque grows with ω (stiffer error dynamics ask for more
-    torque on the same error), until it is within ``rtol`` of the target.
+    Bisection on :math:`\\log\\omega` over [0.3, 100] rad/s (both joints the same ω and ζ)
+    until the peak is within ``rtol`` of the target. The peak torque of computed torque does
+    not decrease with ω: at low ω the feed-forward :math:`M\\ddot q_d + C\\dot q` dominates and
+    it is flat (on the paper-smooth manoeuvre 8.62–8.63 N·m for ω from 0.3 to 3 rad/s: any ω
+    there matches such a target), above it grows as stiffer error dynamics ask for more torque
+    on the initial error.
 
     Raises
     ------

@@ -44,6 +44,8 @@ from .arm_metrics import JointMetrics, joint_metrics
 
 __all__ = [
     "INTEGRATOR_ACCURACY",
+    "MOVE_TIME_RTOL",
+    "KNOTS_PER_MOVE",
     "REFERENCE_KNOT_SPACING",
     "ArmLoop",
     "ArmManoeuvre",
@@ -53,6 +55,10 @@ __all__ = [
     "sweep_manoeuvre",
     "workspace_manoeuvre",
 ]
+
+#: Relative slack on the longest move time (half the joint-1 period): a half period computed
+#: from the frequency may round a few ulps below the same number typed as the move time.
+MOVE_TIME_RTOL = 1e-12
 
 #: Integrator accuracy (relative, RK3 error control). Between 1e-4 and 1e-6 the
 #: paper-manoeuvre metrics agree to 1e-4 relative; 1e-5 runs at ~150x real time.
@@ -64,6 +70,10 @@ INTEGRATOR_ACCURACY = 1e-5
 #: Knot spacing of the smooth references' cubic Hermite interpolants, s: with
 #: exact slopes the error is below A (ω h)⁴ / 384 ≈ 1e-10 rad for ω ≤ 2 rad/s.
 REFERENCE_KNOT_SPACING = 0.01
+
+#: Knots per minimum-jerk move, at least: the Hermite error is below
+#: max|θ⁽⁴⁾| h⁴/384 = 360 Δ/T_m⁴ · (T_m/200)⁴/384 ≈ 6e-10 Δ whatever the move time T_m.
+KNOTS_PER_MOVE = 200
 
 
 @dataclass(frozen=True)
@@ -141,29 +151,41 @@ class ArmManoeuvre:
                 f"joint-2 frequency non-negative; got duration {self.duration} s, "
                 f"f1 {self.joint1_frequency_hz} Hz, f2 {self.joint2_frequency_hz} Hz")
         half = 0.5 / self.joint1_frequency_hz
-        if not (np.isfinite(self.joint1_move_time) and 0 <= self.joint1_move_time <= half):
+        move = self.joint1_move_time
+        if isinstance(move, bool) or not isinstance(move, (int, float, np.floating)):
+            raise TypeError(f"manoeuvre {self.name!r}: joint1_move_time must be a number of "
+                            f"seconds; got {move!r}")
+        if not (np.isfinite(move) and 0 <= move <= half * (1 + MOVE_TIME_RTOL)):
             raise ValueError(f"manoeuvre {self.name!r}: joint1_move_time must be in [0, {half:g}] "
-                             f"s (half the joint-1 period); got {self.joint1_move_time}")
+                             f"s (half the joint-1 period); got {move}")
         state = np.asarray(self.initial_state, dtype=float).ravel()
         if state.size != 4 or not np.all(np.isfinite(state)):
             raise ValueError(f"initial_state must be 4 finite numbers (θ1, θ2, θ1', θ2'); "
                              f"got {self.initial_state}")
         object.__setattr__(self, "initial_state", tuple(state.tolist()))
 
+    def _half_periods(self, t) -> np.ndarray:
+        """How many half periods of joint 1's wave have begun by ``t``: the one index that fixes
+        both the level and the move under way, so they cannot disagree at a switch."""
+        return np.floor(2.0 * self.joint1_frequency_hz * np.asarray(t, dtype=float))
+
+    def _level_of(self, k) -> np.ndarray:
+        """The square wave's level in half period ``k`` (rad): high in the even ones."""
+        return self.joint1_offset + self.joint1_amplitude * np.where(np.mod(k, 2) == 0, 1.0, -1.0)
+
     def _level(self, t) -> np.ndarray:
         """The square wave's level at ``t`` (rad)."""
-        phase = np.mod(np.asarray(t, dtype=float) * self.joint1_frequency_hz, 1.0)
-        return self.joint1_offset + self.joint1_amplitude * np.where(phase < 0.5, 1.0, -1.0)
+        return self._level_of(self._half_periods(t))
 
     def _move(self, t):
         """``(a, b - a, s)`` of the minimum-jerk move under way at ``t``: the level before, the
         step and the normalized time (``s = 1`` once the move is over)."""
         t = np.asarray(t, dtype=float)
-        half = 0.5 / self.joint1_frequency_hz
-        start = np.floor(t / half) * half
-        before = np.where(start > 0, self._level(start - 0.5 * half), self.initial_state[0])
+        k = self._half_periods(t)
+        before = np.where(k > 0, self._level_of(k - 1), self.initial_state[0])
+        start = k * (0.5 / self.joint1_frequency_hz)
         s = np.clip((t - start) / self.joint1_move_time, 0.0, 1.0)
-        return before, self._level(t) - before, s
+        return before, self._level_of(k) - before, s
 
     def joint1(self, t) -> np.ndarray:
         """:math:`\\theta_{1d}(t)` (rad); with steps, at a switching instant the new value."""
@@ -201,8 +223,14 @@ class ArmManoeuvre:
         """Both references as one piecewise-cubic trajectory (steps exact at the switches;
         with minimum-jerk moves one Hermite interpolant with exact slopes)."""
         if self.joint1_move_time > 0:
-            count = max(2, int(np.ceil(self.duration / REFERENCE_KNOT_SPACING)) + 1)
-            t = np.linspace(0.0, self.duration, count)
+            spacing = min(REFERENCE_KNOT_SPACING, self.joint1_move_time / KNOTS_PER_MOVE)
+            count = max(2, int(np.ceil(self.duration / spacing)) + 1)
+            starts = np.concatenate([[0.0], self.switch_times()])
+            ends = starts + self.joint1_move_time  # the jerk jumps here: knots, not mid-cubic
+            edges = np.concatenate([starts, ends[ends < self.duration]])
+            grid = np.linspace(0.0, self.duration, count)
+            apart = np.min(np.abs(grid[:, None] - edges[None, :]), axis=1) > 1e-6 * spacing
+            t = np.union1d(grid[apart], edges)
             return PiecewisePolynomial.CubicHermite(
                 t, np.vstack([self.joint1(t), self.joint2(t)]),
                 np.vstack([self.joint1_rate(t), self.joint2_rate(t)]))

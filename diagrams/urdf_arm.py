@@ -204,7 +204,10 @@ def _arm_terms(plant: MultibodyPlant) -> MultibodyModel:
 
 
 def _joint_from(coordinates) -> np.ndarray:
-    if not isinstance(coordinates, str) or coordinates not in _JOINT_FROM:
+    if not isinstance(coordinates, str):
+        raise TypeError(f"coordinates must be a str, one of {list(_JOINT_FROM)}; got "
+                        f"{coordinates!r}")
+    if coordinates not in _JOINT_FROM:
         raise ValueError(f"coordinates must be one of {list(_JOINT_FROM)}; got {coordinates!r}")
     return _JOINT_FROM[coordinates]
 

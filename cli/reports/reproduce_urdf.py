@@ -26,6 +26,8 @@ controller, the same names and ``computed_torque_pd``, and manoeuvre: ``controll
 ``saturated_fraction``, ``settling_time_s``, ``scheduling_left_range``), ``rms_ratio`` (per
 smooth manoeuvre and joint: paper-weights over tracking RMS error), ``computed_torque`` (its
 matched natural frequency), ``torque_limits_Nm``, ``tracking_weights``;
+``scheduling_choices`` (the model error of the Jacobian LPV in r and of the quasi-LPV
+factorizations in r and in (r, s₁, s₂): ``max_relative``, ``rms_relative``, ...);
 ``horizontal.model_check`` (LFT differences and γ_opt from the URDF and from eq. (1)) and
 ``horizontal.minimum_move_time``; ``settings``; ``figures``.
 """
@@ -50,6 +52,7 @@ from ...diagrams.urdf_arm import (
     urdf_arm_equations,
     vertical_arm_plant,
 )
+from ...synthesis.models.arm.analysis import scheduling_choice_errors
 from ...synthesis.models.arm.bounds import minimum_move_time
 from ...synthesis.models.arm.design import DEFAULT_ARM_BACKOFF, design_arm
 from ...synthesis.models.arm.plant import arm_equations, arm_lft
@@ -165,6 +168,7 @@ def _horizontal(outputs: OutputFiles) -> dict:
                              {"coordinates": "absolute", "torque_limits": limits})
     step = 2 * ArmManoeuvre().joint1_amplitude
     section.update(model_check=check, torque_limits_Nm=limits,
+                   scheduling_choices=_choices(equations, "absolute"),
                    minimum_move_time=minimum_move_time(step, HORIZONTAL_TORQUE_LIMIT,
                                                        equations.M0, equations.M1))
     _plot(rows, manoeuvres[1].name, outputs, "urdf_horizontal.png",
@@ -181,10 +185,16 @@ def _vertical(outputs: OutputFiles) -> dict:
     section, rows = _compare(plant, equations, VERTICAL_ARM_TRACKING_WEIGHTS, manoeuvres,
                              {"coordinates": "joint", "torque_limits": limits,
                               "gravity_compensation": True})
-    section["torque_limits_Nm"] = limits
+    section.update(torque_limits_Nm=limits, scheduling_choices=_choices(equations, "joint"))
     _plot(rows, manoeuvres[0].name, outputs, "urdf_vertical.png",
           "The vertical arm (URDF, MultibodyPlant, gravity fed forward): workspace manoeuvre")
     return section
+
+
+def _choices(equations, coordinates: str) -> dict:
+    progress(f"model error of the scheduling choices ({coordinates} coordinates)")
+    errors = scheduling_choice_errors(equations, coordinates)
+    return {name: value if name == "box" else value.to_dict() for name, value in errors.items()}
 
 
 def _plot(rows, manoeuvre: str, outputs: OutputFiles, name: str, title: str) -> None:
@@ -263,6 +273,24 @@ def _computed_torque_phrase(rows: dict) -> str:
             f"scheduled controller's on both joints.")
 
 
+#: The scheduling choices in the report's words.
+CHOICES = {"jacobian_r": "Jacobian LPV in r (what the designs use)",
+           "quasi_r": "quasi-LPV in r", "quasi_r_s": "quasi-LPV in r, s₁, s₂"}
+
+
+def _choice_lines(section: dict) -> list[str]:
+    choices = section["scheduling_choices"]
+    box = choices["box"]
+    lines = [f"Model error of each choice of scheduling variables (r = cos φ, s_i = sin φ·ẋ_i; "
+             f"rates within {box['rates_rad_s'][1]:g} rad/s, torques within "
+             f"{box['torques_Nm'][1]:g} N·m, any angles; ‖f − f̂‖/‖f‖ on seeded samples):", "",
+             "| choice | max relative | RMS relative |", "|---|---|---|"]
+    for key, label in CHOICES.items():
+        e = choices[key]
+        lines.append(f"| {label} | {e['max_relative']:.3g} | {e['rms_relative']:.3g} |")
+    return lines + [""]
+
+
 def _horizontal_markdown(h: dict) -> list[str]:
     c, bound = h["model_check"], h["minimum_move_time"]
     ct = h["computed_torque"]
@@ -277,6 +305,7 @@ def _horizontal_markdown(h: dict) -> list[str]:
         f"{c['gamma_optimal_exact_urdf']:.6f}, eq. (1) "
         f"{c['gamma_optimal_exact_hand_written']:.6f}.",
         "",
+        *_choice_lines(h),
         *_design_lines(h), "",
         f"Runs on the MultibodyPlant, torques limited to {h['torque_limits_Nm'][0]:g} N·m; "
         f"computed torque at ω = {ct['natural_frequency_rad_s']:.3f} rad/s (ζ = "
@@ -286,8 +315,8 @@ def _horizontal_markdown(h: dict) -> list[str]:
         *_ratio_lines(h),
         f"- The paper's steps (1 rad) are torque-limited: the fastest rest-to-rest 1 rad move "
         f"of joint 1 at {h['torque_limits_Nm'][0]:g} N·m takes {bound['time_s']:.3f} s "
-        f"(bang-bang at {bound['max_acceleration']:.2f} rad/s², velocity terms neglected); "
-        "compare the settling times above.",
+        f"(bang-bang at {bound['max_acceleration']:.2f} rad/s², velocity terms neglected: a "
+        "yardstick, not a certificate); compare the settling times above.",
         "",
     ]
 
@@ -301,6 +330,7 @@ def _vertical_markdown(v: dict) -> list[str]:
         "gravity torque at the measured configuration fed forward, the scheduled model the "
         "gravity-compensated arm.",
         "",
+        *_choice_lines(v),
         *_design_lines(v), "",
         *_table(v), "",
         f"- The tracking scheduled controller follows the workspace manoeuvre within "

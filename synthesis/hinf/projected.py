@@ -341,7 +341,7 @@ class ProjectedLmis:
         return t_max
 
     def central(self, gamma: float, what: str = "central solution") -> ProjectedSolution:
-        """The central solution at ``gamma``: half the largest margin, smallest norms.
+        """The central solution at ``gamma``: a fraction of the largest margin, smallest norms.
 
         Two SDPs: the largest margin :math:`t^*` (:meth:`max_margin`), then the
         smallest bounds (at the first of :data:`CENTRAL_MARGIN_FRACTIONS` of :math:`t^*` whose
@@ -362,7 +362,7 @@ class ProjectedLmis:
                 "raise γ"
             )
         for fraction in CENTRAL_MARGIN_FRACTIONS:
-            self.margin.value = fraction * t_max
+            self.margin.value = max(fraction * t_max, STRICT_MARGIN)
             try:
                 stats = solve_or_raise(self._central, f"{what} at γ = {gamma:.6g} (margin "
                                        f"{fraction:g} of the largest)", self.stats)

@@ -61,6 +61,10 @@ from .scheduled import ScheduledController
 __all__ = ["TrackingWeights", "tracking_plant", "with_integral_action"]
 
 
+def _is_real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
 def _positive_vector(value, name: str, size: int, allow_zero: bool = False) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     array = np.full(size, float(array)) if array.ndim == 0 else array.ravel()
@@ -72,7 +76,7 @@ def _positive_vector(value, name: str, size: int, allow_zero: bool = False) -> n
     return array
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TrackingWeights:
     """The weights of :func:`tracking_plant` (scalars apply to every channel).
 
@@ -117,10 +121,20 @@ class TrackingWeights:
     roll_off_ratio: float = 10.0
 
     def __post_init__(self):
+        for name in ("integral", "error", "effort", "disturbance", "noise", "integral_noise"):
+            value = np.asarray(getattr(self, name), dtype=object)
+            if not all(_is_real(v) for v in value.ravel()) or value.size == 0:
+                raise TypeError(f"the {name} weight must be a number or a sequence of numbers; "
+                                f"got {getattr(self, name)!r}")
         frequency = self.roll_off_frequency
+        if frequency is not None and not _is_real(frequency):
+            raise TypeError(f"roll_off_frequency must be a number (rad/s) or None; got "
+                            f"{frequency!r}")
         if frequency is not None and not (np.isfinite(frequency) and frequency > 0):
             raise ValueError(f"roll_off_frequency must be a positive frequency in rad/s or "
                              f"None; got {frequency}")
+        if not _is_real(self.roll_off_ratio):
+            raise TypeError(f"roll_off_ratio must be a number; got {self.roll_off_ratio!r}")
         if not (np.isfinite(self.roll_off_ratio) and self.roll_off_ratio > 1):
             raise ValueError(f"roll_off_ratio must be > 1; got {self.roll_off_ratio}")
 
@@ -139,7 +153,11 @@ def _effort_weight(weights: TrackingWeights, n_u: int) -> StateSpace:
 
 
 def _tracked_rows(tracked, n_outputs: int) -> np.ndarray:
-    rows = np.asarray(tracked, dtype=int).ravel()
+    entries = np.asarray(tracked, dtype=object).ravel()
+    if not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in entries):
+        raise TypeError(f"tracked must be integer indices of the model's outputs; got "
+                        f"{np.asarray(tracked).tolist()}")
+    rows = entries.astype(int)
     if rows.size == 0 or len(set(rows.tolist())) != rows.size or not np.all(
             (rows >= 0) & (rows < n_outputs)):
         raise ValueError(f"tracked must be distinct indices of the model's {n_outputs} outputs; "
@@ -155,6 +173,17 @@ def _state_weight(weights: TrackingWeights, n: int) -> np.ndarray:
         raise ValueError(f"the state weight must be finite with {n} columns (one per state); "
                          f"got shape {matrix.shape}")
     return matrix
+
+
+def _check_state_count(n_states, lft: ParameterLFT) -> None:
+    """``0 < n_states`` and rows and columns left for the outputs and inputs."""
+    if isinstance(n_states, bool) or not isinstance(n_states, (int, np.integer)):
+        raise TypeError(f"n_states must be an integer; got {n_states!r}")
+    rows, columns = lft.S22.shape
+    if not 0 < n_states < min(rows, columns):
+        raise ValueError(f"n_states must leave outputs and inputs in the LFT's [A, B; C, D] of "
+                         f"shape {lft.S22.shape}: 0 < n_states < {min(rows, columns)}; got "
+                         f"{n_states}")
 
 
 def _disturbance_path(blocks: dict, disturbance_input, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -220,6 +249,7 @@ def tracking_plant(lft: ParameterLFT, n_states: int, tracked, weights: TrackingW
         raise TypeError(f"lft must be a ParameterLFT; got {type(lft).__name__}")
     if not isinstance(weights, TrackingWeights):
         raise TypeError(f"weights must be a TrackingWeights; got {type(weights).__name__}")
+    _check_state_count(n_states, lft)
     b = lft.state_space_blocks(n_states)
     n, n_u = n_states, b["B"].shape[1]
     rows = _tracked_rows(tracked, b["C"].shape[0])
@@ -284,6 +314,8 @@ def with_integral_action(controller, n_integrated: int):
     ScheduledController or StateSpace
         The same kind, measurement ``e``; state ``[x_K, η]``.
     """
+    if isinstance(n_integrated, bool) or not isinstance(n_integrated, (int, np.integer)):
+        raise TypeError(f"n_integrated must be an integer; got {n_integrated!r}")
     m = int(n_integrated)
     if isinstance(controller, ScheduledController):
         n_y, n_u, k = controller.n_y, controller.n_u, controller.n_r

@@ -785,6 +785,9 @@ REPRODUCE_URDF = frozenset({
     "horizontal.minimum_move_time.max_acceleration", "horizontal.minimum_move_time.at_r",
     *(f"{arm}.{key}" for arm in ("horizontal", "vertical") for key in (
         "designs", "rows", "rms_ratio", "computed_torque", "torque_limits_Nm",
+        "scheduling_choices", "scheduling_choices.box",
+        *(f"scheduling_choices.{c}.{f}" for c in ("jacobian_r", "quasi_r", "quasi_r_s")
+          for f in ("max_relative", "rms_relative")),
         "tracking_weights", "computed_torque.natural_frequency_rad_s",
         "computed_torque.damping_ratio",
         *(f"designs.{d}.{f}" for d in ("paper_weights_scheduled", "tracking_scheduled",

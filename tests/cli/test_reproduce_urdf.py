@@ -99,3 +99,13 @@ def test_vertical_arm_tracks_its_workspace_manoeuvre(report):
     assert all(t <= lim for t, lim in zip(tracking["max_abs_torque_Nm"], limits, strict=True))
     ratio = report[1]["vertical"]["rms_ratio"]["workspace"]
     assert min(ratio) >= RMS_IMPROVEMENT_TARGET
+
+
+def test_scheduling_choices_are_measured(report):
+    """(r, s₁, s₂) is exact for both arms (rounding: 1e-12); r alone, by Jacobian or
+    factorization, misses the velocity terms by O(1) on these rates."""
+    for arm in ("horizontal", "vertical"):
+        choices = report[1][arm]["scheduling_choices"]
+        assert choices["quasi_r_s"]["max_relative"] < 1e-12
+        assert choices["jacobian_r"]["max_relative"] > 0.5
+        assert choices["quasi_r"]["max_relative"] > 0.5

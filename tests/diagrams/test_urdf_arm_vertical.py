@@ -282,7 +282,7 @@ def test_a_plant_with_gravity_needs_to_be_told_how_it_is_handled(plant):
     with pytest.raises(ValueError, match=r"coordinates must be one of \['absolute', 'joint'\]; "
                                          r"got 'polar'"):
         urdf_arm_equations(plant, coordinates="polar", gravity="compensated")
-    with pytest.raises(ValueError, match=r"coordinates must be one of .*; got 2"):
+    with pytest.raises(TypeError, match=r"coordinates must be a str, one of .*; got 2"):
         gravity_compensation_torque(plant, coordinates=2)
     with pytest.raises(TypeError, match="expected a float MultibodyPlant; got str"):
         gravity_compensation_torque("two_link_vertical.urdf")

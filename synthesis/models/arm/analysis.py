@@ -1,5 +1,6 @@
-"""What the arm's LPV model leaves out, measured: the velocity terms h of eq. (1) on a
-manoeuvre, and the loops' sensitivity to an unmodelled torque.
+"""What the arm's LPV model leaves out, measured: the model error of each choice of scheduling
+variables, the velocity terms h of eq. (1) on a manoeuvre, and the loops' sensitivity to an
+unmodelled torque.
 
 The LPV model of eq. (4) keeps :math:`M(r)` but drops
 :math:`h = [-b\\dot\\theta_2^2 \\sin(\\theta_2-\\theta_1);\\ b\\dot\\theta_1^2
@@ -17,8 +18,15 @@ A manoeuvre here is any object with ``joint1(t)``, ``joint2(t)`` (rad),
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
+from ...lpv.quasi_lpv import (
+    OperatingBox,
+    SchedulingVariable,
+    jacobian_lpv_error,
+    quasi_lpv_factorization,
+)
 from ...lpv.scheduled import ScheduledController
 from ...systems.plant import GeneralizedPlant, lft_lower, lft_upper
 from .model import ArmParameters, bias_terms, scheduling_parameter
@@ -31,6 +39,7 @@ __all__ = [
     "STUDY_RTOL",
     "VELOCITY_SAMPLES",
     "reference_r_range",
+    "scheduling_choice_errors",
     "torque_sensitivity",
     "velocity_term_study",
 ]
@@ -142,4 +151,56 @@ def velocity_term_study(plant: GeneralizedPlant, controller, manoeuvre,
         "torque_sensitivity_r0": {f"{w:g} rad/s": value
                                   for w, value in zip(SENSITIVITY_OMEGAS, sensitivity,
                                                       strict=True)},
+    }
+
+
+def scheduling_choice_errors(equations, coordinates: str = "absolute", velocity: float = 2.0,
+                             torque: float = 5.0, samples: int = 400, seed: int = 0) -> dict:
+    """The model error of three LPV choices for a two-link arm, on the same seeded samples.
+
+    The declared variables are :math:`r = \\cos\\phi`, :math:`s_i = \\sin\\phi\\,\\dot x_i`
+    with :math:`\\phi = \\theta_2 - \\theta_1` (absolute angles) or :math:`q_2` (joint
+    coordinates), :math:`|\\dot x_i| \\le` ``velocity`` rad/s (so :math:`|s_i| \\le`
+    ``velocity``), any angles, :math:`|u_i| \\le` ``torque`` N·m. The choices:
+
+    * ``jacobian_r``: the Jacobian LPV along :math:`x_e = (0, -\\arccos r, 0, 0)`
+      (:func:`~hinfblocks.synthesis.lpv.quasi_lpv.jacobian_lpv_error`), what the designs use;
+    * ``quasi_r``: the best quasi-LPV factorization in ``r`` alone;
+    * ``quasi_r_s``: the quasi-LPV factorization in :math:`(r, s_1, s_2)`, exact for a
+      two-link arm without gravity (its velocity terms are :math:`\\sin\\phi` times products
+      of rates).
+
+    Parameters
+    ----------
+    equations : ArmEquations
+        ``equations.model`` is used (its parameter ``r`` names the family of ``jacobian_r``).
+    coordinates : {"absolute", "joint"}
+        Which angle :math:`\\phi` is.
+
+    Returns
+    -------
+    dict
+        ``{choice: ApproximationError}``, and ``"box"``: the sampled ranges.
+    """
+    if coordinates not in ("absolute", "joint"):
+        raise ValueError(f"coordinates must be 'absolute' or 'joint'; got {coordinates!r}")
+
+    def angle(x):
+        return x[1] - x[0] if coordinates == "absolute" else x[1]
+
+    r = SchedulingVariable("r", lambda x: ca.cos(angle(x)), -1.0, 1.0)
+    s = [SchedulingVariable(f"s{i + 1}", lambda x, i=i: ca.sin(angle(x)) * x[2 + i],
+                            -velocity, velocity) for i in range(2)]
+    box = OperatingBox([(-np.pi, np.pi)] * 2 + [(-velocity, velocity)] * 2,
+                       [(-torque, torque)] * 2)
+    model = equations.model
+    options = {"validation_samples": samples, "seed": seed}
+    return {
+        "jacobian_r": jacobian_lpv_error(model, lambda p: ca.vertcat(0, -ca.acos(p["r"]), 0, 0),
+                                         lambda p: ca.vertcat(0, 0), [r], box, samples=samples,
+                                         seed=seed),
+        "quasi_r": quasi_lpv_factorization(model, [r], box, **options).error,
+        "quasi_r_s": quasi_lpv_factorization(model, [r, *s], box, **options).error,
+        "box": {"angles_rad": [-np.pi, np.pi], "rates_rad_s": [-velocity, velocity],
+                "torques_Nm": [-torque, torque]},
     }

@@ -42,9 +42,10 @@ ACCELERATION_INPUT = np.vstack([np.zeros((N_TORQUES, N_TORQUES)), np.eye(N_TORQU
 #: W_d = 2 rad/s² covers the reference accelerations of 1 rad minimum-jerk moves in 2 s
 #: (peak 1.44 rad/s²) and the paper's sine (0.31 rad/s²); ρ = 0.1 lets the loop spend about
 #: 10 N·m against it; the rate weight 1 damps the joints; the noises 0.02 rad (error) and
-#: 0.01 rad·s (integral) keep the measurement channel regular: at 0.01 and 0.001 the central
-#: LMI solution of the robust LTI baseline does not converge (Clarabel: insufficient
-#: progress). On the paper's arm: γ_opt ≈ 1.88, peak torques ≈ 10 N·m on those moves (the
+#: 0.01 rad·s (integral) keep the measurement channel regular: at 0.01 and 0.001 the robust
+#: LTI baseline's central LMI solution at half the largest margin does not converge
+#: (Clarabel: insufficient progress; it does at a quarter, see ``CENTRAL_MARGIN_FRACTIONS``).
+#: On the paper's arm: γ_opt ≈ 1.88, peak torques ≈ 10 N·m on those moves (the
 #: limit is 15 N·m). A roll-off
 #: weight on τ (``roll_off_frequency`` 3–20 rad/s) was tried and left out: it put controller
 #: poles at −100 to −1000 s⁻¹ for no better tracking.

@@ -179,3 +179,44 @@ def test_design_has_the_common_result_shape():
     assert "gamma_optimal" in summary and len(summary.splitlines()) <= 8
     data = json.loads(json.dumps(design.to_dict(), allow_nan=False))
     assert data["type"] == "HinfDesign" and data["design_level"] == design.design_level
+
+
+def _failing_first(monkeypatch, failures: int):
+    """``solve_or_raise`` of the central problem fails ``failures`` times, then solves; returns
+    the descriptions it was called with (they name the margin fraction)."""
+    import hinfblocks.synthesis.hinf.projected as projected
+
+    real, margins = projected.solve_or_raise, []
+
+    def flaky(problem, what, stats=None, *args, **kwargs):
+        if what.startswith("H∞ synthesis: central solution") and "(margin " in what:
+            margins.append(what)
+            if len(margins) <= failures:
+                raise projected.SdpFailure(f"{what}: forced failure", False)
+        return real(problem, what, stats, *args, **kwargs)
+
+    monkeypatch.setattr(projected, "solve_or_raise", flaky)
+    return margins
+
+
+def test_central_solution_retries_at_smaller_margins(monkeypatch):
+    """A central SDP that the solver cannot finish is posed again at the next fraction of the
+    largest margin (0.5, then 0.25, 0.1): the design still verifies."""
+    from hinfblocks.synthesis.hinf.projected import CENTRAL_MARGIN_FRACTIONS
+
+    attempts = _failing_first(monkeypatch, failures=2)
+    design = hinf_lmi_synthesis(random_plant(0), backoff=1.1)
+    assert len(attempts) == 3
+    assert [f"margin {f:g} of the largest" in a for a, f in
+            zip(attempts, CENTRAL_MARGIN_FRACTIONS, strict=True)] == [True] * 3
+    assert design.certified and design.verified_value <= design.design_level
+
+
+def test_central_solution_failure_at_every_margin_is_raised(monkeypatch):
+    from hinfblocks.synthesis.lmi.sdp import SdpFailure
+
+    attempts = _failing_first(monkeypatch, failures=3)
+    with pytest.raises(SdpFailure, match=r"central solution at γ = .* \(margin 0.1 of the "
+                                         r"largest\): forced failure"):
+        hinf_lmi_synthesis(random_plant(0), backoff=1.1)
+    assert len(attempts) == 3

@@ -146,3 +146,13 @@ def test_bad_input_is_refused():
         with_integral_action(StateSpace.static(np.ones((1, 3))), 1)
     with pytest.raises(TypeError, match="ScheduledController or a StateSpace; got list"):
         with_integral_action([[1.0]], 1)
+    with pytest.raises(TypeError, match="n_integrated must be an integer; got 1.5"):
+        with_integral_action(StateSpace.static(np.ones((1, 2))), 1.5)
+    with pytest.raises(ValueError, match=r"0 < n_states < 3; got 3"):
+        tracking_plant(lft, 3, tracked=[0], weights=TrackingWeights())
+    with pytest.raises(TypeError, match=r"tracked must be integer indices .*; got \[0.7\]"):
+        tracking_plant(lft, 2, tracked=[0.7], weights=TrackingWeights())
+    with pytest.raises(TypeError, match="the integral weight must be a number or a sequence"):
+        TrackingWeights(integral="a")
+    with pytest.raises(TypeError, match="roll_off_frequency must be a number"):
+        TrackingWeights(roll_off_frequency="x")
