@@ -19,7 +19,8 @@ def plot_arm_runs(runs: dict, path: Path, title: str) -> Path:
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     first = next(iter(runs.values()))
     for j in range(2):
-        axes[0, j].plot(first.time, first.reference[:, j], "k--", lw=1, label="reference")
+        axes[0, j].plot(first.time, first.reference[:, j], "k--", lw=1, label="reference",
+                        zorder=5)  # on top of the runs that follow it
         for label, run in runs.items():
             axes[0, j].plot(run.time, run.angles[:, j], label=label)
             axes[1, 0].plot(run.time, run.torques[:, j], label=f"{label}, τ{j + 1}")
