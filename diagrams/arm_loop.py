@@ -46,6 +46,7 @@ __all__ = [
     "INTEGRATOR_ACCURACY",
     "MOVE_TIME_RTOL",
     "KNOTS_PER_MOVE",
+    "KNOT_MERGE",
     "REFERENCE_KNOT_SPACING",
     "ArmLoop",
     "ArmManoeuvre",
@@ -74,6 +75,10 @@ REFERENCE_KNOT_SPACING = 0.01
 #: Knots per minimum-jerk move, at least: the Hermite error is below
 #: max|θ⁽⁴⁾| h⁴/384 = 360 Δ/T_m⁴ · (T_m/200)⁴/384 ≈ 6e-10 Δ whatever the move time T_m.
 KNOTS_PER_MOVE = 200
+
+#: Knots closer than this fraction of the spacing are one knot (a move that ends where the
+#: next begins, up to rounding): Drake's interpolants need breaks at least 2.2e-16 s apart.
+KNOT_MERGE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -158,6 +163,7 @@ class ArmManoeuvre:
         if not (np.isfinite(move) and 0 <= move <= half * (1 + MOVE_TIME_RTOL)):
             raise ValueError(f"manoeuvre {self.name!r}: joint1_move_time must be in [0, {half:g}] "
                              f"s (half the joint-1 period); got {move}")
+        object.__setattr__(self, "joint1_move_time", float(min(move, half)))
         state = np.asarray(self.initial_state, dtype=float).ravel()
         if state.size != 4 or not np.all(np.isfinite(state)):
             raise ValueError(f"initial_state must be 4 finite numbers (θ1, θ2, θ1', θ2'); "
@@ -194,6 +200,12 @@ class ArmManoeuvre:
         before, step, s = self._move(t)
         return before + step * s**3 * (10 - 15 * s + 6 * s**2)
 
+    def reference_state(self, t: float) -> tuple:
+        """:math:`(\\theta_d, \\dot\\theta_d)` at ``t`` (rad, rad/s): a state on the
+        references (joint 1 at its level before the first move when ``t = 0``)."""
+        values = [self.joint1(t), self.joint2(t), self.joint1_rate(t), self.joint2_rate(t)]
+        return tuple(float(v) for v in values)
+
     def joint1_rate(self, t) -> np.ndarray:
         """:math:`\\dot\\theta_{1d}(t)` (rad/s; 0 between the steps of the paper's wave)."""
         if self.joint1_move_time == 0:
@@ -227,9 +239,10 @@ class ArmManoeuvre:
             count = max(2, int(np.ceil(self.duration / spacing)) + 1)
             starts = np.concatenate([[0.0], self.switch_times()])
             ends = starts + self.joint1_move_time  # the jerk jumps here: knots, not mid-cubic
-            edges = np.concatenate([starts, ends[ends < self.duration]])
+            edges = np.unique(np.concatenate([starts, ends[ends < self.duration]]))
+            edges = edges[np.concatenate([[True], np.diff(edges) > KNOT_MERGE * spacing])]
             grid = np.linspace(0.0, self.duration, count)
-            apart = np.min(np.abs(grid[:, None] - edges[None, :]), axis=1) > 1e-6 * spacing
+            apart = np.min(np.abs(grid[:, None] - edges[None, :]), axis=1) > KNOT_MERGE * spacing
             t = np.union1d(grid[apart], edges)
             return PiecewisePolynomial.CubicHermite(
                 t, np.vstack([self.joint1(t), self.joint2(t)]),
@@ -265,30 +278,35 @@ def sweep_manoeuvre(duration: float = 16.0) -> ArmManoeuvre:
 
 def workspace_manoeuvre(duration: float = 16.0, move_time: float = 2.0) -> ArmManoeuvre:
     """A manoeuvre through a vertical arm's workspace: minimum-jerk moves of the shoulder
-    between ±1.2 rad (±69° about the horizontal) and the elbow swept over half a turn.
+    between ±1.2 rad (±69° about the horizontal) and the elbow swept through its folded pose.
 
     In absolute angles: joint 1 a 0.125 Hz square wave of ±1.2 rad about 0 with each step a
     ``move_time`` s minimum-jerk move (2.4 rad in 2 s: peak 3.5 rad/s²); joint 2 the sweep
     :math:`\\tfrac{\\pi}{2}(1 - \\cos(2\\pi t/T))` plus :math:`0.5\\sin(0.25\\pi t)`, so the
-    elbow angle :math:`q_2 = \\theta_2 - \\theta_1` runs over about [-1.7, π + 1.7] rad and
-    :math:`r = \\cos q_2` across [-1, 1]. From rest, stretched horizontally.
+    elbow angle :math:`q_2 = \\theta_2 - \\theta_1` runs over [-0.36, π + 1.25] rad and
+    :math:`r = \\cos q_2` across [-1, 1] (through the fully folded pose: the URDF has no
+    collision geometry, as for links offset along the joint axis). Starts on the references.
     """
-    return ArmManoeuvre(name="workspace", joint1_offset=0.0, joint1_amplitude=1.2,
-                        joint2_offset=0.0, joint2_amplitude=0.5, joint2_sweep=np.pi,
-                        duration=duration, initial_state=(0.0, 0.0, 0.0, 0.0),
-                        joint1_move_time=move_time)
+    manoeuvre = ArmManoeuvre(name="workspace", joint1_offset=0.0, joint1_amplitude=1.2,
+                             joint2_offset=0.0, joint2_amplitude=0.5, joint2_sweep=np.pi,
+                             duration=duration, initial_state=(0.0, 0.0, 0.0, 0.0),
+                             joint1_move_time=move_time)
+    return dataclasses.replace(manoeuvre, initial_state=manoeuvre.reference_state(0.0))
 
 
 def minimum_jerk_manoeuvre(manoeuvre: ArmManoeuvre, move_time: float = 2.0) -> ArmManoeuvre:
     """``manoeuvre`` with each joint-1 step made a minimum-jerk move of ``move_time`` s
-    (named ``"<name>-smooth"``); e.g. the paper's 1 rad steps as 1 rad moves in 2 s.
+    (named ``"<name>-smooth"``); e.g. the paper's 1 rad steps as 1 rad moves in 2 s. The arm
+    starts on the references: at their angles and rates at t = 0 (joint 2's sine starts at
+    :math:`A_2 \\cdot 2\\pi f_2` rad/s), so no controller begins with an error to remove.
 
     >>> smooth = minimum_jerk_manoeuvre(ArmManoeuvre())
     >>> smooth.name, float(smooth.joint1(4.0)), float(smooth.joint1(5.0)), float(smooth.joint1(6.0))
     ('paper-smooth', 1.0, 0.5, 0.0)
     """
-    return dataclasses.replace(manoeuvre, name=f"{manoeuvre.name}-smooth",
-                               joint1_move_time=move_time)
+    smooth = dataclasses.replace(manoeuvre, name=f"{manoeuvre.name}-smooth",
+                                 joint1_move_time=move_time)
+    return dataclasses.replace(smooth, initial_state=smooth.reference_state(0.0))
 
 
 def _controller_system(controller):

@@ -775,27 +775,35 @@ def test_arm_design_and_simulate_keys(capsys):
 REPRODUCE_URDF = frozenset({
     "elapsed_s", "figures", "figures.horizontal", "figures.vertical", "settings",
     "settings.backoff", "settings.move_time_s", "settings.rms_target",
+    "settings.vertical_error_bound_rad",
     "horizontal.model_check", "horizontal.model_check.lft_max_difference_approximate",
-    "horizontal.model_check.lft_max_difference_exact",
-    "horizontal.model_check.gamma_optimal_approximate_urdf",
-    "horizontal.model_check.gamma_optimal_approximate_hand_written",
-    "horizontal.model_check.gamma_optimal_exact_urdf",
-    "horizontal.model_check.gamma_optimal_exact_hand_written",
+    "horizontal.model_check.lft_max_difference_exact", "horizontal.model_check.gamma_rtol",
+    *(f"horizontal.model_check.{k}_{form}{source}" for form in ("approximate", "exact")
+      for k, sources in (("gamma_optimal", ("_urdf", "_hand_written")), ("gamma_agrees", ("",)))
+      for source in sources),
     "horizontal.minimum_move_time", "horizontal.minimum_move_time.time_s",
     "horizontal.minimum_move_time.max_acceleration", "horizontal.minimum_move_time.at_r",
+    "horizontal.minimum_move_time.step_rad", "horizontal.minimum_move_time.manoeuvre",
+    "vertical.gravity_through_scheduling",
+    "vertical.gravity_through_scheduling.error.max_relative",
+    "vertical.gravity_through_scheduling.feedforward_max_difference",
+    "vertical.gravity_through_scheduling.feedforward_scale",
     *(f"{arm}.{key}" for arm in ("horizontal", "vertical") for key in (
         "designs", "rows", "rms_ratio", "computed_torque", "torque_limits_Nm",
+        "limit_coordinates", "tracking_weights",
         "scheduling_choices", "scheduling_choices.box",
         *(f"scheduling_choices.{c}.{f}" for c in ("jacobian_r", "quasi_r", "quasi_r_s")
           for f in ("max_relative", "rms_relative")),
-        "tracking_weights", "computed_torque.natural_frequency_rad_s",
-        "computed_torque.damping_ratio",
+        *(f"computed_torque[].{f}" for f in ("manoeuvre", "set_by", "tracking_peak_Nm",
+                                             "natural_frequency_rad_s", "damping_ratio")),
         *(f"designs.{d}.{f}" for d in ("paper_weights_scheduled", "tracking_scheduled",
                                        "tracking_robust_lti")
-          for f in ("gamma_optimal", "design_level", "frozen_worst_norm", "certified")),
+          for f in ("gamma_optimal", "design_level", "frozen_worst_norm", "certified",
+                    "frozen_points", "slowest_decay_rate")),
         *(f"rows[].{f}" for f in ("controller", "manoeuvre", "rms_error_rad",
                                   "max_abs_error_rad", "max_abs_torque_Nm",
-                                  "saturated_fraction", "settling_time_s",
+                                  "max_abs_command_Nm", "max_abs_actuator_torque_Nm",
+                                  "r_range", "saturated_fraction", "settling_time_s",
                                   "scheduling_left_range")))),
 })
 

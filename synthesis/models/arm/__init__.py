@@ -4,7 +4,8 @@ and generalized plant, the published data, the designs, and the studies of the r
 from ..._lazy import lazy_exports
 
 _SOURCES = {
-    ".analysis": ("reference_r_range", "torque_sensitivity", "velocity_term_study"),
+    ".analysis": ("gravity_through_scheduling", "reference_r_range", "scheduling_choice_errors",
+                  "torque_sensitivity", "velocity_term_study"),
     ".bounds": ("dc_lower_bound", "dc_lower_bound_over_range", "minimum_move_time"),
     ".design": ("DEFAULT_ARM_BACKOFF", "PAPER_GAMMA", "ArmDesigns", "design_arm", "rejects_gamma"),
     ".model": ("PAPER_A", "PAPER_B", "PAPER_C", "ArmParameters", "arm_dynamics", "bias_terms"),

@@ -39,6 +39,7 @@ __all__ = [
     "STUDY_RTOL",
     "VELOCITY_SAMPLES",
     "reference_r_range",
+    "gravity_through_scheduling",
     "scheduling_choice_errors",
     "torque_sensitivity",
     "velocity_term_study",
@@ -154,6 +155,85 @@ def velocity_term_study(plant: GeneralizedPlant, controller, manoeuvre,
     }
 
 
+def _check_box(velocity, torque, samples) -> None:
+    for name, value in (("velocity", velocity), ("torque", torque)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+            raise TypeError(f"{name} must be a number; got {value!r}")
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive bound (rad/s, N·m); got {value}")
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+        raise ValueError(f"samples must be a positive integer; got {samples!r}")
+
+
+def _arm_variables(coordinates: str, velocity: float):
+    """r = cos φ and s_i = sin φ·ẋ_i, φ the elbow's relative angle in ``coordinates``."""
+    if not isinstance(coordinates, str):
+        raise TypeError(f"coordinates must be a str, 'absolute' or 'joint'; got {coordinates!r}")
+    if coordinates not in ("absolute", "joint"):
+        raise ValueError(f"coordinates must be 'absolute' or 'joint'; got {coordinates!r}")
+
+    def angle(x):
+        return x[1] - x[0] if coordinates == "absolute" else x[1]
+
+    r = SchedulingVariable("r", lambda x: ca.cos(angle(x)), -1.0, 1.0)
+    s = [SchedulingVariable(f"s{i + 1}", lambda x, i=i: ca.sin(angle(x)) * x[2 + i],
+                            -velocity, velocity) for i in range(2)]
+    return r, s
+
+
+def _arm_box(velocity: float, torque: float) -> OperatingBox:
+    return OperatingBox([(-np.pi, np.pi)] * 2 + [(-velocity, velocity)] * 2,
+                        [(-torque, torque)] * 2)
+
+
+def gravity_through_scheduling(model, holding_torque, velocity: float = 2.0,
+                               torque: float = 50.0, samples: int = 400, seed: int = 0) -> dict:
+    """A vertical arm's full dynamics, gravity included, as a quasi-LPV model in declared
+    variables, and the gravity feed-forward it gives against the plant's own.
+
+    In joint coordinates the variables are :math:`r = \\cos q_2`, :math:`s_i = \\sin q_2\\,
+    \\dot q_i` and the gravity terms :math:`g_1 = \\cos q_1`, :math:`g_{12} = \\cos(q_1 + q_2)`;
+    gravity enters as the offset :math:`c(\\rho) = c_0 + \\sum_i \\rho_i c_i` of
+    :math:`E(\\rho)\\dot x = A(\\rho)x + B(\\rho)u + c(\\rho)`. At rest the torque that holds the
+    arm is :math:`u = -B(\\rho)^{+}c(\\rho)` (the kinematic rows of ``c`` are zero), which is
+    compared with ``holding_torque(q)`` at the validation samples.
+
+    Parameters
+    ----------
+    model : SymbolicModel
+        :math:`x = [q; \\dot q]`, :math:`u` the joint torques, gravity included.
+    holding_torque : callable
+        ``q -> τ`` (N·m), e.g. :func:`hinfblocks.diagrams.urdf_arm.gravity_compensation_torque`.
+    velocity, torque, samples, seed
+        The sampled box and validation set, as in :func:`scheduling_choice_errors`.
+
+    Returns
+    -------
+    dict
+        ``error`` (the factorization's :class:`ApproximationError`, as a dict) and
+        ``feedforward_max_difference`` (N·m, worst over the samples), ``feedforward_scale``
+        (the largest holding torque there, N·m).
+    """
+    _check_box(velocity, torque, samples)
+    r, s = _arm_variables("joint", velocity)
+    gravity = [SchedulingVariable("g1", lambda x: ca.cos(x[0]), -1.0, 1.0),
+               SchedulingVariable("g12", lambda x: ca.cos(x[0] + x[1]), -1.0, 1.0)]
+    box = _arm_box(velocity, torque)
+    fit = quasi_lpv_factorization(model, [r, *s, *gravity], box, validation_samples=samples,
+                                  seed=seed)
+    X, _ = box.validation_samples(samples, seed)
+    worst, scale = 0.0, 0.0
+    for q in X[:, :2]:
+        x = np.concatenate([q, np.zeros(2)])
+        at = fit.quasi_lpv.matrices(fit.quasi_lpv.scheduling(x))
+        held = -np.linalg.lstsq(at["B"], at["c"].ravel() + at["A"] @ x, rcond=None)[0]
+        reference = np.asarray(holding_torque(q), dtype=float).ravel()
+        worst = max(worst, float(np.abs(held - reference).max()))
+        scale = max(scale, float(np.abs(reference).max()))
+    return {"error": fit.error.to_dict(), "feedforward_max_difference": worst,
+            "feedforward_scale": scale}
+
+
 def scheduling_choice_errors(equations, coordinates: str = "absolute", velocity: float = 2.0,
                              torque: float = 5.0, samples: int = 400, seed: int = 0) -> dict:
     """The model error of three LPV choices for a two-link arm, on the same seeded samples.
@@ -165,7 +245,8 @@ def scheduling_choice_errors(equations, coordinates: str = "absolute", velocity:
 
     * ``jacobian_r``: the Jacobian LPV along :math:`x_e = (0, -\\arccos r, 0, 0)`
       (:func:`~hinfblocks.synthesis.lpv.quasi_lpv.jacobian_lpv_error`), what the designs use;
-    * ``quasi_r``: the best quasi-LPV factorization in ``r`` alone;
+    * ``quasi_r``: the least-squares quasi-LPV factorization in ``r`` alone (fitted on its
+      own samples; on the validation samples it need not beat the Jacobian LPV);
     * ``quasi_r_s``: the quasi-LPV factorization in :math:`(r, s_1, s_2)`, exact for a
       two-link arm without gravity (its velocity terms are :math:`\\sin\\phi` times products
       of rates).
@@ -182,17 +263,9 @@ def scheduling_choice_errors(equations, coordinates: str = "absolute", velocity:
     dict
         ``{choice: ApproximationError}``, and ``"box"``: the sampled ranges.
     """
-    if coordinates not in ("absolute", "joint"):
-        raise ValueError(f"coordinates must be 'absolute' or 'joint'; got {coordinates!r}")
-
-    def angle(x):
-        return x[1] - x[0] if coordinates == "absolute" else x[1]
-
-    r = SchedulingVariable("r", lambda x: ca.cos(angle(x)), -1.0, 1.0)
-    s = [SchedulingVariable(f"s{i + 1}", lambda x, i=i: ca.sin(angle(x)) * x[2 + i],
-                            -velocity, velocity) for i in range(2)]
-    box = OperatingBox([(-np.pi, np.pi)] * 2 + [(-velocity, velocity)] * 2,
-                       [(-torque, torque)] * 2)
+    _check_box(velocity, torque, samples)
+    r, s = _arm_variables(coordinates, velocity)
+    box = _arm_box(velocity, torque)
     model = equations.model
     options = {"validation_samples": samples, "seed": seed}
     return {
