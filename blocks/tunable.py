@@ -7,7 +7,9 @@ Context (:meth:`TunableGain.set_theta`, :meth:`TunableGain.set_gain`). :class:`A
 is a pass-through the user drops on any signal, where the tuner injects a signal and measures
 one (like a Simulink analysis point; its hook can also open the loop there).
 
-Both are TemplateSystems (float, AutoDiffXd, Expression) with direct feedthrough and no state.
+Both are TemplateSystems (float, AutoDiffXd, Expression) with direct feedthrough and no state
+(a :class:`TunableGain` with ``period=T`` samples and holds instead: its held output is a
+discrete state updated every T s, without direct feedthrough).
 Each carries the tuner's hooks as one more numeric parameter, zero by default (the block then
 computes its plain law):
 
@@ -84,6 +86,17 @@ def TunableGain_(T):
         initial : array_like, shape (n_u, n_y), optional
             The gain of a default Context (the tuner's first start); default zero. It must
             fit the structure.
+        period : float, optional
+            Sample the inputs every ``period`` s and hold the output (zero-order hold):
+            a periodic discrete update at :math:`t_k = kT` (offset 0) stores
+            :math:`u_k = K(\\theta)\\, y(t_k)` in the block's discrete state and the output
+            is :math:`(1 - c)\\, u_k + v` on :math:`[t_k, t_{k+1})` (no direct
+            feedthrough; the held value is zero until the first update; a Simulator stopped
+            at :math:`t_k`, k > 0, still shows :math:`u_{k-1}`: Drake updates at the start of
+            its next step). Cut by the tuner, the held value is replaced by the hook's
+            control and the diagram's continuous part is what the block sees
+            (:mod:`~hinfblocks.diagrams.tuning.sampled`). Default ``None``: continuous,
+            :math:`u = K y` at every instant.
 
         Examples
         --------
@@ -94,11 +107,22 @@ def TunableGain_(T):
         >>> _ = block.GetInputPort("torque_error").FixValue(context, [0.5])
         >>> float(block.GetOutputPort("commanded_speed").Eval(context)[0])  # 0.5 - 2 * 0.5
         -0.5
+
+        Sampled every 10 ms: the output is the value held since the last sample.
+
+        >>> from pydrake.systems.analysis import Simulator
+        >>> held = TunableGain("y", "u", initial=[[2.0]], period=0.01)
+        >>> simulator = Simulator(held)
+        >>> _ = held.GetInputPort("y").FixValue(simulator.get_mutable_context(), [0.25])
+        >>> _ = simulator.AdvanceTo(0.015)
+        >>> float(held.GetOutputPort("u").Eval(simulator.get_context())[0])   # 2 · 0.25
+        0.5
         """
 
         def _construct(self, inputs, outputs, free=None, ties=None, initial=None,
-                       converter=None):
+                       period=None, converter=None):
             LeafSystem_[T].__init__(self, converter)
+            self.period = _period(period)
             self.inputs = _ports(inputs, "input")
             self.outputs = _ports(outputs, "output")
             self.free, self.ties = free, ties
@@ -114,11 +138,16 @@ def TunableGain_(T):
             self._hooks_index = self.DeclareNumericParameter(_basic_vector(T, np.zeros(1 + n_u)))
             self._basis = self.structure.basis
             self.order = 0
-            _declare_ports(self)
+            if self.period is not None:
+                self._held_index = self.DeclareDiscreteState(n_u)
+                self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._sample)
+            _declare_ports(self, explicit=self.period is not None,
+                           feedthrough=self.period is None)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.inputs, other.outputs, other.free, other.ties,
-                            other.structure.omega(other.default_theta), converter=converter)
+                            other.structure.omega(other.default_theta), other.period,
+                            converter=converter)
 
         def _theta_of(self, gain) -> np.ndarray:
             K = np.asarray(gain, dtype=float)
@@ -131,14 +160,28 @@ def TunableGain_(T):
                                  "(a fixed zero is nonzero or tied entries differ)")
             return theta
 
-        def _law(self, context):
+        def _gain_times_input(self, context):
+            """:math:`K(\\theta)\\, y` in the context's scalar type."""
             y = np.concatenate([np.asarray(port.Eval(context)) for port in self._in])
             theta = context.get_numeric_parameter(self._theta_index).CopyToVector()
-            hooks = context.get_numeric_parameter(self._hooks_index).CopyToVector()
             with np.errstate(invalid="ignore"):  # Drake's symbolic sparsity probes use NaN
                 K = np.tensordot(np.asarray(theta), self._basis, axes=1) if self.n_params \
                     else np.zeros((self.n_u, self.n_y))
-                return (1.0 - hooks[0]) * (K @ y) + np.asarray(hooks[1:])
+                return K @ y
+
+        def _sample(self, context, discrete_state):
+            """The periodic update: hold :math:`u_k = K(\\theta)\\, y(t_k)`."""
+            discrete_state.get_mutable_vector(self._held_index).SetFromVector(
+                self._gain_times_input(context))
+
+        def _law(self, context):
+            hooks = context.get_numeric_parameter(self._hooks_index).CopyToVector()
+            law = self._gain_times_input(context) if self.period is None else \
+                context.get_discrete_state(self._held_index).CopyToVector()
+            with np.errstate(invalid="ignore"):
+                return (1.0 - hooks[0]) * law + np.asarray(hooks[1:])
+
+        held = _held
 
         set_theta, theta, set_hooks = _set_theta, _theta, _set_hooks
 
@@ -230,12 +273,23 @@ def TunableController_(T):
         tracking_time : float or array_like, shape (channels,), optional
             The anti-windup's :math:`T_t` in s (> 0), one or one per channel; needs a
             ``limit``. Default: the rule above at the context's θ.
+        period : float, optional
+            A discrete controller sampled every ``period`` s: :math:`\Omega(\theta)` is
+            read as :math:`x_{k+1} = A_K x_k + B_K y(t_k)`,
+            :math:`u_k = C_K x_k + D_K y(t_k)`, :math:`u_k` held on
+            :math:`[t_k, t_{k+1})` (zero-order hold), :math:`t_k = kT`; both
+            :math:`x_k` and :math:`u_k` are discrete states (zero by default), updated by
+            one periodic event, and the output is :math:`(1 - c)\, u_k + v` (no direct
+            feedthrough). Not for a :class:`~hinfblocks.synthesis.structured.Pid` (its
+            Ω is a continuous realization; a sampled PID is not available yet) and not
+            with a ``limit``. Default ``None``: continuous.
 
         Raises
         ------
         ValueError
             A ``limit`` on a structure other than a Pid, a ``tracking_time`` without a
-            ``limit``, values not positive and finite or not one per channel.
+            ``limit``, values not positive and finite or not one per channel; a ``period``
+            with a Pid.
 
         Examples
         --------
@@ -265,11 +319,12 @@ def TunableController_(T):
         """
 
         def _construct(self, structure, inputs, outputs, initial=None, limit=None,
-                       tracking_time=None, converter=None):
+                       tracking_time=None, period=None, converter=None):
             LeafSystem_[T].__init__(self, converter)
             if not isinstance(structure, ControllerStructure):
                 raise TypeError(f"structure must be a ControllerStructure; got "
                                 f"{type(structure).__name__}")
+            self.period = _sampled_structure_period(structure, period)
             self.structure, self.initial = structure, initial
             self.limit, self.tracking_time = _saturation(structure, limit, tracking_time)
             self.inputs = _ports(inputs, "input")
@@ -286,15 +341,14 @@ def TunableController_(T):
                 _basic_vector(T, self.default_theta))
             self._hooks_index = self.DeclareNumericParameter(
                 _basic_vector(T, np.zeros(1 + self.n_u)))
-            if self.order:
-                self.DeclareContinuousState(self.order)
+            _declare_controller_state(self)
             self._omega_cache = (None, None, None)
-            _declare_ports(self, explicit=True)
+            _declare_ports(self, explicit=True, feedthrough=self.period is None)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.structure, other.inputs, other.outputs,
                             other.default_theta, other.limit, other.tracking_time,
-                            converter=converter)
+                            other.period, converter=converter)
 
         def _omega(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
             """Ω(θ) and the anti-windup gains :math:`g` (``None`` without a limit), kept for
@@ -309,35 +363,34 @@ def TunableController_(T):
         def _parts(self, context):
             Omega, gain = self._omega(self.theta(context))
             y = np.concatenate([np.asarray(port.Eval(context)) for port in self._in])
-            x = context.get_continuous_state_vector().CopyToVector() if self.order else \
-                np.zeros(0)
-            return Omega, gain, y, x
+            return Omega, gain, y, _controller_state(self, context)
 
         def _law(self, context):
-            Omega, _, y, x = self._parts(context)
             hooks = context.get_numeric_parameter(self._hooks_index).CopyToVector()
+            if self.period is not None:
+                with np.errstate(invalid="ignore"):
+                    return (1.0 - hooks[0]) * \
+                        context.get_discrete_state(self._held_index).CopyToVector() + \
+                        np.asarray(hooks[1:])
+            Omega, _, y, x = self._parts(context)
             m, p = self.n_u, self.n_y
             with np.errstate(invalid="ignore"):  # Drake's symbolic sparsity probes use NaN
                 return (1.0 - hooks[0]) * \
                     _saturate(Omega[:m, :p] @ y + Omega[:m, p:] @ x, self.limit) + \
                     np.asarray(hooks[1:])
 
-        def DoCalcTimeDerivatives(self, context, derivatives):
-            Omega, gain, y, x = self._parts(context)
-            m, p = self.n_u, self.n_y
-            with np.errstate(invalid="ignore"):
-                xdot = Omega[m:, :p] @ y + Omega[m:, p:] @ x
-                if gain is not None:  # a Pid: its integrators are the first m states
-                    w = Omega[:m, :p] @ y + Omega[:m, p:] @ x
-                    xdot[:m] = xdot[:m] + gain * (_saturate(w, self.limit) - w)
-                derivatives.get_mutable_vector().SetFromVector(xdot)
+        _sample, held = _sample_controller, _held
+
+        DoCalcTimeDerivatives = _controller_derivatives
 
         set_theta, theta, set_hooks = _set_theta, _theta, _set_hooks
 
         def controller(self, context):
             """The controller :math:`(A_K, B_K, C_K, D_K)` at this ``context``'s θ (the law
-            inside the limit, when the block has one)."""
-            return self.structure.controller(self.theta(context))
+            inside the limit, when the block has one; discrete, ``dt = period``, for a
+            sampled block)."""
+            return self.structure.controller(self.theta(context)).with_sample_time(
+                self.period)
 
         def tracking_times(self, context) -> np.ndarray:
             """The anti-windup's :math:`T_t` per channel in s at this ``context``'s θ (the
@@ -349,6 +402,21 @@ def TunableController_(T):
                                           self.tracking_time)[1]
 
     return Impl
+
+
+def _period(period) -> float | None:
+    """A sample period in s (positive, finite), or ``None`` (continuous)."""
+    if period is None:
+        return None
+    if isinstance(period, bool) or not isinstance(period, (int, float, np.integer,
+                                                           np.floating)):
+        raise TypeError(f"period must be a number of seconds or None; got "
+                        f"{type(period).__name__}")
+    value = float(period)
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"period must be a positive finite number of seconds (or None: "
+                         f"continuous); got {period!r}")
+    return value
 
 
 def _saturate(w, limit):
@@ -410,6 +478,75 @@ def _back_calculation_gain(structure: Pid, theta, tracking_time=None):
     return gain, tracking_time
 
 
+def _controller_derivatives(self, context, derivatives) -> None:
+    """A continuous controller's :math:`\\dot x_K` (with a limit: the back-calculation term
+    on the integrators); nothing for a sampled one (no continuous state)."""
+    if self.period is not None:
+        return
+    Omega, gain, y, x = self._parts(context)
+    m, p = self.n_u, self.n_y
+    with np.errstate(invalid="ignore"):
+        xdot = Omega[m:, :p] @ y + Omega[m:, p:] @ x
+        if gain is not None:  # a Pid: its integrators are the first m states
+            w = Omega[:m, :p] @ y + Omega[:m, p:] @ x
+            xdot[:m] = xdot[:m] + gain * (_saturate(w, self.limit) - w)
+        derivatives.get_mutable_vector().SetFromVector(xdot)
+
+
+def _sampled_structure_period(structure, period) -> float | None:
+    """A controller's ``period`` checked (:func:`_period`), refused for a Pid."""
+    period = _period(period)
+    if period is not None and isinstance(structure, Pid):
+        raise ValueError("a sampled PID is not available yet: Pid's Ω(θ) is a continuous "
+                         "realization (integrator and filter); sample a fixed_order or static "
+                         "structure, or tune the PID continuous (period=None)")
+    return period
+
+
+def _declare_controller_state(block) -> None:
+    """A controller's :math:`x_K`: continuous, or (sampled) a discrete group beside the held
+    output's."""
+    if block.period is None:
+        if block.order:
+            block.DeclareContinuousState(block.order)
+        return
+    block._state_index = block.DeclareDiscreteState(block.order) if block.order else None
+    block._held_index = block.DeclareDiscreteState(block.n_u)
+    block.DeclarePeriodicDiscreteUpdateEvent(block.period, 0.0, block._sample)
+
+
+def _controller_state(block, context):
+    """:math:`x_K` in ``context`` (continuous or discrete; empty for order 0)."""
+    if not block.order:
+        return np.zeros(0)
+    if block.period is None:
+        return context.get_continuous_state_vector().CopyToVector()
+    return context.get_discrete_state(block._state_index).CopyToVector()
+
+
+def _sample_controller(self, context, discrete_state) -> None:
+    """A sampled controller's periodic update: :math:`u_k = C_K x_k + D_K y(t_k)` held,
+    :math:`x_{k+1} = A_K x_k + B_K y(t_k)`."""
+    Omega, _, y, x = self._parts(context)
+    m, p = self.n_u, self.n_y
+    with np.errstate(invalid="ignore"):
+        discrete_state.get_mutable_vector(self._held_index).SetFromVector(
+            Omega[:m, :p] @ y + Omega[:m, p:] @ x)
+        if self.order:
+            discrete_state.get_mutable_vector(self._state_index).SetFromVector(
+                Omega[m:, :p] @ y + Omega[m:, p:] @ x)
+
+
+def _held(self, context) -> np.ndarray:
+    """The held output :math:`u_k` (floats) of a sampled block's ``context``; a ValueError
+    for a continuous block."""
+    if self.period is None:
+        raise ValueError(f"this {type(self).__name__.split('_')[0]} is continuous "
+                         "(period=None): it holds nothing")
+    return np.array([_value(v) for v in
+                     context.get_discrete_state(self._held_index).CopyToVector()])
+
+
 def _set_theta(self, context, theta) -> None:
     """Write θ (the structure's parameters) into this block's ``context``."""
     context.get_mutable_numeric_parameter(self._theta_index).SetFromVector(
@@ -428,18 +565,19 @@ def _set_hooks(self, context, cut: float, control) -> None:
         np.concatenate([[cut], control]))
 
 
-def _declare_ports(block, explicit: bool = False) -> None:
+def _declare_ports(block, explicit: bool = False, feedthrough: bool = True) -> None:
     """The measured input ports and the control output ports of a tunable block (its law's
     outputs split in order), each also an attribute ``<name>_input`` / ``<name>_output``.
 
-    ``explicit``: the outputs depend on the inputs, parameters and state, declared so (Drake
-    then needs no symbolic evaluation of the law to know it has direct feedthrough; a law
-    evaluated at θ's values has none to offer)."""
+    ``explicit``: the outputs depend on the inputs (unless ``feedthrough`` is False: a sampled
+    block's output is its held state), parameters and state, declared so (Drake then needs no
+    symbolic evaluation of the law to know it has direct feedthrough; a law evaluated at θ's
+    values has none to offer)."""
     block._in = [block.DeclareVectorInputPort(name, size) for name, size in block.inputs]
     offsets = np.cumsum([0] + [s for _, s in block.outputs])
-    prerequisites = {"prerequisites_of_calc": {
-        block.all_input_ports_ticket(), block.all_parameters_ticket(),
-        block.all_state_ticket()}} if explicit else {}
+    tickets = {block.all_parameters_ticket(), block.all_state_ticket()} | \
+        ({block.all_input_ports_ticket()} if feedthrough else set())
+    prerequisites = {"prerequisites_of_calc": tickets} if explicit else {}
     for (name, size), start in zip(block.outputs, offsets[:-1], strict=True):
         block.DeclareVectorOutputPort(
             name, size, lambda context, out, a=int(start), b=int(start + size):

@@ -6,7 +6,10 @@ signals the goals name (:mod:`.points`), states :class:`GainGoal` and :class:`De
 (:mod:`.goals`), and calls :func:`tune` (:mod:`.tuner`): it linearizes the diagram with the
 tunable blocks cut out (:mod:`.linearize`), runs the structured H∞ engine, writes the tuned
 values into the operating points' contexts and checks every goal on the re-linearized tuned
-diagram; :func:`plot_goals` (:mod:`.report`) draws a panel per goal.
+diagram; :func:`plot_goals` (:mod:`.report`) draws a panel per goal. Blocks sampled with a
+zero-order hold (``TunableGain(..., period=T)``) are tuned on the exact ZOH model of the
+diagram's continuous part, through the bilinear map, and checked in discrete time
+(:mod:`.sampled`).
 """
 
 from .goals import (

@@ -26,8 +26,8 @@ from ...synthesis.systems.lti import StateSpace, transfer_function_to_state_spac
 from ...synthesis.systems.plant import GeneralizedPlant, terminate_port
 
 __all__ = ["DEFAULT_SHORTAGE", "DampingGoal", "DecayGoal", "GainGoal", "Goal", "MarginGoal",
-           "PassivityGoal", "effort_goal", "margin_goal", "scattering", "sensitivity_bound",
-           "tracking_goal"]
+           "PassivityGoal", "band_range", "effort_goal", "margin_goal", "scattering",
+           "sensitivity_bound", "tracking_goal"]
 
 
 def _point_name(value, what: str) -> str:
@@ -67,6 +67,16 @@ def _weight(weight) -> StateSpace | None:
     if system is not None and not system.is_stable():
         raise ValueError(f"the weight must be stable; its poles are {system.poles()}")
     return system
+
+
+def band_range(band: tuple[float, float]) -> FrequencyRange:
+    """A band ``(low, high)`` (``0 <= low < high <= inf``, rad/s or the warped frequency of
+    a sampled loop) as a
+    :class:`~hinfblocks.synthesis.systems.frequency_range.FrequencyRange`."""
+    lo, hi = band
+    if lo == 0.0:
+        return FrequencyRange.full() if np.isinf(hi) else FrequencyRange.low(hi)
+    return FrequencyRange.high(lo) if np.isinf(hi) else FrequencyRange.middle(lo, hi)
 
 
 class Goal:
@@ -135,10 +145,7 @@ class GainGoal(Goal):
     @property
     def range(self) -> FrequencyRange:
         """The band as a :class:`~hinfblocks.synthesis.systems.frequency_range.FrequencyRange`."""
-        lo, hi = self.band
-        if lo == 0.0:
-            return FrequencyRange.full() if np.isinf(hi) else FrequencyRange.low(hi)
-        return FrequencyRange.high(lo) if np.isinf(hi) else FrequencyRange.middle(lo, hi)
+        return band_range(self.band)
 
 
 @dataclass(frozen=True)

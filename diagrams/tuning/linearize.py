@@ -60,11 +60,17 @@ def autodiff_copy(diagram: Diagram) -> Diagram:
                          f"linearized: {error}") from None
 
 
-def _check_continuous(context) -> None:
-    if context.num_discrete_state_groups() or context.num_abstract_states():
+def _check_continuous(diagram: Diagram, context, cut=()) -> None:
+    """Only the cut blocks may have discrete state (a sampled
+    :class:`~hinfblocks.blocks.tunable.TunableGain`'s held output: cut, its output is the
+    hook's, and what remains is continuous); any other discrete or abstract state is refused."""
+    held = sum(system_at(diagram, path).GetMyContextFromRoot(context)
+               .num_discrete_state_groups() for path in cut)
+    if context.num_discrete_state_groups() > held or context.num_abstract_states():
         raise ValueError("the tuner linearizes continuous-time diagrams; this one has discrete "
-                         "or abstract state (a sampled block, a zero-order hold): tune its "
-                         "continuous-time version")
+                         "or abstract state (a zero-order hold, or a sampled tunable block "
+                         "that is not cut): tune its continuous-time version, or make the "
+                         "sampled part a tunable block with period=T among the tuned blocks")
 
 
 def _fix_inputs(ad: Diagram, diagram: Diagram, operating, ad_context, variables, slices) -> None:
@@ -123,16 +129,20 @@ def linearize_between(diagram: Diagram, context, injections, measurements, cut=(
         ``diagram.ToAutoDiffXd()`` when the caller has it (a conversion per call otherwise).
 
     The cut blocks' own states (a PID's integrator and filter) are left out: the structure
-    realizes them.
+    realizes them. A cut sampled block's held output (its discrete state) is replaced by the
+    hook's control, so a diagram whose only discrete state is that of cut sampled blocks
+    linearizes to its continuous part: the plant :math:`P(s)` the sampled blocks see
+    (:mod:`~hinfblocks.diagrams.tuning.sampled` discretizes it).
 
     Raises
     ------
     ValueError
-        Discrete state, a diagram that does not convert to AutoDiffXd, or an operating point
-        that is not an equilibrium. (Feedthrough from the cut blocks' outputs to their inputs,
-        a cascade's, stays in the plant's ``D`` from ``u`` to ``y``.)
+        Discrete state other than the cut blocks', a diagram that does not convert to
+        AutoDiffXd, or an operating point that is not an equilibrium. (Feedthrough from the
+        cut blocks' outputs to their inputs, a cascade's, stays in the plant's ``D`` from
+        ``u`` to ``y``.)
     """
-    _check_continuous(context)
+    _check_continuous(diagram, context, cut)
     ad = autodiff_copy(diagram) if ad is None else ad
     n = context.num_continuous_states()
     blocks = [system_at(ad, path) for path in cut]
@@ -151,8 +161,9 @@ def linearize_between(diagram: Diagram, context, injections, measurements, cut=(
     for block in blocks:
         block_context = block.GetMyContextFromRoot(ad_context)
         rows += [autodiff_jacobian(port.Eval(block_context), size) for port in block._in]
-    J = _without_states(np.vstack(rows), n, _cut_states(diagram, context, cut))
-    n -= sum(b.order for b in blocks)
+    drop = _cut_states(diagram, context, cut)  # a sampled block's states are discrete: none
+    J = _without_states(np.vstack(rows), n, drop)
+    n -= drop.size
     inputs = [(injection_name(p.name), p.size) for p in injections] + \
         ([(CONTROL, sum(b.n_u for b in blocks))] if blocks else [])
     outputs = [(measurement_name(p.name), p.size) for p in measurements] + \
@@ -196,7 +207,7 @@ def loop_at(diagram: Diagram, context, point: Point, ad: Diagram | None = None) 
     if point.kind != "analysis":
         raise ValueError(f"{point.name!r} is not an AnalysisPoint: only an analysis point "
                          "opens a loop")
-    _check_continuous(context)
+    _check_continuous(diagram, context)
     ad = autodiff_copy(diagram) if ad is None else ad
     n = context.num_continuous_states()
     size = n + point.size

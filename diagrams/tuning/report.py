@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...synthesis.systems.lti import continuous_equivalent
 from ...synthesis.systems.norms import sigma_max_on
 from .tuner import GoalCheck, TuningResult
 
@@ -24,14 +25,21 @@ def goal_curve(check: GoalCheck) -> tuple[np.ndarray, np.ndarray]:
     """``(ω in rad/s, σ_max)`` of a gain goal's checked channel over its band and a decade
     either side (the poles' decades for an unbounded band), the band's finite edges and the
     peak frequency included (a log axis leaves out ω = 0; a peak at ω = ∞, the feedthrough's,
-    is the curve's right end approached)."""
+    is the curve's right end approached). A sampled check's discrete channel is drawn on the
+    unit circle, :math:`z = e^{j\\omega T}`, up to the Nyquist frequency :math:`\\pi/T`."""
     lo, hi = check.band
-    moduli = np.abs(check.system.poles())
-    moduli = moduli[moduli > 0]
+    T = check.sample_time
+    moduli = np.abs(continuous_equivalent(check.system.poles(), T))
+    moduli = moduli[np.isfinite(moduli) & (moduli > 0)]
     bottom = lo / 10 if lo > 0 else (moduli.min() / 100 if moduli.size else 1e-2)
     top = hi * 10 if np.isfinite(hi) else (moduli.max() * 100 if moduli.size else 1e2)
-    extra = [w for w in (lo, hi, check.where) if np.isfinite(w)]
+    if T is not None:
+        top = np.pi / T
+        bottom = min(bottom, top / 1e3)
+    extra = [w for w in (lo, hi, check.where) if np.isfinite(w) and w <= top]
     omega = np.unique(np.concatenate([np.geomspace(bottom, top, PLOT_POINTS), extra]))
+    if T is not None:
+        return omega, check.system.sigma_max(omega)
     return omega, sigma_max_on(check.system, omega)
 
 
@@ -78,6 +86,16 @@ def _gain_panel(ax, check: GoalCheck) -> None:
 def _pole_panel(ax, check: GoalCheck) -> None:
     poles = check.poles if check.poles is not None else np.zeros(0)
     ax.plot(poles.real, poles.imag, "x", label="closed-loop poles")
+    if check.kind == "decay" and check.sample_time is not None:  # the disk |z| <= e^{-σT}
+        radius = np.exp(-check.required * check.sample_time)
+        angle = np.linspace(0.0, 2 * np.pi, 361)
+        ax.plot(radius * np.cos(angle), radius * np.sin(angle), color="tab:red",
+                linestyle="--", label="|z| = exp(-σT)")
+        ax.set_aspect("equal")
+        ax.set_xlabel("Re z")
+        ax.set_ylabel("Im z")
+        ax.legend(fontsize=7)
+        return
     if check.kind == "decay":
         ax.axvline(-check.required, color="tab:red", linestyle="--", label="Re s = -σ")
     else:  # the sector's edges, arg(-s) = ±arccos ζ, out to the farthest pole

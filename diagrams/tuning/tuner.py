@@ -21,6 +21,7 @@ from pydrake.systems.framework import Context, Diagram
 from ...synthesis.errors import SynthesisError, VerificationError
 from ...synthesis.results import jsonable
 from ...synthesis.sof.problem import DecayMargin, GainBound, SofProblem
+from ...synthesis.sof.sampled import zoh_plant
 from ...synthesis.sof.verify import DECAY_SLACK
 from ...synthesis.structured import (
     BlockDiagonal,
@@ -29,6 +30,8 @@ from ...synthesis.structured import (
     structured_synthesis,
 )
 from ...synthesis.structured.design import DAMPING_ATOL, StructuredDesign
+from ...synthesis.structured.sampled import AlgebraicFeedthrough, BilinearController, Repeated
+from ...synthesis.systems.bilinear import disk_decay_abscissa, warped_band, zoh_bilinear_plant
 from ...synthesis.systems.frequency_range import FrequencyRange
 from ...synthesis.systems.lti import StateSpace, balanced_coordinates, series
 from ...synthesis.systems.norms import peak_gain
@@ -41,6 +44,7 @@ from .goals import (
     Goal,
     MarginGoal,
     PassivityGoal,
+    band_range,
     scattering,
 )
 from .linearize import (
@@ -55,6 +59,16 @@ from .linearize import (
     operating_context,
 )
 from .points import is_gain, resolve_point, resolve_tunable, system_at
+from .sampled import (
+    DISK_RETRIES,
+    check_sampled_tuning,
+    copy_name,
+    sample_period,
+    sampled_closed_loop,
+    sampled_decay_rate,
+    stacked_plant,
+    tightened_abscissa,
+)
 
 __all__ = ["AGREEMENT_RTOL", "GoalCheck", "TuningResult", "tune"]
 
@@ -108,6 +122,9 @@ class GoalCheck:
     #: ``phase_margin_deg`` and the crossover frequencies ``phase_crossover``,
     #: ``gain_crossover`` (rad/s; a margin without crossing is infinite).
     margins: dict | None = None
+    #: The blocks' sample period in s for a sampled loop (``system`` is then the discrete
+    #: channel, ``where`` a frequency in rad/s below Nyquist or a pole :math:`z`), else None.
+    sample_time: float | None = None
 
     def as_dict(self) -> dict:
         where = self.where
@@ -116,7 +133,8 @@ class GoalCheck:
                 "achieved": _finite(self.achieved),
                 "where": [_finite(where.real), _finite(where.imag)]
                 if isinstance(where, complex) else _finite(where), "met": self.met,
-                "margins": None if self.margins is None else jsonable(self.margins)}
+                "margins": None if self.margins is None else jsonable(self.margins),
+                "sample_time": self.sample_time}
 
 
 def _finite(value):
@@ -139,7 +157,8 @@ class TuningResult:
     design : StructuredDesign
         The engine's verified design on the cut plants (for a cascade its ``controller`` is
         the equivalent one on the plant without the blocks' feedthrough,
-        :class:`~hinfblocks.synthesis.structured.LoopFeedthrough`; ``gains`` and
+        :class:`~hinfblocks.synthesis.structured.LoopFeedthrough`; for sampled blocks the
+        continuous one on the bilinear map of the ZOH model, :mod:`~.sampled`; ``gains`` and
         :attr:`controllers` are the blocks' own).
     checks : tuple of GoalCheck
         Every goal at every operating point, on the re-linearized tuned diagram.
@@ -148,6 +167,10 @@ class TuningResult:
         those ``at`` built).
     operating_values : tuple
         The values ``at`` built the operating points from (empty without ``at``).
+    period : float or None
+        The tuned blocks' sample period in s (``None``: continuous); the design was then
+        made on the bilinear map of the ZOH model and the checks are discrete-time
+        (:mod:`~.sampled`).
     """
 
     gains: dict
@@ -157,13 +180,15 @@ class TuningResult:
     _blocks: dict
     contexts: tuple = ()
     operating_values: tuple = ()
+    period: float | None = None
 
     @property
     def controllers(self) -> dict:
         """Each tuned block's controller :math:`(A_K, B_K, C_K, D_K)` from its inputs to its
-        outputs (no states for a static gain), by path."""
-        return {path: block.structure.controller(self.theta[path])
-                for path, block in self._blocks.items()}
+        outputs (no states for a static gain; discrete, ``dt = period``, when sampled), by
+        path."""
+        return {path: block.structure.controller(self.theta[path]).with_sample_time(
+                    self.period) for path, block in self._blocks.items()}
 
     @property
     def value(self) -> float:
@@ -189,6 +214,9 @@ class TuningResult:
     def report(self) -> str:
         """A table per goal: required, achieved, where it is active, met."""
         lines = [f"{'goal':<34}{'point':>6}{'required':>13}{'achieved':>13}  where"]
+        if self.period is not None:
+            lines.insert(0, f"sampled every {self.period:g} s: discrete-time checks of the "
+                            "ZOH model")
         for c in self.checks:
             required = "minimized" if c.required is None else f"{c.required:.6g}"
             where = f"{c.where:.4g}" if isinstance(c.where, complex) else f"{c.where:.4g} rad/s"
@@ -207,6 +235,7 @@ class TuningResult:
                 "design_value": _finite(self.design.verified_value),
                 "certified": bool(self.design.certified),
                 "operating_values": jsonable(list(self.operating_values)),
+                "period": self.period,
                 "checks": [c.as_dict() for c in self.checks]}
 
 
@@ -302,6 +331,41 @@ def _problem(plant: GeneralizedPlant, goals, decay) -> SofProblem:
                       MEASUREMENT, CONTROL)
 
 
+def _sampled_problem(plants, goals, decay, period: float, structure, abscissa=None):
+    r"""``(problem, structure)`` of a loop sampled every ``period`` s (:mod:`~.sampled`): each
+    cut plant with the goals' weights behind the hold, mapped by :math:`z = (1+s)/(1-s)`, the
+    operating points' mapped plants stacked (:func:`~.sampled.stacked_plant`, one copy of the
+    gain per point: :class:`~hinfblocks.synthesis.structured.sampled.Repeated`), their
+    feedthrough :math:`P_d(-1)` from ``u`` to ``y`` moved into the structure
+    (:class:`~hinfblocks.synthesis.structured.sampled.AlgebraicFeedthrough`), the bands
+    warped (:math:`\nu = \tan(\omega T/2)`) and a decay rate α imposed as
+    :math:`\mathrm{Re}\,s \le -\tanh(\alpha T/2)` (or ``-abscissa``, a tighter one after a
+    missed disk: :func:`_tightened`)."""
+    N = len(plants)
+    mapped = stacked_plant([well_scaled(zoh_bilinear_plant(_goal_plant(p, goals), period))
+                            for p in plants], (CONTROL, MEASUREMENT))
+    system = mapped.system
+    D = system.D.copy()
+    rows, columns = mapped.output_slice(MEASUREMENT), mapped.input_slice(CONTROL)
+    discrete = BilinearController(structure) if structure.order else structure
+    seen = AlgebraicFeedthrough(Repeated(discrete, N) if N > 1 else discrete,
+                                D[rows, columns])
+    D[rows, columns] = 0.0
+    stripped = GeneralizedPlant(StateSpace(system.A, system.B, system.C, D), mapped.inputs,
+                                mapped.outputs)
+    bounds = [GainBound(tuple(copy_name(_goal_output(k), i, N) for i in range(N)),
+                        tuple(copy_name(injection_name(g.source), i, N) for i in range(N)),
+                        band_range(warped_band(g.band, period)), g.bound, g.name)
+              for k, g in enumerate(goals)]
+    rate = max((d.rate for d in decay if isinstance(d, DecayGoal)), default=None)
+    if rate is None:
+        margin = DecayMargin()
+    else:
+        margin = DecayMargin(max(disk_decay_abscissa(rate, period), abscissa or 0.0))
+    return SofProblem(stripped, bounds[0], tuple(bounds[1:]), margin, MEASUREMENT,
+                      CONTROL), seen
+
+
 def _block_structure(blocks):
     """The structure of all tuned blocks side by side: one static gain with each block's ties
     when every block is a :class:`~hinfblocks.blocks.tunable.TunableGain` (zero offset, a 0/1
@@ -354,10 +418,13 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, sta
     Parameters
     ----------
     diagram : Diagram
-        The user's built diagram (double), continuous-time, AutoDiffXd-convertible.
+        The user's built diagram (double), AutoDiffXd-convertible, continuous-time but for
+        the tuned blocks.
     blocks : sequence of str
         Names (or paths) of its :class:`~hinfblocks.blocks.tunable.TunableGain` and
-        :class:`~hinfblocks.blocks.tunable.TunableController` blocks.
+        :class:`~hinfblocks.blocks.tunable.TunableController` blocks: all continuous, or all
+        sampled with one period T (``period=T``; :mod:`~.sampled`: the design on the
+        bilinear map of the ZOH model, discrete-time checks; gain and decay goals).
     goals : sequence of GainGoal, DecayGoal, DampingGoal and PassivityGoal
         Exactly one soft :class:`~.goals.GainGoal` (minimized); the others hard.
     operating_points : sequence of Context, or of values with ``at``, optional
@@ -378,7 +445,9 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, sta
         ``at`` that is not callable or does not return a Context.
     ValueError
         A block or point that is not in the diagram, an operating point where it cannot be
-        linearized (not an equilibrium, a saturated block, ``at`` failing on a value).
+        linearized (not an equilibrium, a saturated block, ``at`` failing on a value);
+        sampled blocks with mixed rates, a band reaching their Nyquist frequency, or a
+        request not yet supported for them (:mod:`~.sampled`).
     SynthesisError
         No gain meets the hard goals (the message names them and the best values found).
     VerificationError
@@ -394,6 +463,7 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, sta
     paths = [path for path, _ in resolved]
     if len(set(paths)) != len(paths):
         raise ValueError(f"blocks name a tunable block twice: {names}")
+    period = sample_period(dict(resolved))
     contexts, values = _operating_contexts(diagram, operating_points, at)
     ports = [g for g in decay_goals if isinstance(g, PassivityGoal)]
     sources = _unique([resolve_point(diagram, g.source, True) for g in gain_goals + ports])
@@ -402,33 +472,90 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, sta
     plants = [linearize_between(diagram, c, sources, targets, paths, ad) for c in contexts]
     operating = [operating_context(diagram, c) for c in contexts]
     _check_static_inputs(resolved, operating)
-    plants, structure = _without_feedthrough(plants, _block_structure([b for _, b in resolved]))
-    problems = [_problem(p, gain_goals, decay_goals) for p in plants]
-    constraints = [_scattering_problem(p, g) for p in plants for g in ports]
-    theta0 = np.concatenate([b.theta(b.GetMyContextFromRoot(contexts[0])) for _, b in resolved])
+    initial = np.concatenate([b.theta(b.GetMyContextFromRoot(contexts[0]))
+                              for _, b in resolved])
+    options = dict(starts=starts, seed=seed, workers=workers, executor=executor)
+    abscissa = None
+    for _ in range(DISK_RETRIES + 1 if period is not None else 1):
+        problems, constraints, structure = _design_problems(
+            plants, [b for _, b in resolved], gain_goals, decay_goals, period, abscissa)
+        design = _synthesize(problems, structure, constraints, initial, options, paths,
+                             gain_goals + decay_goals)
+        theta = _split(design.theta, [b for _, b in resolved], paths)
+        _write(contexts, operating, resolved, theta)
+        if period is None:
+            checks = tuple(check for k, c in enumerate(contexts) for check in
+                           _verify(diagram, ad, c, k, sources, targets, gain_goals,
+                                   decay_goals, plants[k]))
+            break
+        checks = tuple(check for k, c in enumerate(contexts) for check in
+                       _verify_sampled(diagram, ad, c, k, (sources, targets), resolved,
+                                       gain_goals, decay_goals, period))
+        abscissa = _tightened(checks, period, abscissa)
+        if abscissa is None:
+            break
+        initial = design.theta
+    _check_agreement(checks, design)
+    gains = {path: block.structure.omega(theta[path]) for path, block in resolved}
+    return TuningResult(gains, theta, design, checks, dict(resolved), tuple(contexts), values,
+                        period)
+
+
+def _synthesize(problems, structure, constraints, initial, options, paths,
+                goals) -> StructuredDesign:
+    """The structured engine's design (``options``: its starts, seed, workers, executor), or
+    its SynthesisError naming the blocks and the goals."""
+    damping = max((g.ratio for g in goals if isinstance(g, DampingGoal)), default=0.0)
     try:
-        damping = max((g.ratio for g in decay_goals if isinstance(g, DampingGoal)), default=0.0)
-        design = structured_synthesis(problems, structure, starts=starts, seed=seed,
-                                      initial=theta0, workers=workers, executor=executor,
-                                      damping=damping, constraints=constraints)
+        return structured_synthesis(problems, structure, initial=initial, damping=damping,
+                                    constraints=constraints, **options)
     except SynthesisError as error:
-        raise SynthesisError(f"tuning {paths} for the goals "
-                             f"{[g.name for g in gain_goals + decay_goals]} (hard: "
-                             f"{[g.name for g in gain_goals + decay_goals if g.hard]}): "
-                             f"{error}") from None
-    theta = _split(design.theta, [b for _, b in resolved], paths)
-    result_blocks = dict(resolved)
+        raise SynthesisError(f"tuning {paths} for the goals {[g.name for g in goals]} (hard: "
+                             f"{[g.name for g in goals if g.hard]}): {error}") from None
+
+
+def _write(contexts, operating, resolved, theta) -> None:
+    """θ into every operating point's context, each block's own states where it keeps its
+    output (``operating``: the points before θ changed)."""
     for k, (c, before) in enumerate(zip(contexts, operating, strict=True)):
         for path, block in resolved:
             y0, u0 = block_io(block, before)  # the operating point before θ changes
             block.set_theta(block.GetMyMutableContextFromRoot(c), theta[path])
             _settle(block, block.GetMyMutableContextFromRoot(c), y0, u0, path, k)
-    checks = tuple(check for k, c in enumerate(contexts) for check in
-                   _verify(diagram, ad, c, k, sources, targets, gain_goals, decay_goals,
-                           plants[k]))
-    _check_agreement(checks, design)
-    gains = {path: block.structure.omega(theta[path]) for path, block in resolved}
-    return TuningResult(gains, theta, design, checks, result_blocks, tuple(contexts), values)
+
+
+def _tightened(checks, period: float, current: float | None) -> float | None:
+    """The next design's decay half-plane abscissa when a sampled decay check missed its disk
+    at a pole a tighter half-plane reaches (:func:`~.sampled.tightened_abscissa`), else None
+    (all met, or a miss no half-plane fixes: the verification then names it)."""
+    missed = [c for c in checks if c.kind == "decay" and not c.met and np.isfinite(c.achieved)]
+    if not missed:
+        return None
+    tighter = [tightened_abscissa(c.where, c.required, period) for c in missed]
+    if any(t is None for t in tighter):
+        return None
+    floor = max(disk_decay_abscissa(c.required, period) for c in missed)
+    proposal = max(max(tighter), floor if current is None else current)
+    # a proposal no tighter than the last one would repeat the same design
+    return proposal if current is None or proposal > current * (1 + 1e-12) else None
+
+
+def _design_problems(plants, blocks, gain_goals, decay_goals, period, abscissa=None):
+    """``(problems, constraints, structure)`` the engine tunes: on the cut plants (a
+    cascade's feedthrough moved into the structure) for continuous blocks, on their sampled
+    and mapped versions for blocks sampled every ``period`` s (:func:`_sampled_problem`,
+    its decay half-plane at ``abscissa`` when given)."""
+    structure = _block_structure(blocks)
+    if period is not None:
+        check_sampled_tuning(period, gain_goals + decay_goals, plants)
+        problem, seen = _sampled_problem(plants, gain_goals, decay_goals, period, structure,
+                                         abscissa)
+        return [problem], [], seen
+    ports = [g for g in decay_goals if isinstance(g, PassivityGoal)]
+    plants, structure = _without_feedthrough(plants, structure)
+    problems = [_problem(p, gain_goals, decay_goals) for p in plants]
+    constraints = [_scattering_problem(p, g) for p in plants for g in ports]
+    return problems, constraints, structure
 
 
 def _operating_contexts(diagram: Diagram, operating_points, at) -> tuple[list, tuple]:
@@ -506,10 +633,13 @@ def _settle(block, block_context, y0, u0, path: str, index: int) -> None:
     so that the operating point stays an equilibrium; a ValueError if no state does.
 
     :math:`C_K x_K = u_0 - D_K y_0` and :math:`A_K x_K = -B_K y_0` (least squares; a static
-    gain must give :math:`K y_0 = u_0` itself).
+    gain must give :math:`K y_0 = u_0` itself). A sampled block's rest is
+    :math:`(A_K - I) x_K = -B_K y_0`, and its held output is set to :math:`u_0` too.
     """
     K = block.structure.controller(block.theta(block_context))
-    lhs = np.vstack([K.C, K.A]) if K.n_states else np.zeros((K.n_outputs, 0))
+    sampled = getattr(block, "period", None) is not None
+    A = K.A - np.eye(K.n_states) if sampled else K.A
+    lhs = np.vstack([K.C, A]) if K.n_states else np.zeros((K.n_outputs, 0))
     rhs = np.concatenate([u0 - K.D @ y0, -K.B @ y0]) if K.n_states else u0 - K.D @ y0
     x = np.linalg.lstsq(lhs, rhs, rcond=None)[0] if K.n_states else np.zeros(0)
     residual = np.abs(lhs @ x - rhs).max(initial=0.0)
@@ -518,7 +648,11 @@ def _settle(block, block_context, y0, u0, path: str, index: int) -> None:
                          f"outputs {u0.tolist()} at rest for the input {y0.tolist()} "
                          f"(residual {residual:.3g}); linearize where its output is zero, or "
                          "give it an integrator")
-    if K.n_states:
+    if sampled:
+        block_context.get_mutable_discrete_state(block._held_index).SetFromVector(u0)
+        if K.n_states:
+            block_context.get_mutable_discrete_state(block._state_index).SetFromVector(x)
+    elif K.n_states:
         block_context.SetContinuousState(x)
 
 
@@ -573,6 +707,45 @@ def _verify(diagram, ad, context, index, sources, targets, gain_goals, decay_goa
         checks.append(GoalCheck(goal.name, "decay", True, index, goal.rate, achieved,
                                 complex(pole), met,
                                 poles=np.linalg.eigvals(closed.A) if closed.A.size else None))
+    return checks
+
+
+def _verify_sampled(diagram, ad, context, index, points, resolved, gain_goals, decay_goals,
+                    period: float) -> list[GoalCheck]:
+    r"""Every goal on the discrete closed loop of the tuned diagram sampled every ``period``
+    s: its continuous part linearized again at ``context`` (the sampled blocks cut), with
+    the goals' weights, behind the hold (:func:`~.sampled.sampled_closed_loop`), closed with
+    the gains read from ``context``. Gain goals: the discrete peak on the unit circle over
+    the band (:func:`~hinfblocks.synthesis.systems.norms.peak_gain` of the ``dt = T``
+    channel, after the spectral radius is below :math:`1 - 10^{-9}`); decay goals: the
+    movable poles in the disk :math:`|z| \le e^{-\alpha T}`."""
+    sources, targets = points
+    paths = [path for path, _ in resolved]
+    cut = linearize_between(diagram, context, sources, targets, paths, ad)
+    theta = np.concatenate([b.theta(b.GetMyContextFromRoot(context)) for _, b in resolved])
+    gain = _block_structure([b for _, b in resolved]).controller(theta).with_sample_time(
+        period)  # the blocks' discrete controllers side by side, from the context's θ
+    closed = sampled_closed_loop(_goal_plant(cut, gain_goals), gain, period, MEASUREMENT,
+                                 CONTROL)
+    stable = closed.system.is_stable()
+    checks = []
+    for k, goal in enumerate(gain_goals):
+        system = closed.subsystem([_goal_output(k)], [injection_name(goal.source)])
+        peak = peak_gain(system, goal.band) if stable else None
+        achieved = np.inf if peak is None else peak.upper
+        met = stable and (goal.bound is None or achieved <= goal.bound * (1 + BOUND_RTOL))
+        checks.append(GoalCheck(goal.name, "gain", goal.hard, index, goal.bound, achieved,
+                                np.nan if peak is None else peak.frequency, met, system,
+                                goal.band, sample_time=period))
+    loop = sampled_closed_loop(cut, gain, period, MEASUREMENT, CONTROL)
+    movable = _movable_poles(loop.A, zoh_plant(cut, period)) if decay_goals else []
+    for goal in decay_goals:
+        achieved = sampled_decay_rate(movable, period)
+        pole = complex(max(movable, key=abs)) if movable else complex(0.0)
+        met = stable and achieved >= goal.rate * (1 - 1e-9) - DECAY_SLACK
+        checks.append(GoalCheck(goal.name, "decay", True, index, goal.rate, achieved, pole, met,
+                                poles=np.linalg.eigvals(loop.A) if loop.A.size else None,
+                                sample_time=period))
     return checks
 
 
@@ -695,6 +868,14 @@ def _missed(check: GoalCheck) -> str:
     """What a missed check asked and got (the opened loop's margins for a margin goal)."""
     text = (f"{check.goal} at operating point {check.operating_point} (required "
             f"{check.required}, achieved {check.achieved:.6g}")
+    if check.kind == "decay" and check.sample_time is not None:
+        text += (f"; the slowest movable pole z = {check.where:.6g}, |z| = "
+                 f"{abs(check.where):.6g} > e^(-rate T) = "
+                 f"{np.exp(-check.required * check.sample_time):.6g}: the engine imposes the "
+                 "half-plane Re s <= -tanh(rate T/2) on the bilinear map, necessary for the disk "
+                 "and exact for positive real poles, tightened at a missed pole's angle when "
+                 "|arg z| < pi/2; sample faster, ask a lower rate or extend a gain goal's band "
+                 "to Nyquist (band=None)")
     if check.margins is not None:
         text += (f"; the loop opened there: gain margin {check.margins['gain_margin_db']:.4g} "
                  f"dB, phase margin {check.margins['phase_margin_deg']:.4g} deg")
