@@ -13,6 +13,7 @@ _SOURCES = {
     ".design": ("StructuredDesign", "augmented_problem", "structured_synthesis"),
     ".engine": ("StructuredProblem", "local_search"),
     ".objective": ("LoopGoal", "StructuredLoop"),
+    ".sampled": ("AlgebraicFeedthrough", "BilinearController", "Repeated"),
     ".structures": ("AffineGain", "BlockDiagonal", "ControllerStructure", "LoopFeedthrough",
                     "Pid", "fixed_order", "proportional_integral", "static_gain"),
 }

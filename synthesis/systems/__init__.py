@@ -19,10 +19,13 @@ module                          holds
 :mod:`.fixed_modes`             the modes a static gain can and cannot move
 :mod:`.interop`                 python-control, SciPy and Drake systems in and
                                 out (:func:`state_space_from`, :func:`to_control`)
+:mod:`.bilinear`                sampled plants on the continuous engine: the map
+                                z = (1+s)/(1−s), warped bands, the decay disk
 ==============================  ================================================
 """
 
-from . import fixed_modes, frequency_range, interop, lti, norms, plant, scheduling
+from . import bilinear, fixed_modes, frequency_range, interop, lti, norms, plant, scheduling
+from .bilinear import *  # noqa: F403
 from .fixed_modes import *  # noqa: F403
 from .frequency_range import *  # noqa: F403
 from .interop import *  # noqa: F403
@@ -32,6 +35,7 @@ from .plant import *  # noqa: F403
 from .scheduling import *  # noqa: F403
 
 __all__ = list(dict.fromkeys(
-    name for module in (lti, plant, scheduling, norms, frequency_range, fixed_modes, interop)
+    name for module in (lti, plant, scheduling, norms, frequency_range, fixed_modes, interop,
+                        bilinear)
     for name in module.__all__
 ))

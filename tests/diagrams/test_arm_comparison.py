@@ -36,7 +36,8 @@ def test_minimum_jerk_moves_have_their_closed_form():
 
 
 def test_the_trajectory_follows_the_references_and_never_jumps():
-    """Hermite knots 10 ms apart with exact slopes: within 1e-9 rad of the closed forms, and no
+    """Hermite knots (10 ms apart, closer for fast moves, and at every move's ends) with exact
+    slopes: within 1e-9 rad of the closed forms, and no
     knot takes the next level early (a switch exactly on a knot, f = 1.25 Hz, included)."""
     for m in (workspace_manoeuvre(duration=8.0),
               ArmManoeuvre(joint1_frequency_hz=1.25, joint1_move_time=0.3, duration=3.0)):
