@@ -3,6 +3,8 @@ controller comparison on the MultibodyPlant with computed torque matched in peak
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -111,6 +113,8 @@ def test_comparison_rows_are_the_runs(short):
 
 @pytest.mark.slow  # a bisection of about ten runs
 def test_matched_computed_torque_reaches_the_peak(short):
+    # from rest, off the reference's joint-2 rate: the peak grows with ω (from the start)
+    short = dataclasses.replace(short, initial_state=(0.5, 0.5, 0.0, 0.0))
     target = 12.0
     controller = matched_computed_torque(None, short, target, torque_limits=50.0)
     row = compare_arm_controllers(None, {"ct": controller}, [short], torque_limits=50.0)[0]
