@@ -32,9 +32,10 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from ..synthesis.structured.structures import AffineGain, ControllerStructure, Pid, static_gain
+from ..synthesis.systems.bilinear import tustin_discretization
 from .controllers import _check_port_names, _port_group
 
-__all__ = ["AnalysisPoint", "TunableController", "TunableGain"]
+__all__ = ["AnalysisPoint", "TunableController", "TunableGain", "discrete_controller"]
 
 
 def _ports(spec, what: str) -> tuple[tuple[str, int], ...]:
@@ -280,16 +281,22 @@ def TunableController_(T):
             :math:`[t_k, t_{k+1})` (zero-order hold), :math:`t_k = kT`; both
             :math:`x_k` and :math:`u_k` are discrete states (zero by default), updated by
             one periodic event, and the output is :math:`(1 - c)\, u_k + v` (no direct
-            feedthrough). Not for a :class:`~hinfblocks.synthesis.structured.Pid` (its
-            Ω is a continuous realization; a sampled PID is not available yet) and not
-            with a ``limit``. Default ``None``: continuous.
+            feedthrough). A :class:`~hinfblocks.synthesis.structured.Pid` (whose Ω is the
+            continuous :math:`K_c(s) = k_p + k_i/s + k_d s/(\tau s + 1)`) is sampled as
+            its Tustin discretization, :math:`K_d(z) = K_c\big(\frac{2}{T}\frac{z - 1}
+            {z + 1}\big) = k_p + k_i \frac{T}{2}\frac{z + 1}{z - 1} + \dots`
+            (:func:`~hinfblocks.synthesis.systems.bilinear.tustin_discretization` of its
+            realization; the tuner designs the continuous Pid on the scaled bilinear map
+            of the sampled plant, which is exactly this loop; its τ must be fixed). Not
+            with a ``limit`` (a sampled anti-windup is not available yet). Default
+            ``None``: continuous.
 
         Raises
         ------
         ValueError
             A ``limit`` on a structure other than a Pid, a ``tracking_time`` without a
             ``limit``, values not positive and finite or not one per channel; a ``period``
-            with a Pid.
+            with a ``limit``, or with a Pid whose τ is tuned.
 
         Examples
         --------
@@ -324,7 +331,7 @@ def TunableController_(T):
             if not isinstance(structure, ControllerStructure):
                 raise TypeError(f"structure must be a ControllerStructure; got "
                                 f"{type(structure).__name__}")
-            self.period = _sampled_structure_period(structure, period)
+            self.period = _sampled_structure_period(structure, period, limit)
             self.structure, self.initial = structure, initial
             self.limit, self.tracking_time = _saturation(structure, limit, tracking_time)
             self.inputs = _ports(inputs, "input")
@@ -357,7 +364,8 @@ def TunableController_(T):
             if self._omega_cache[0] != key:
                 gain = None if self.limit is None else \
                     _back_calculation_gain(self.structure, theta, self.tracking_time)[0]
-                self._omega_cache = (key, self.structure.omega(theta), gain)
+                self._omega_cache = (key, _sampled_omega(self.structure, theta, self.period),
+                                     gain)
             return self._omega_cache[1], self._omega_cache[2]
 
         def _parts(self, context):
@@ -389,8 +397,7 @@ def TunableController_(T):
             """The controller :math:`(A_K, B_K, C_K, D_K)` at this ``context``'s θ (the law
             inside the limit, when the block has one; discrete, ``dt = period``, for a
             sampled block)."""
-            return self.structure.controller(self.theta(context)).with_sample_time(
-                self.period)
+            return discrete_controller(self.structure, self.theta(context), self.period)
 
         def tracking_times(self, context) -> np.ndarray:
             """The anti-windup's :math:`T_t` per channel in s at this ``context``'s θ (the
@@ -493,14 +500,55 @@ def _controller_derivatives(self, context, derivatives) -> None:
         derivatives.get_mutable_vector().SetFromVector(xdot)
 
 
-def _sampled_structure_period(structure, period) -> float | None:
-    """A controller's ``period`` checked (:func:`_period`), refused for a Pid."""
+def _sampled_structure_period(structure, period, limit) -> float | None:
+    """A controller's ``period`` checked (:func:`_period`), refused with a ``limit`` and for a
+    Pid whose τ is tuned."""
     period = _period(period)
-    if period is not None and isinstance(structure, Pid):
-        raise ValueError("a sampled PID is not available yet: Pid's Ω(θ) is a continuous "
-                         "realization (integrator and filter); sample a fixed_order or static "
-                         "structure, or tune the PID continuous (period=None)")
+    if period is not None and isinstance(structure, Pid) and structure.tau is None:
+        raise ValueError("a sampled PID needs fixed filter time constants (Pid(..., tau=...)): "
+                         "with τ tuned, the engine's line search on the sampled loop's map "
+                         "reaches τ where the mapped loop is ill-posed or log τ underflows "
+                         "(a filter pole at z = -1), which it does not recover from; fix τ, "
+                         "e.g. a few sample periods")
+    if period is not None and limit is not None:
+        raise ValueError(f"a sampled PID with a limit (anti-windup) is not available yet; got "
+                         f"period={period:g} s and limit={limit!r}: drop the limit, or tune "
+                         "the PID continuous (period=None)")
     return period
+
+
+def discrete_controller(structure: ControllerStructure, theta, period: float | None):
+    """The controller :math:`(A_K, B_K, C_K, D_K)` a tunable block of ``structure`` runs at
+    θ when sampled every ``period`` s (``None``: the continuous one, ``structure``'s own):
+    the structure's Ω read as a discrete realization (``dt = period``), except a
+    :class:`~hinfblocks.synthesis.structured.Pid`'s, a continuous realization, which is
+    discretized by Tustin
+    (:func:`~hinfblocks.synthesis.systems.bilinear.tustin_discretization`).
+
+    Examples
+    --------
+    A PI :math:`1 + 4/s` (τ fixed) sampled every 0.1 s: its integrator accumulates
+    :math:`(T/2)(y_k + y_{k-1})`, so :math:`K_d(1) = \\infty` and :math:`K_d(-1) = k_p`:
+
+    >>> K = discrete_controller(Pid(1, tau=0.01), [1.0, 4.0, 0.0], 0.1)
+    >>> K.dt, round(float(K.evaluate(-1.0)[0, 0].real), 12)
+    (0.1, 1.0)
+    """
+    K = structure.controller(theta)
+    if period is None:
+        return K
+    if isinstance(structure, Pid):
+        return tustin_discretization(K, period)
+    return K.with_sample_time(period)
+
+
+def _sampled_omega(structure, theta, period) -> np.ndarray:
+    """The Ω a block evaluates: ``structure``'s, or a sampled Pid's Tustin discretization's
+    :math:`[D_d, C_d; B_d, A_d]` (:func:`discrete_controller`)."""
+    if period is None or not isinstance(structure, Pid):
+        return structure.omega(theta)
+    K = discrete_controller(structure, theta, period)
+    return np.block([[K.D, K.C], [K.B, K.A]])
 
 
 def _declare_controller_state(block) -> None:

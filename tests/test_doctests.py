@@ -24,7 +24,7 @@ ENTRY_POINTS = [
     "hinfblocks.diagrams.symbolic.multibody_model",
     "hinfblocks.synthesis.lpv.quasi_lpv.quasi_lpv_factorization",
     "hinfblocks.synthesis.lpv.tracking.tracking_plant",
-    "hinfblocks.synthesis.models.arm.tracking.design_arm_tracking",
+    "hinfblocks.synthesis.models.arm.tracking.arm_tracking_plant",
 ]
 
 

@@ -15,10 +15,14 @@ from ...synthesis.systems.lti import continuous_equivalent
 from ...synthesis.systems.norms import sigma_max_on
 from .tuner import GoalCheck, TuningResult
 
-__all__ = ["PLOT_POINTS", "goal_curve", "plot_goals"]
+__all__ = ["PLOT_POINTS", "SAMPLED_PLOT_DECADES", "goal_curve", "plot_goals"]
 
 #: Frequencies of a gain goal's curve (log-spaced), plus its peak's.
 PLOT_POINTS = 400
+#: A sampled check's curve starts at least this many decades below its Nyquist frequency
+#: (where its band and poles start higher): a held loop's response at low frequency is its
+#: DC value, and three decades show where it leaves it.
+SAMPLED_PLOT_DECADES = 3
 
 
 def goal_curve(check: GoalCheck) -> tuple[np.ndarray, np.ndarray]:
@@ -29,13 +33,14 @@ def goal_curve(check: GoalCheck) -> tuple[np.ndarray, np.ndarray]:
     unit circle, :math:`z = e^{j\\omega T}`, up to the Nyquist frequency :math:`\\pi/T`."""
     lo, hi = check.band
     T = check.sample_time
-    moduli = np.abs(continuous_equivalent(check.system.poles(), T))
+    with np.errstate(divide="ignore", invalid="ignore"):  # a deadbeat pole z = 0: s = -inf
+        moduli = np.abs(continuous_equivalent(check.system.poles(), T))
     moduli = moduli[np.isfinite(moduli) & (moduli > 0)]
     bottom = lo / 10 if lo > 0 else (moduli.min() / 100 if moduli.size else 1e-2)
     top = hi * 10 if np.isfinite(hi) else (moduli.max() * 100 if moduli.size else 1e2)
     if T is not None:
         top = np.pi / T
-        bottom = min(bottom, top / 1e3)
+        bottom = min(bottom, top / 10.0 ** SAMPLED_PLOT_DECADES)
     extra = [w for w in (lo, hi, check.where) if np.isfinite(w) and w <= top]
     omega = np.unique(np.concatenate([np.geomspace(bottom, top, PLOT_POINTS), extra]))
     if T is not None:

@@ -1,4 +1,4 @@
-"""Sampled tunable blocks in the tuner: one rate, the ZOH model, the bilinear map, checks.
+"""Sampled tunable blocks in the tuner: one rate, the ZOH model, the scaled bilinear map, checks.
 
 A :class:`~hinfblocks.blocks.tunable.TunableGain` with ``period=T`` samples its inputs at
 :math:`t_k = kT` and holds :math:`u_k = K y(t_k)` (a periodic discrete update of Drake); a
@@ -11,36 +11,54 @@ part of the plant that is sampled), :func:`tune` designs on
 
 .. math::
 
-    P_d = \\mathrm{ZOH}_T(P), \\qquad P_c(s) = P_d\\!\\left(\\frac{1 + s}{1 - s}\\right)
+    P_d = \\mathrm{ZOH}_T(P), \\qquad
+    P_c(s) = P_d\\!\\left(\\frac{1 + sT/2}{1 - sT/2}\\right)
 
-(:func:`~hinfblocks.synthesis.systems.bilinear.zoh_bilinear_plant`): the continuous engine
-on :math:`P_c` with the same static gain is the discrete loop on :math:`P_d` (a discrete
-controller :math:`K_d(z)` is seen as :math:`K_c(s) = K_d((1+s)/(1-s))` of the same order:
-:class:`~hinfblocks.synthesis.structured.sampled.BilinearController`), its goals mapped by
+(:func:`~hinfblocks.synthesis.systems.bilinear.zoh_bilinear_plant`; the scaled map keeps
+the physical time scale, so the engine's certificates do not degrade as :math:`T \\to 0`):
+the continuous engine on :math:`P_c` with the same static gain is the discrete loop on
+:math:`P_d` (a discrete controller :math:`K_d(z)` is seen as
+:math:`K_c(s) = K_d((1 + sT/2)/(1 - sT/2))` of the same order:
+:class:`~hinfblocks.synthesis.structured.sampled.BilinearController`).
+
+**Every input is held**, the goals' exogenous inputs :math:`w` too: the design and the
+checks' ``achieved`` are those of a loop whose disturbances and references are themselves
+zero-order-hold signals of the same rate (the convention of ``hinfblocks sea design --rate``,
+:mod:`~hinfblocks.synthesis.sof.sampled`). For a continuous :math:`w` the sample-instant
+response differs (the weights then filter the true signal, not a staircase): each gain
+check also reports it, :attr:`~.tuner.GoalCheck.continuous_input_peak`
+(:func:`continuous_input_response`, on a grid), which on the SEA at 200 Hz is 0.0208 against
+the held model's 0.0185. The goals are mapped by
 
 - a band :math:`[\\omega_{lo}, \\omega_{hi}]` rad/s becomes the warped band
-  :math:`[\\tan(\\omega_{lo}T/2), \\tan(\\omega_{hi}T/2)]` of :math:`P_c` (the discrete angle
-  :math:`\\theta = \\omega T` rad/sample, :math:`\\nu = \\tan(\\theta/2)`); an unbounded band
-  is the whole circle, up to Nyquist; a finite edge with :math:`\\omega T \\ge \\pi` is
-  refused (:func:`~hinfblocks.synthesis.systems.bilinear.warped_band`);
+  :math:`\\frac{2}{T}[\\tan(\\omega_{lo}T/2), \\tan(\\omega_{hi}T/2)]` of :math:`P_c`; an
+  unbounded band is the whole circle, up to Nyquist; a finite edge with
+  :math:`\\omega T \\ge \\pi` is refused
+  (:func:`~hinfblocks.synthesis.systems.bilinear.warped_band`);
 - a decay rate :math:`\\alpha` (1/s) means the disk :math:`|z| \\le e^{-\\alpha T}`; the engine
-  imposes the half-plane :math:`\\mathrm{Re}\\, s \\le -\\tanh(\\alpha T/2)` on :math:`P_c`'s
-  loop, which is the disk of diameter :math:`[-1, e^{-\\alpha T}]` in :math:`z` (necessary,
-  exact on the positive real axis and to second order for slow poles:
+  imposes the half-plane :math:`\\mathrm{Re}\\, s \\le -\\frac{2}{T}\\tanh(\\alpha T/2)` on
+  :math:`P_c`'s loop, which is the disk of diameter :math:`[-1, e^{-\\alpha T}]` in :math:`z`
+  (necessary, exact on the positive real axis, where the two boundaries are tangent: they
+  agree to first order and differ at second order in :math:`\\arg z`:
   :func:`~hinfblocks.synthesis.systems.bilinear.disk_decay_abscissa`), and the verification
-  checks the disk itself. A pole between the two at an angle :math:`|\\arg z| < \\pi/2`
-  (a lightly damped pair) makes :func:`~.tuner.tune` design again with the half-plane whose
-  z-disk passes through :math:`e^{-\\alpha T} e^{j \\arg z}` (:func:`tightened_abscissa`, at
-  most :data:`DISK_RETRIES` times); one beyond (near :math:`z = -1`, an oscillation near
-  Nyquist that a band goal leaves free) is a VerificationError naming it (a full-band gain
-  goal, up to Nyquist, keeps such poles away);
+  checks the disk itself. When movable poles lie between the two at angles
+  :math:`|\\arg z| < \\pi/2` (a lightly damped pair), :func:`~.tuner.tune` designs again with
+  the half-plane whose z-disk passes through the one needing the largest abscissa
+  (:func:`tightened_abscissa` over all movable poles outside the disk, at most
+  :data:`DISK_RETRIES` times); a pole beyond (near :math:`z = -1`, an oscillation near
+  Nyquist that a band goal leaves free) cannot be reached, and the VerificationError says
+  which of the two ended the retries (a full-band gain goal, up to Nyquist, keeps such poles
+  away);
 - the feedthrough :math:`P_c` gains from ``u`` to ``y`` (:math:`P_d(-1)`) is tuned through
   :class:`~hinfblocks.synthesis.structured.sampled.AlgebraicFeedthrough`.
 
 The verification (:func:`sampled_closed_loop`) is the discrete closed loop of the
-*re-linearized* tuned diagram's continuous part behind the hold, closed with the gains read
-from the tuned contexts; its goals are discrete-time peaks on the unit circle (spectral radius
-below :math:`1 - 10^{-9}` first) and its poles against the disk.
+*re-linearized* tuned diagram's continuous part behind the hold, closed with the discrete
+controller derived from the tuned blocks' own periodic update (:func:`block_discrete_law`:
+the AutoDiff Jacobian of each block's update and held output in its tuned context, not the
+structure's reading of θ); its goals are discrete-time peaks on the unit circle (spectral
+radius below :math:`1 - 10^{-9}` first), the continuous-input peak beside them, and its
+poles against the disk.
 
 Several operating points: each mapped plant has its own feedthrough :math:`P_{d,i}(-1)`,
 and the engine sees one structure through one feedthrough, so the mapped plants are stacked
@@ -48,11 +66,20 @@ into one block-diagonal plant (:func:`stacked_plant`) closed by the gain repeate
 diagonal with the same parameters (:class:`~hinfblocks.synthesis.structured.sampled.Repeated`):
 a goal's channel of the stacked loop is block-diagonal, its peak the worst operating point's.
 
-Not yet sampled: a PID (:class:`~hinfblocks.synthesis.structured.Pid`'s Ω is a continuous
-realization; the block refuses ``period`` with it), damping, passivity and margin goals, and
-a feedthrough between the sampled blocks (a sampled cascade: Drake's blocks update together,
-so the inner one samples the outer one's previous output, a delay the ZOH model does not
-have).
+A sampled :class:`~hinfblocks.synthesis.structured.Pid` (fixed τ) runs the Tustin PID
+:math:`K_d(z) = K_c\\big(\\frac{2}{T}\\frac{z - 1}{z + 1}\\big)`, whose image under the
+scaled map is the continuous PID :math:`K_c(s) = k_p + k_i/s + k_d s/(\\tau s + 1)` itself:
+the engine tunes the continuous Pid on the mapped plant, and the block runs the same gains
+(:func:`~hinfblocks.blocks.tunable.discrete_controller`).
+
+Not yet sampled: a PID with τ tuned or with a limit (anti-windup; the block refuses both
+with a period), damping, passivity and margin goals, and
+a feedthrough from a sampled block's output to a sampled input: between two blocks (a
+sampled cascade: Drake's blocks update together, so the inner one samples the outer one's
+previous output), or from a block to itself (the plant's direct feedthrough :math:`D_{yu}`:
+at :math:`t_k` the block reads :math:`y(t_k)` computed with its previous held output
+:math:`u_{k-1}`); both are a one-sample delay the ZOH model does not have
+(:func:`check_sampled_tuning` names the blocks and channels).
 """
 
 from __future__ import annotations
@@ -61,16 +88,23 @@ import numpy as np
 import scipy.linalg
 
 from ...synthesis.sof.sampled import zoh_plant
+from ...synthesis.systems.bilinear import checked_period
 from ...synthesis.systems.lti import StateSpace
 from ...synthesis.systems.plant import GeneralizedPlant, lft_lower
 
-__all__ = ["DISK_RETRIES", "check_sampled_tuning", "copy_name", "sample_period",
+__all__ = ["CONTINUOUS_INPUT_GRID", "DISK_RETRIES", "block_discrete_law", "check_sampled_tuning",
+           "continuous_input_peak", "continuous_input_response", "copy_name", "sample_period",
            "sampled_closed_loop", "sampled_decay_rate", "stacked_plant", "tightened_abscissa"]
 
 #: Designs after the first when the verified disk misses a decay goal: each moves the imposed
 #: half-plane to the missed pole's angle (:func:`tightened_abscissa`); on the SEA at 200 Hz one
 #: retry meets the disk.
 DISK_RETRIES = 3
+#: Frequencies of the grid on which :func:`continuous_input_peak` evaluates a band (half
+#: evenly spaced, half geometrically from the band's low end, plus the held model's peak
+#: frequency): a lower bound of the true peak, not a certificate; on the SEA at 200 Hz the
+#: grid's value agrees with a 20 000-point grid to 1e-6.
+CONTINUOUS_INPUT_GRID = 2000
 
 
 def sample_period(blocks) -> float | None:
@@ -89,10 +123,11 @@ def sample_period(blocks) -> float | None:
     return found.pop()
 
 
-def check_sampled_tuning(period: float, goals, plants) -> None:
+def check_sampled_tuning(period: float, goals, plants, blocks) -> None:
     """What :func:`~.tuner.tune` can do with sampled blocks (module docstring), or a
     ValueError naming what is not yet supported. ``goals``: all goals; ``plants``: the cut
-    plants (their ``u -> y`` feedthrough must be zero)."""
+    plants (their ``u -> y`` feedthrough must be zero); ``blocks``: the tuned blocks
+    ``[(path, block)]`` in the order of the plants' ``u`` and ``y``."""
     from .goals import DecayGoal, GainGoal, MarginGoal
 
     unsupported = [g.name for g in goals if isinstance(g, MarginGoal) or
@@ -104,12 +139,41 @@ def check_sampled_tuning(period: float, goals, plants) -> None:
                          "continuous-time checks)")
     from .linearize import CONTROL, MEASUREMENT
 
-    for plant in plants:
-        if np.any(plant.D(MEASUREMENT, CONTROL)):
-            raise ValueError("the sampled blocks' outputs reach their inputs without dynamics "
-                             "(a sampled cascade): not yet supported, the blocks update "
-                             "together and the inner one samples the outer one's previous "
-                             "output")
+    for k, plant in enumerate(plants):
+        D = plant.D(MEASUREMENT, CONTROL)
+        if np.any(D):
+            _refuse_feedthrough(D, blocks, k)
+
+
+def _channels(blocks, side: str) -> list[tuple[str, str]]:
+    """``(path, "port[i]")`` of every input (``side="inputs"``) or output channel of the
+    tuned blocks, in order."""
+    return [(path, f"{name!r}[{i}]") for path, block in blocks
+            for name, size in getattr(block, side) for i in range(size)]
+
+
+def _refuse_feedthrough(D: np.ndarray, blocks, index: int) -> None:
+    """The ValueError for a nonzero ``u -> y`` feedthrough ``D`` of the cut plant at
+    operating point ``index``: the first channel named, a block's own output reaching its own
+    input (the plant's direct feedthrough) or another block's (a sampled cascade)."""
+    rows, columns = _channels(blocks, "inputs"), _channels(blocks, "outputs")
+    i, j = (int(v[0]) for v in np.nonzero(D))
+    (target, port_in), (source, port_out) = rows[i], columns[j]
+    if target == source:
+        raise ValueError(
+            f"the plant passes the sampled block {source!r}'s output {port_out} straight to "
+            f"its input {port_in} (direct feedthrough D = {D[i, j]:.6g} at operating point "
+            f"{index}): at each sample t_k the block reads y(t_k) computed with its previous "
+            "held output u_(k-1) (Drake updates the held value from the inputs at t_k), a "
+            "one-sample delay the zero-order-hold model does not have; not yet supported: "
+            "put dynamics (a filter) between that output and that input, or tune the block "
+            "continuous (period=None)")
+    raise ValueError(
+        f"the sampled block {source!r}'s output {port_out} reaches the sampled block "
+        f"{target!r}'s input {port_in} without dynamics (D = {D[i, j]:.6g} at operating point "
+        f"{index}, a sampled cascade): not yet supported, the blocks update together and "
+        f"{target!r} samples {source!r}'s previous output, a one-sample delay the "
+        "zero-order-hold model does not have")
 
 
 def sampled_closed_loop(plant: GeneralizedPlant, controller, period: float, measured: str,
@@ -128,6 +192,129 @@ def sampled_closed_loop(plant: GeneralizedPlant, controller, period: float, meas
     if not isinstance(controller, StateSpace):
         controller = np.atleast_2d(np.asarray(controller, float))
     return lft_lower(zoh_plant(plant, period), controller, measured, control)
+
+
+def continuous_input_response(plant: GeneralizedPlant, controller, period: float,
+                              measured: str, control: str, source: str, output: str,
+                              omegas) -> np.ndarray:
+    r"""The sample-instant response of the sampled loop (:func:`sampled_closed_loop`) from a
+    *continuous* input ``source`` :math:`w(t) = e^{j\omega t}` to ``output``: an array
+    ``(len(omegas), n_output, n_source)``, :math:`z_k = G(\omega)\, e^{j\omega kT}` in
+    steady state.
+
+    Over one period with :math:`u` held and :math:`w(kT + \tau) = e^{j\omega kT}
+    e^{j\omega\tau}`,
+
+    .. math::
+
+        x_{k+1} = A_d x_k + B_{d,u} u_k + \tilde B_w(\omega)\, e^{j\omega kT}, \qquad
+        \tilde B_w(\omega) = \int_0^T e^{A(T - \tau)} B_w e^{j\omega\tau}\, d\tau
+        = (j\omega I - A)^{-1}(e^{j\omega T} I - A_d)\, B_w
+
+    (the closed form where :math:`j\omega` is not an eigenvalue of :math:`A`; computed as
+    the upper right block of :math:`\exp([A, B_w; 0, j\omega I]\, T)`, which has no such
+    exception), in place of the held model's :math:`B_{d,w} = \tilde B_w(0)`; the
+    measurement and the output read :math:`w(kT) = e^{j\omega kT}` through :math:`D` as
+    before. So :math:`G(\omega) = G_{held}(e^{j\omega T}) + C_{cl} (e^{j\omega T} I -
+    A_{cl})^{-1} [\tilde B_w(\omega) - B_{d,w}; 0]` with the held closed loop's
+    :math:`(A_{cl}, C_{cl})` (state :math:`[x; x_K]`).
+    """
+    omegas = np.atleast_1d(np.asarray(omegas, float))
+    held = zoh_plant(plant, period)
+    closed = lft_lower(held, controller, measured, control)
+    n, n_cl = plant.n_states, closed.n_states
+    B_w = plant.B(source)
+    m = B_w.shape[1]
+    blocks = np.zeros((omegas.size, n + m, n + m), complex)
+    blocks[:, :n, :n] = plant.A
+    blocks[:, :n, n:] = B_w
+    blocks[:, n:, n:] = 1j * omegas[:, None, None] * np.eye(m)
+    integral = scipy.linalg.expm(blocks * period)[:, :n, n:]
+    # the closed loop's input columns for w with B̃_w(ω) in place of the held B_d,w: one
+    # stacked solve for every frequency (a Python loop of small solves is slow where BLAS
+    # threads contend)
+    columns = np.broadcast_to(closed.B(source).astype(complex), (omegas.size, n_cl, m)).copy()
+    columns[:, :n] += integral - held.B(source)
+    z = np.exp(1j * omegas * period)
+    resolvent = np.linalg.solve(z[:, None, None] * np.eye(n_cl) - closed.A, columns)
+    return closed.C(output) @ resolvent + closed.D(output, source)
+
+
+def continuous_input_peak(plant: GeneralizedPlant, controller, period: float, measured: str,
+                          control: str, source: str, output: str, band,
+                          also=()) -> tuple[float, float]:
+    """``(peak, frequency)``: the largest :math:`\\sigma_{\\max}` of
+    :func:`continuous_input_response` on a grid of :data:`CONTINUOUS_INPUT_GRID` frequencies
+    (rad/s) over ``band`` (its upper end at most the Nyquist frequency :math:`\\pi/T`),
+    plus the frequencies ``also`` inside it (the held model's peak): a grid value, a lower
+    bound of the continuous-input peak."""
+    lo, hi = float(band[0]), min(float(band[1]), np.pi / period)
+    half = CONTINUOUS_INPUT_GRID // 2
+    start = lo if lo > 0 else min(hi * 1e-4, 1e-3)
+    grid = np.concatenate([np.linspace(lo, hi, half), np.geomspace(start, hi, half),
+                           [w for w in also if np.isfinite(w) and lo <= w <= hi]])
+    response = continuous_input_response(plant, controller, period, measured, control,
+                                         source, output, grid)
+    sigma = np.linalg.svd(response, compute_uv=False)[:, 0]
+    k = int(np.argmax(sigma))
+    return float(sigma[k]), float(grid[k])
+
+
+def block_discrete_law(block, root_context) -> StateSpace:
+    r"""The discrete controller :math:`(A_K, B_K, C_K, D_K)` a sampled tunable block
+    implements in ``root_context`` (a root context of a diagram holding it, or its own),
+    from its own periodic update and output (``dt`` = its period):
+
+    .. math::
+
+        A_K = \frac{\partial x_K^+}{\partial x_K}, \quad
+        B_K = \frac{\partial x_K^+}{\partial y}, \quad
+        C_K = \frac{\partial u}{\partial u_h} \frac{\partial u_h^+}{\partial x_K}, \quad
+        D_K = \frac{\partial u}{\partial u_h} \frac{\partial u_h^+}{\partial y}
+
+    (:math:`x_K^+`, :math:`u_h^+` the update of its state and held value, :math:`u` its
+    output ports), AutoDiffXd Jacobians of the block's scalar-converted copy with the
+    context's time, states and parameters (θ, hooks): what the block does, independently of
+    the structure's reading of θ. A ValueError if its output depends on its input or state
+    other than through the held value (it would not be a sampled law).
+    """
+    from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+
+    own = block.GetMyContextFromRoot(root_context)
+    copy = block.ToAutoDiffXd()
+    context = copy.CreateDefaultContext()
+    context.SetTimeStateAndParametersFrom(own)
+    n_x, n_u, n_y = block.order, block.n_u, block.n_y
+    held_index = block._held_index
+    x0 = own.get_discrete_state(block._state_index).CopyToVector() if n_x else np.zeros(0)
+    values = np.concatenate([x0, own.get_discrete_state(held_index).CopyToVector(),
+                             np.zeros(n_y)])
+    variables = InitializeAutoDiff(values).ravel()
+    if n_x:
+        context.get_mutable_discrete_state(block._state_index).SetFromVector(variables[:n_x])
+    context.get_mutable_discrete_state(held_index).SetFromVector(variables[n_x:n_x + n_u])
+    start = n_x + n_u
+    for port in _copy_ports(copy, block):
+        port.FixValue(context, variables[start:start + port.size()])
+        start += port.size()
+    update = copy.EvalUniquePeriodicDiscreteUpdate(context)
+    held = ExtractGradient(update.get_vector(held_index).CopyToVector())
+    state = ExtractGradient(update.get_vector(block._state_index).CopyToVector()) if n_x \
+        else np.zeros((0, values.size))
+    output = ExtractGradient(np.concatenate([copy.GetOutputPort(name).Eval(context)
+                                             for name, _ in block.outputs]))
+    through = output[:, n_x:n_x + n_u]
+    if np.any(output[:, :n_x]) or np.any(output[:, n_x + n_u:]):
+        raise ValueError(f"the sampled block {block.get_name()!r}'s output depends on its "
+                         "input or state other than through its held value")
+    inputs = slice(n_x + n_u, values.size)
+    return StateSpace(state[:, :n_x], state[:, inputs], through @ held[:, :n_x],
+                      through @ held[:, inputs], dt=block.period)
+
+
+def _copy_ports(copy, block) -> list:
+    """The input ports of ``copy`` (a scalar-converted ``block``) in ``block``'s order."""
+    return [copy.GetInputPort(name) for name, _ in block.inputs]
 
 
 def sampled_decay_rate(poles, period: float) -> float:
@@ -193,17 +380,16 @@ def _stacked_order(groups, shared) -> tuple[np.ndarray, list]:
     return np.array(order, int), own_groups + [(name, len(common[name])) for name in present]
 
 
-
 def tightened_abscissa(pole: complex, rate: float, period: float) -> float | None:
-    """The half-plane abscissa :math:`\\sigma'` whose disk in :math:`z` passes through
-    :math:`r e^{j\\phi}`, :math:`r = e^{-\\alpha T}`, :math:`\\phi = |\\arg|` ``pole``: the
-    half-plane :math:`\\mathrm{Re}\\,s \\le -\\sigma'` is the disk of diameter
-    :math:`[-1, r']` with
+    """The half-plane abscissa :math:`\\sigma'` (1/s, of the scaled map) whose disk in
+    :math:`z` passes through :math:`r e^{j\\phi}`, :math:`r = e^{-\\alpha T}`,
+    :math:`\\phi = |\\arg|` ``pole``: the half-plane :math:`\\mathrm{Re}\\,s \\le -\\sigma'` is
+    the disk of diameter :math:`[-1, r']` with
 
     .. math::
 
         r' = r\\,\\frac{r + \\cos\\phi}{1 + r\\cos\\phi}, \\qquad
-        \\sigma' = \\frac{1 - r'}{1 + r'}
+        \\sigma' = \\frac{2}{T}\\,\\frac{1 - r'}{1 + r'}
 
     (the circle of centre :math:`(r' - 1)/2` and radius :math:`(1 + r')/2` through
     :math:`r e^{j\\phi}`; :math:`r' = r` at :math:`\\phi = 0`), so that a pole at that angle
@@ -214,13 +400,14 @@ def tightened_abscissa(pole: complex, rate: float, period: float) -> float | Non
     --------
     >>> r = np.exp(-0.5 * 0.1)
     >>> sigma = tightened_abscissa(r * np.exp(0.3j), 0.5, 0.1)
-    >>> r_prime = (1 - sigma) / (1 + sigma)   # the circle through -1 and r' holds r e^{0.3j}
+    >>> r_prime = (1 - sigma * 0.05) / (1 + sigma * 0.05)   # s = -sigma: z = (1 + sT/2)/(1 - sT/2)
     >>> bool(np.isclose(abs(r * np.exp(0.3j) - (r_prime - 1) / 2), (1 + r_prime) / 2))
     True
     """
+    period = checked_period(period)
     phi = abs(float(np.angle(pole)))
     if np.cos(phi) <= 0.0:
         return None
-    r = float(np.exp(-float(rate) * float(period)))
+    r = float(np.exp(-float(rate) * period))
     shrunk = r * (r + np.cos(phi)) / (1.0 + r * np.cos(phi))
-    return float((1.0 - shrunk) / (1.0 + shrunk))
+    return 2.0 / period * float((1.0 - shrunk) / (1.0 + shrunk))

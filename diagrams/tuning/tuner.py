@@ -18,6 +18,7 @@ import numpy as np
 import scipy.linalg
 from pydrake.systems.framework import Context, Diagram
 
+from ...blocks.tunable import discrete_controller
 from ...synthesis.errors import SynthesisError, VerificationError
 from ...synthesis.results import jsonable
 from ...synthesis.sof.problem import DecayMargin, GainBound, SofProblem
@@ -26,6 +27,7 @@ from ...synthesis.sof.verify import DECAY_SLACK
 from ...synthesis.structured import (
     BlockDiagonal,
     LoopFeedthrough,
+    Pid,
     static_gain,
     structured_synthesis,
 )
@@ -61,7 +63,9 @@ from .linearize import (
 from .points import is_gain, resolve_point, resolve_tunable, system_at
 from .sampled import (
     DISK_RETRIES,
+    block_discrete_law,
     check_sampled_tuning,
+    continuous_input_peak,
     copy_name,
     sample_period,
     sampled_closed_loop,
@@ -91,6 +95,15 @@ LIMIT_RTOL = 1e-9
 #: A closed-loop eigenvalue within this distance (relative to its modulus, plus 1e-9) of a
 #: fixed mode is that mode.
 FIXED_MODE_RTOL = 1e-6
+#: A verified decay rate may fall short of the goal's by this fraction (plus
+#: :data:`~hinfblocks.synthesis.sof.verify.DECAY_SLACK`): the eigenvalues it comes from are
+#: accurate to about 1e-12 relative to the closed-loop matrix's norm, and the engine targets
+#: the rate itself.
+DECAY_RTOL = 1e-9
+#: A tightened decay half-plane must exceed the last one by this fraction to be worth a new
+#: design: a smaller move is rounding (the abscissa comes from the missed pole's angle, known
+#: to about 1e-13 relative) and would repeat the same design.
+TIGHTENING_RTOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -101,7 +114,10 @@ class GoalCheck:
     bound (``None`` for the soft goal, which is minimized; the rate, the damping ratio, 1 for
     the scattering); ``achieved`` the level-set peak (its sound upper end), the slowest movable
     pole's decay rate (1/s), the least damping ratio of the movable poles, or the scattering's
-    peak; ``where`` the peak's frequency (rad/s) or that pole.
+    peak; ``where`` the peak's frequency (rad/s) or that pole. For sampled blocks a gain
+    goal's ``achieved`` is the discrete peak of the ZOH model with every input held, its
+    source too; ``continuous_input_peak`` is the same channel's sample-instant peak for a
+    continuous source (a grid value, beside it).
     """
 
     goal: str
@@ -125,6 +141,15 @@ class GoalCheck:
     #: The blocks' sample period in s for a sampled loop (``system`` is then the discrete
     #: channel, ``where`` a frequency in rad/s below Nyquist or a pole :math:`z`), else None.
     sample_time: float | None = None
+    #: Sampled gain goals: ``achieved`` is the peak of the ZOH model, every input held (the
+    #: goal's source too); this is the sample-instant peak for a *continuous* source
+    #: (:func:`~.sampled.continuous_input_response`), on a grid over the band up to Nyquist
+    #: (:func:`~.sampled.continuous_input_peak`: a lower bound, not certified), and its
+    #: frequency in rad/s. None for continuous loops and other goals.
+    continuous_input_peak: float | None = None
+    continuous_input_frequency: float | None = None
+    #: Sampled decay goals: the movable closed-loop poles :math:`z` (what the retries use).
+    movable_poles: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def as_dict(self) -> dict:
         where = self.where
@@ -134,7 +159,11 @@ class GoalCheck:
                 "where": [_finite(where.real), _finite(where.imag)]
                 if isinstance(where, complex) else _finite(where), "met": self.met,
                 "margins": None if self.margins is None else jsonable(self.margins),
-                "sample_time": self.sample_time}
+                "sample_time": self.sample_time,
+                "continuous_input_peak": None if self.continuous_input_peak is None else
+                _finite(self.continuous_input_peak),
+                "continuous_input_frequency": None if self.continuous_input_frequency is None
+                else _finite(self.continuous_input_frequency)}
 
 
 def _finite(value):
@@ -187,8 +216,8 @@ class TuningResult:
         """Each tuned block's controller :math:`(A_K, B_K, C_K, D_K)` from its inputs to its
         outputs (no states for a static gain; discrete, ``dt = period``, when sampled), by
         path."""
-        return {path: block.structure.controller(self.theta[path]).with_sample_time(
-                    self.period) for path, block in self._blocks.items()}
+        return {path: discrete_controller(block.structure, self.theta[path], self.period)
+                for path, block in self._blocks.items()}
 
     @property
     def value(self) -> float:
@@ -216,7 +245,9 @@ class TuningResult:
         lines = [f"{'goal':<34}{'point':>6}{'required':>13}{'achieved':>13}  where"]
         if self.period is not None:
             lines.insert(0, f"sampled every {self.period:g} s: discrete-time checks of the "
-                            "ZOH model")
+                            "ZOH model with every input held (the goals' sources too); "
+                            "'continuous input': the sample-instant peak for a continuous "
+                            "source, on a grid")
         for c in self.checks:
             required = "minimized" if c.required is None else f"{c.required:.6g}"
             where = f"{c.where:.4g}" if isinstance(c.where, complex) else f"{c.where:.4g} rad/s"
@@ -224,6 +255,9 @@ class TuningResult:
             if c.margins is not None:
                 where += (f"; opened: {c.margins['gain_margin_db']:.4g} dB, "
                           f"{c.margins['phase_margin_deg']:.4g} deg")
+            if c.continuous_input_peak is not None:
+                where += (f"; continuous input {c.continuous_input_peak:.6g} at "
+                          f"{c.continuous_input_frequency:.4g} rad/s")
             lines.append(f"{c.goal:<34}{c.operating_point:>6}{required:>13}"
                          f"{c.achieved:>13.6g}  {where}{mark}")
         return "\n".join(lines)
@@ -331,24 +365,29 @@ def _problem(plant: GeneralizedPlant, goals, decay) -> SofProblem:
                       MEASUREMENT, CONTROL)
 
 
-def _sampled_problem(plants, goals, decay, period: float, structure, abscissa=None):
-    r"""``(problem, structure)`` of a loop sampled every ``period`` s (:mod:`~.sampled`): each
-    cut plant with the goals' weights behind the hold, mapped by :math:`z = (1+s)/(1-s)`, the
-    operating points' mapped plants stacked (:func:`~.sampled.stacked_plant`, one copy of the
-    gain per point: :class:`~hinfblocks.synthesis.structured.sampled.Repeated`), their
-    feedthrough :math:`P_d(-1)` from ``u`` to ``y`` moved into the structure
+def _mapped_plants(plants, goals, period: float) -> GeneralizedPlant:
+    r"""The cut plants with the goals' weights behind the hold (every input held), mapped by
+    :math:`s = (2/T)(z - 1)/(z + 1)`, balanced, and stacked over the operating points
+    (:func:`~.sampled.stacked_plant`): the plant of every design of :func:`tune`'s retries."""
+    return stacked_plant([well_scaled(zoh_bilinear_plant(_goal_plant(p, goals), period))
+                          for p in plants], (CONTROL, MEASUREMENT))
+
+
+def _sampled_problem(mapped: GeneralizedPlant, copies: int, goals, decay, period: float,
+                     structure, abscissa=None):
+    r"""``(problem, structure)`` of a loop sampled every ``period`` s (:mod:`~.sampled`) on
+    ``mapped`` (:func:`_mapped_plants` of ``copies`` operating points, one copy of the gain
+    per point: :class:`~hinfblocks.synthesis.structured.sampled.Repeated`): its feedthrough
+    :math:`P_d(-1)` from ``u`` to ``y`` moved into the structure
     (:class:`~hinfblocks.synthesis.structured.sampled.AlgebraicFeedthrough`), the bands
-    warped (:math:`\nu = \tan(\omega T/2)`) and a decay rate α imposed as
-    :math:`\mathrm{Re}\,s \le -\tanh(\alpha T/2)` (or ``-abscissa``, a tighter one after a
-    missed disk: :func:`_tightened`)."""
-    N = len(plants)
-    mapped = stacked_plant([well_scaled(zoh_bilinear_plant(_goal_plant(p, goals), period))
-                            for p in plants], (CONTROL, MEASUREMENT))
+    warped (:math:`\nu = (2/T)\tan(\omega T/2)`) and a decay rate α imposed as
+    :math:`\mathrm{Re}\,s \le -(2/T)\tanh(\alpha T/2)` (or ``-abscissa``, a tighter one
+    after a missed disk: :func:`_tightened`)."""
+    N = copies
     system = mapped.system
     D = system.D.copy()
     rows, columns = mapped.output_slice(MEASUREMENT), mapped.input_slice(CONTROL)
-    discrete = BilinearController(structure) if structure.order else structure
-    seen = AlgebraicFeedthrough(Repeated(discrete, N) if N > 1 else discrete,
+    seen = AlgebraicFeedthrough(Repeated(structure, N) if N > 1 else structure,
                                 D[rows, columns])
     D[rows, columns] = 0.0
     stripped = GeneralizedPlant(StateSpace(system.A, system.B, system.C, D), mapped.inputs,
@@ -382,6 +421,20 @@ def _block_structure(blocks):
         ties[row:row + b.n_u, col:col + b.n_y] = local
         row, col, offset = row + b.n_u, col + b.n_y, offset + b.n_params
     return static_gain(n_u, n_y, ties=ties)
+
+
+def _mapped_structure(blocks, period: float):
+    """The tuned blocks' structure as the engine sees it on the scaled bilinear map of their
+    loop sampled every ``period`` s: a discrete structure with states through
+    :class:`~hinfblocks.synthesis.structured.sampled.BilinearController`; a static gain as
+    itself; a :class:`~hinfblocks.synthesis.structured.Pid` as itself (the block runs its
+    Tustin discretization, whose image under the map is the continuous PID exactly:
+    :func:`~hinfblocks.blocks.tunable.discrete_controller`)."""
+    if all(is_gain(b) for b in blocks):
+        return _block_structure(blocks)
+    mapped = tuple(b.structure if not b.order or isinstance(b.structure, Pid) else
+                   BilinearController(b.structure, period) for b in blocks)
+    return mapped[0] if len(mapped) == 1 else BlockDiagonal(mapped)
 
 
 def _without_feedthrough(plants, structure):
@@ -423,8 +476,15 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, sta
     blocks : sequence of str
         Names (or paths) of its :class:`~hinfblocks.blocks.tunable.TunableGain` and
         :class:`~hinfblocks.blocks.tunable.TunableController` blocks: all continuous, or all
-        sampled with one period T (``period=T``; :mod:`~.sampled`: the design on the
-        bilinear map of the ZOH model, discrete-time checks; gain and decay goals).
+        sampled with one period T (``period=T``; :mod:`~.sampled`: the design on the scaled
+        bilinear map of the ZOH model, discrete-time checks; gain and decay goals). **A
+        sampled design holds every input of the diagram's continuous part, the goals'
+        sources too**: its peaks are those of disturbances and references that are
+        themselves zero-order-hold signals of the same rate (the convention of
+        ``hinfblocks sea design --rate``). For a continuous source each gain check also
+        gives the sample-instant peak, :attr:`GoalCheck.continuous_input_peak` (on a grid;
+        on the SEA at 200 Hz 0.0208 against the held 0.0185); it is reported, not
+        designed for.
     goals : sequence of GainGoal, DecayGoal, DampingGoal and PassivityGoal
         Exactly one soft :class:`~.goals.GainGoal` (minimized); the others hard.
     operating_points : sequence of Context, or of values with ``at``, optional
@@ -451,7 +511,10 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, sta
     SynthesisError
         No gain meets the hard goals (the message names them and the best values found).
     VerificationError
-        The re-linearized tuned diagram misses a goal or disagrees with the design.
+        The re-linearized tuned diagram misses a goal or disagrees with the design (sampled
+        blocks: verified with the discrete law the blocks themselves run; a missed decay
+        disk says why the retries stopped: no half-plane reaches the pole, no tighter one,
+        or :data:`~.sampled.DISK_RETRIES` used up).
     """
     if not isinstance(diagram, Diagram):
         raise TypeError(f"diagram must be a built Drake Diagram; got {type(diagram).__name__}")
@@ -475,30 +538,63 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, sta
     initial = np.concatenate([b.theta(b.GetMyContextFromRoot(contexts[0]))
                               for _, b in resolved])
     options = dict(starts=starts, seed=seed, workers=workers, executor=executor)
-    abscissa = None
-    for _ in range(DISK_RETRIES + 1 if period is not None else 1):
-        problems, constraints, structure = _design_problems(
-            plants, [b for _, b in resolved], gain_goals, decay_goals, period, abscissa)
+    blocks = [b for _, b in resolved]
+    if period is None:
+        problems, constraints, structure = _design_problems(plants, blocks, gain_goals,
+                                                            decay_goals)
         design = _synthesize(problems, structure, constraints, initial, options, paths,
                              gain_goals + decay_goals)
-        theta = _split(design.theta, [b for _, b in resolved], paths)
+        theta = _split(design.theta, blocks, paths)
         _write(contexts, operating, resolved, theta)
-        if period is None:
-            checks = tuple(check for k, c in enumerate(contexts) for check in
-                           _verify(diagram, ad, c, k, sources, targets, gain_goals,
-                                   decay_goals, plants[k]))
-            break
-        checks = tuple(check for k, c in enumerate(contexts) for check in
-                       _verify_sampled(diagram, ad, c, k, (sources, targets), resolved,
-                                       gain_goals, decay_goals, period))
-        abscissa = _tightened(checks, period, abscissa)
-        if abscissa is None:
-            break
-        initial = design.theta
-    _check_agreement(checks, design)
+        checks, note = tuple(check for k, c in enumerate(contexts) for check in
+                             _verify(diagram, ad, c, k, sources, targets, gain_goals,
+                                     decay_goals, plants[k])), ""
+    else:
+        design, theta, checks, note = _tune_sampled(
+            (diagram, ad, contexts, operating, resolved), plants, (sources, targets),
+            gain_goals, decay_goals, period, initial, options)
+    _check_agreement(checks, design, note)
     gains = {path: block.structure.omega(theta[path]) for path, block in resolved}
     return TuningResult(gains, theta, design, checks, dict(resolved), tuple(contexts), values,
                         period)
+
+
+def _tune_sampled(setting, plants, points, gain_goals, decay_goals, period: float, initial,
+                  options):
+    """``(design, theta, checks, note)`` of blocks sampled every ``period`` s: designs on the
+    mapped plants (built once), verified on the discrete loop, again with a tightened decay
+    half-plane while a disk is missed at poles one reaches (:func:`_tightened`, at most
+    :data:`~.sampled.DISK_RETRIES` times); ``note`` says why the retries stopped if a disk
+    is still missed (empty otherwise). ``setting``: the diagram, its AutoDiff copy, the
+    contexts, their operating points and the resolved blocks."""
+    diagram, ad, contexts, operating, resolved = setting
+    blocks, paths = [b for _, b in resolved], [path for path, _ in resolved]
+    structure = _mapped_structure(blocks, period)
+    check_sampled_tuning(period, gain_goals + decay_goals, plants, resolved)
+    mapped = _mapped_plants(plants, gain_goals, period)
+    abscissa, note = None, ""
+    for attempt in range(DISK_RETRIES + 1):
+        problem, seen = _sampled_problem(mapped, len(plants), gain_goals, decay_goals, period,
+                                         structure, abscissa)
+        design = _synthesize([problem], seen, [], initial, options, paths,
+                             gain_goals + decay_goals)
+        theta = _split(design.theta, blocks, paths)
+        _write(contexts, operating, resolved, theta)
+        checks = tuple(check for k, c in enumerate(contexts) for check in
+                       _verify_sampled(diagram, ad, c, k, points, resolved, gain_goals,
+                                       decay_goals, period))
+        proposal, note = _tightened(checks, period, abscissa)
+        if proposal is None:
+            break
+        if attempt == DISK_RETRIES:
+            last = "the disk's tangent one" if abscissa is None else \
+                f"Re s <= -{abscissa:.6g} 1/s"
+            note = (f"the disk is still missed after {DISK_RETRIES} retries (DISK_RETRIES; "
+                    f"the last half-plane {last}, the next would be Re s <= "
+                    f"-{proposal:.6g} 1/s)")
+            break
+        abscissa, initial = proposal, design.theta
+    return design, theta, checks, note
 
 
 def _synthesize(problems, structure, constraints, initial, options, paths,
@@ -524,33 +620,42 @@ def _write(contexts, operating, resolved, theta) -> None:
             _settle(block, block.GetMyMutableContextFromRoot(c), y0, u0, path, k)
 
 
-def _tightened(checks, period: float, current: float | None) -> float | None:
-    """The next design's decay half-plane abscissa when a sampled decay check missed its disk
-    at a pole a tighter half-plane reaches (:func:`~.sampled.tightened_abscissa`), else None
-    (all met, or a miss no half-plane fixes: the verification then names it)."""
-    missed = [c for c in checks if c.kind == "decay" and not c.met and np.isfinite(c.achieved)]
-    if not missed:
-        return None
-    tighter = [tightened_abscissa(c.where, c.required, period) for c in missed]
-    if any(t is None for t in tighter):
-        return None
-    floor = max(disk_decay_abscissa(c.required, period) for c in missed)
-    proposal = max(max(tighter), floor if current is None else current)
-    # a proposal no tighter than the last one would repeat the same design
-    return proposal if current is None or proposal > current * (1 + 1e-12) else None
+def _tightened(checks, period: float, current: float | None) -> tuple[float | None, str]:
+    """``(abscissa, note)``: the next design's decay half-plane abscissa (1/s) when sampled
+    decay checks missed their disks at movable poles a tighter half-plane reaches (the
+    largest :func:`~.sampled.tightened_abscissa` over every movable pole outside its disk, at
+    least the last one), else ``None`` with the reason as ``note`` (empty when every disk is
+    met): a pole at :math:`|\\arg z| \\ge \\pi/2` no half-plane reaches, or a proposal no
+    tighter than the last (:data:`TIGHTENING_RTOL`)."""
+    needed = []
+    for c in checks:
+        if c.kind != "decay" or c.met or c.movable_poles is None:
+            continue
+        radius = np.exp(-c.required * period)
+        for pole in c.movable_poles:
+            if abs(pole) <= radius:
+                continue
+            sigma = tightened_abscissa(pole, c.required, period)
+            if sigma is None:
+                return None, (f"no tighter half-plane reaches the pole z = {complex(pole):.6g} "
+                              f"(|arg z| = {abs(np.angle(pole)):.4g} >= pi/2), so the "
+                              "retries stopped")
+            needed.append(max(sigma, disk_decay_abscissa(c.required, period)))
+    if not needed:
+        return None, ""
+    proposal = max(max(needed), current or 0.0)
+    if current is not None and proposal <= current * (1 + TIGHTENING_RTOL):
+        return None, (f"the half-plane Re s <= -{current:.6g} 1/s already passes through the "
+                      "missed poles' angles and cannot be tightened further, so the retries "
+                      "stopped")
+    return proposal, ""
 
 
-def _design_problems(plants, blocks, gain_goals, decay_goals, period, abscissa=None):
-    """``(problems, constraints, structure)`` the engine tunes: on the cut plants (a
-    cascade's feedthrough moved into the structure) for continuous blocks, on their sampled
-    and mapped versions for blocks sampled every ``period`` s (:func:`_sampled_problem`,
-    its decay half-plane at ``abscissa`` when given)."""
+def _design_problems(plants, blocks, gain_goals, decay_goals):
+    """``(problems, constraints, structure)`` the engine tunes for continuous blocks: on the
+    cut plants, a cascade's feedthrough moved into the structure (sampled blocks:
+    :func:`_tune_sampled`)."""
     structure = _block_structure(blocks)
-    if period is not None:
-        check_sampled_tuning(period, gain_goals + decay_goals, plants)
-        problem, seen = _sampled_problem(plants, gain_goals, decay_goals, period, structure,
-                                         abscissa)
-        return [problem], [], seen
     ports = [g for g in decay_goals if isinstance(g, PassivityGoal)]
     plants, structure = _without_feedthrough(plants, structure)
     problems = [_problem(p, gain_goals, decay_goals) for p in plants]
@@ -636,8 +741,9 @@ def _settle(block, block_context, y0, u0, path: str, index: int) -> None:
     gain must give :math:`K y_0 = u_0` itself). A sampled block's rest is
     :math:`(A_K - I) x_K = -B_K y_0`, and its held output is set to :math:`u_0` too.
     """
-    K = block.structure.controller(block.theta(block_context))
     sampled = getattr(block, "period", None) is not None
+    K = discrete_controller(block.structure, block.theta(block_context),
+                            block.period if sampled else None)
     A = K.A - np.eye(K.n_states) if sampled else K.A
     lhs = np.vstack([K.C, A]) if K.n_states else np.zeros((K.n_outputs, 0))
     rhs = np.concatenate([u0 - K.D @ y0, -K.B @ y0]) if K.n_states else u0 - K.D @ y0
@@ -703,7 +809,7 @@ def _verify(diagram, ad, context, index, sources, targets, gain_goals, decay_goa
             continue
         pole = _slowest_movable(closed.A, plant)
         achieved = -pole.real
-        met = achieved > 0 and achieved >= goal.rate * (1 - 1e-9) - DECAY_SLACK
+        met = achieved > 0 and achieved >= goal.rate * (1 - DECAY_RTOL) - DECAY_SLACK
         checks.append(GoalCheck(goal.name, "decay", True, index, goal.rate, achieved,
                                 complex(pole), met,
                                 poles=np.linalg.eigvals(closed.A) if closed.A.size else None))
@@ -714,19 +820,20 @@ def _verify_sampled(diagram, ad, context, index, points, resolved, gain_goals, d
                     period: float) -> list[GoalCheck]:
     r"""Every goal on the discrete closed loop of the tuned diagram sampled every ``period``
     s: its continuous part linearized again at ``context`` (the sampled blocks cut), with
-    the goals' weights, behind the hold (:func:`~.sampled.sampled_closed_loop`), closed with
-    the gains read from ``context``. Gain goals: the discrete peak on the unit circle over
-    the band (:func:`~hinfblocks.synthesis.systems.norms.peak_gain` of the ``dt = T``
-    channel, after the spectral radius is below :math:`1 - 10^{-9}`); decay goals: the
-    movable poles in the disk :math:`|z| \le e^{-\alpha T}`."""
+    the goals' weights, behind the hold (:func:`~.sampled.sampled_closed_loop`, every input
+    held), closed with the discrete controllers the blocks themselves implement in
+    ``context`` (:func:`~.sampled.block_discrete_law`). Gain goals: the discrete peak on the
+    unit circle over the band (:func:`~hinfblocks.synthesis.systems.norms.peak_gain` of the
+    ``dt = T`` channel, after the spectral radius is below :math:`1 - 10^{-9}`), and the
+    sample-instant peak for a continuous source beside it
+    (:func:`~.sampled.continuous_input_peak`); decay goals: the movable poles in the disk
+    :math:`|z| \le e^{-\alpha T}`."""
     sources, targets = points
     paths = [path for path, _ in resolved]
     cut = linearize_between(diagram, context, sources, targets, paths, ad)
-    theta = np.concatenate([b.theta(b.GetMyContextFromRoot(context)) for _, b in resolved])
-    gain = _block_structure([b for _, b in resolved]).controller(theta).with_sample_time(
-        period)  # the blocks' discrete controllers side by side, from the context's θ
-    closed = sampled_closed_loop(_goal_plant(cut, gain_goals), gain, period, MEASUREMENT,
-                                 CONTROL)
+    gain = _side_by_side([block_discrete_law(b, context) for _, b in resolved], period)
+    weighted = _goal_plant(cut, gain_goals)
+    closed = sampled_closed_loop(weighted, gain, period, MEASUREMENT, CONTROL)
     stable = closed.system.is_stable()
     checks = []
     for k, goal in enumerate(gain_goals):
@@ -734,19 +841,34 @@ def _verify_sampled(diagram, ad, context, index, points, resolved, gain_goals, d
         peak = peak_gain(system, goal.band) if stable else None
         achieved = np.inf if peak is None else peak.upper
         met = stable and (goal.bound is None or achieved <= goal.bound * (1 + BOUND_RTOL))
+        continuous = continuous_input_peak(
+            weighted, gain, period, MEASUREMENT, CONTROL, injection_name(goal.source),
+            _goal_output(k), goal.band, also=(peak.frequency,)) if stable else (np.inf, np.nan)
         checks.append(GoalCheck(goal.name, "gain", goal.hard, index, goal.bound, achieved,
                                 np.nan if peak is None else peak.frequency, met, system,
-                                goal.band, sample_time=period))
+                                goal.band, sample_time=period,
+                                continuous_input_peak=continuous[0],
+                                continuous_input_frequency=continuous[1]))
     loop = sampled_closed_loop(cut, gain, period, MEASUREMENT, CONTROL)
     movable = _movable_poles(loop.A, zoh_plant(cut, period)) if decay_goals else []
     for goal in decay_goals:
         achieved = sampled_decay_rate(movable, period)
         pole = complex(max(movable, key=abs)) if movable else complex(0.0)
-        met = stable and achieved >= goal.rate * (1 - 1e-9) - DECAY_SLACK
+        met = stable and achieved >= goal.rate * (1 - DECAY_RTOL) - DECAY_SLACK
         checks.append(GoalCheck(goal.name, "decay", True, index, goal.rate, achieved, pole, met,
                                 poles=np.linalg.eigvals(loop.A) if loop.A.size else None,
-                                sample_time=period))
+                                sample_time=period,
+                                movable_poles=np.array(movable, complex)))
     return checks
+
+
+def _side_by_side(controllers, period: float) -> StateSpace:
+    """Discrete controllers block-diagonally (inputs, outputs and states stacked in order),
+    ``dt = period``."""
+    def diagonal(name):
+        return scipy.linalg.block_diag(*[getattr(K, name) for K in controllers])
+
+    return StateSpace(diagonal("A"), diagonal("B"), diagonal("C"), diagonal("D"), dt=period)
 
 
 def _margins(diagram, ad, context, sources, goal) -> dict | None:
@@ -872,21 +994,24 @@ def _missed(check: GoalCheck) -> str:
         text += (f"; the slowest movable pole z = {check.where:.6g}, |z| = "
                  f"{abs(check.where):.6g} > e^(-rate T) = "
                  f"{np.exp(-check.required * check.sample_time):.6g}: the engine imposes the "
-                 "half-plane Re s <= -tanh(rate T/2) on the bilinear map, necessary for the disk "
-                 "and exact for positive real poles, tightened at a missed pole's angle when "
-                 "|arg z| < pi/2; sample faster, ask a lower rate or extend a gain goal's band "
-                 "to Nyquist (band=None)")
+                 "half-plane Re s <= -(2/T) tanh(rate T/2) on the bilinear map, necessary for "
+                 "the disk and exact for positive real poles, tightened at the missed poles' "
+                 "angles when |arg z| < pi/2; sample faster, ask a lower rate or extend a gain "
+                 "goal's band to Nyquist (band=None)")
     if check.margins is not None:
         text += (f"; the loop opened there: gain margin {check.margins['gain_margin_db']:.4g} "
                  f"dB, phase margin {check.margins['phase_margin_deg']:.4g} deg")
     return text + ")"
 
 
-def _check_agreement(checks, design: StructuredDesign) -> None:
+def _check_agreement(checks, design: StructuredDesign, note: str = "") -> None:
+    """A VerificationError when a check is missed (``note``: why a sampled design's decay
+    retries stopped) or the soft goal's peak disagrees with the design's."""
     failed = [c for c in checks if not c.met]
     if failed:
         raise VerificationError("the tuned diagram, linearized again, misses "
-                                + "; ".join(_missed(c) for c in failed))
+                                + "; ".join(_missed(c) for c in failed)
+                                + (f"; {note}" if note else ""))
     soft = max(c.achieved for c in checks if not c.hard)
     if abs(soft - design.verified_value) > AGREEMENT_RTOL * max(design.verified_value, 1e-300):
         raise VerificationError(

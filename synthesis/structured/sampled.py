@@ -1,13 +1,14 @@
 """Structures for a sampled controller designed through the bilinear map of its loop.
 
 A controller sampled every :math:`T` s on a plant behind a zero-order hold is a discrete loop;
-the continuous engine designs it on the bilinear map :math:`z = (1 + s)/(1 - s)` of that loop
-(:mod:`~hinfblocks.synthesis.systems.bilinear`). Three structures carry a discrete structure
+the continuous engine designs it on the scaled bilinear map
+:math:`s = (2/T)(z - 1)/(z + 1)` of that loop (:mod:`~hinfblocks.synthesis.systems.bilinear`;
+every input of the plant held, the exogenous ones too). Three structures carry a discrete structure
 :math:`\\theta \\mapsto \\Omega_d(\\theta)` there:
 
 - :class:`BilinearController`: a discrete controller :math:`(A_d, B_d, C_d, D_d) =
-  \\Omega_d(\\theta)` seen as the continuous one :math:`K_c(s) = K_d((1 + s)/(1 - s))` of the
-  same order (a static gain is itself);
+  \\Omega_d(\\theta)` seen as the continuous one :math:`K_c(s) = K_d((1 + sT/2)/(1 - sT/2))` of
+  the same order (a static gain is itself);
 - :class:`AlgebraicFeedthrough`: a structure seen through the mapped loop's feedthrough
   :math:`D_{22} = P_d(-1)`, which closes an algebraic loop through it;
 - :class:`Repeated`: one structure on the diagonal ``copies`` times with the same θ (one
@@ -20,11 +21,32 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..systems.bilinear import NYQUIST_MODE_RTOL, checked_period
 from ..systems.lti import as_matrix
-from ..systems.plant import WELL_POSEDNESS_RCOND
 from .structures import BlockDiagonal, ControllerStructure, LoopFeedthrough
 
-__all__ = ["AlgebraicFeedthrough", "BilinearController", "Repeated"]
+__all__ = ["ALGEBRAIC_LOOP_RTOL", "AlgebraicFeedthrough", "BilinearController", "Repeated"]
+
+#: :math:`\sigma_{\min}(I - \Omega D)` below this fraction of
+#: :math:`\max(1, \|I - \Omega D\|)` is an ill-posed loop: :math:`(I - \Omega D)^{-1}`
+#: would amplify the rounding of Ω (1e-16 relative) beyond 1e-6 in the controller the engine
+#: sees; a θ there is a point the engine cannot evaluate (the discrete loop has a pole at
+#: :math:`z = -1`). Scale-aware, unlike a condition number: a loop :math:`10^{-12} I` is
+#: singular here, though perfectly conditioned.
+ALGEBRAIC_LOOP_RTOL = 1e-10
+
+
+def _relative_sigma_min(matrix: np.ndarray) -> float:
+    """:math:`\\sigma_{\\min} / \\max(1, \\sigma_{\\max})` of a square matrix (1 if empty, NaN
+    if not finite: a θ that overflowed, on which this gives no verdict and the inverse
+    passes the non-finite entries on)."""
+    if not matrix.size:
+        return 1.0
+    if not np.all(np.isfinite(matrix)):
+        return np.nan
+    singular = np.linalg.svd(matrix, compute_uv=False)
+    return float(singular[-1] / max(1.0, singular[0]))
+
 
 @dataclass(frozen=True)
 class AlgebraicFeedthrough(LoopFeedthrough):
@@ -43,11 +65,12 @@ class AlgebraicFeedthrough(LoopFeedthrough):
         (I + D\\tilde\\Omega),
 
     for a general :math:`D = \\operatorname{diag}(D_{22}, 0)`, defined where the loop is
-    well-posed (:math:`I - \\Omega D` invertible, reciprocal condition number above
-    :data:`~hinfblocks.synthesis.systems.plant.WELL_POSEDNESS_RCOND`). For the mapped sampled
+    well-posed (:math:`\\sigma_{\\min}(I - \\Omega D)` above :data:`ALGEBRAIC_LOOP_RTOL`
+    times :math:`\\max(1, \\|I - \\Omega D\\|)`). For the mapped sampled
     loop that is where the discrete closed loop has no pole at :math:`z = -1`
     (:math:`s = \\infty`): every stable one is well-posed, and a θ where it is not raises
-    :class:`numpy.linalg.LinAlgError` (a ValueError), a point the engine cannot evaluate.
+    :class:`numpy.linalg.LinAlgError` (a ValueError), a point the engine cannot evaluate
+    (it does not step around one: a start whose line search lands there fails).
 
     Parameters
     ----------
@@ -67,6 +90,9 @@ class AlgebraicFeedthrough(LoopFeedthrough):
 
     def __post_init__(self):
         base = self.structure
+        if not isinstance(base, ControllerStructure):
+            raise TypeError(f"structure must be a ControllerStructure; got "
+                            f"{type(base).__name__}")
         D22 = as_matrix(self.feedthrough, "feedthrough", (base.n_y, base.n_u))
         D = np.zeros((base.n_y + base.order, base.n_u + base.order))
         D[:base.n_y, :base.n_u] = D22
@@ -76,37 +102,51 @@ class AlgebraicFeedthrough(LoopFeedthrough):
 
     def _inverse(self, Omega):
         loop = np.eye(Omega.shape[0]) - Omega @ self.feedthrough
-        if 1.0 / np.linalg.cond(loop) < WELL_POSEDNESS_RCOND:
+        relative = _relative_sigma_min(loop)
+        if relative < ALGEBRAIC_LOOP_RTOL:
             raise np.linalg.LinAlgError(
                 "the loop through the feedthrough is not well-posed at this θ: I - Ω D is "
-                f"singular (condition number {np.linalg.cond(loop):.3g})")
+                f"singular (sigma_min / max(1, norm) = {relative:.3g} < "
+                f"{ALGEBRAIC_LOOP_RTOL:g})")
         return np.linalg.inv(loop)
 
 
 @dataclass(frozen=True)
 class BilinearController(ControllerStructure):
-    r"""A discrete controller structure seen as its continuous bilinear equivalent.
+    r"""A discrete controller structure sampled every ``period`` s seen as its continuous
+    scaled bilinear equivalent.
 
     :math:`\Omega_d(\theta) = [D_d, C_d; B_d, A_d]` (:math:`x_{k+1} = A_d x_k + B_d y_k`,
-    :math:`u_k = C_d x_k + D_d y_k`) becomes, with :math:`M = (A_d + I)^{-1}`,
+    :math:`u_k = C_d x_k + D_d y_k`) becomes, with :math:`M = (A_d + I)^{-1}` and
+    :math:`c = 2/T`,
 
     .. math::
 
-        A_c = M (A_d - I) = I - 2M, \quad B_c = \sqrt 2\, M B_d, \quad
-        C_c = \sqrt 2\, C_d M, \quad D_c = D_d - C_d M B_d,
+        A_c = c\, M (A_d - I) = c (I - 2M), \quad B_c = \sqrt{2c}\, M B_d, \quad
+        C_c = \sqrt{2c}\, C_d M, \quad D_c = D_d - C_d M B_d,
 
-    :math:`K_c(s) = K_d((1 + s)/(1 - s))`, so that the continuous loop of the mapped plant
+    :math:`K_c(s) = K_d((1 + sT/2)/(1 - sT/2))`, so that the continuous loop of the mapped
+    plant (:func:`~hinfblocks.synthesis.systems.bilinear.zoh_bilinear_plant`, same period)
     with :math:`K_c` is the discrete loop with :math:`K_d` (same order; a static gain,
     order 0, is itself). Its derivatives, with :math:`dM = -M\, dA_d\, M`:
 
     .. math::
 
-        dA_c = 2 M\, dA_d\, M, \quad dB_c = \sqrt 2 (dM B_d + M dB_d), \quad
-        dC_c = \sqrt 2 (dC_d M + C_d dM),
+        dA_c = 2c\, M\, dA_d\, M, \quad dB_c = \sqrt{2c} (dM B_d + M dB_d), \quad
+        dC_c = \sqrt{2c} (dC_d M + C_d dM),
 
         dD_c = dD_d - dC_d M B_d - C_d\, dM\, B_d - C_d M\, dB_d .
 
-    A controller pole at :math:`z = -1` has no image (a LinAlgError).
+    A controller pole at :math:`z = -1` has no image (a LinAlgError; :math:`\sigma_{\min}
+    (A_d + I)` relative to :math:`\max(1, \|A_d + I\|)` below
+    :data:`~hinfblocks.synthesis.systems.bilinear.NYQUIST_MODE_RTOL`).
+
+    Parameters
+    ----------
+    structure : ControllerStructure
+        The discrete controller's structure.
+    period : float
+        The sample period :math:`T` in s.
 
     Examples
     --------
@@ -114,13 +154,14 @@ class BilinearController(ControllerStructure):
     :math:`K_c(0) = K_d(1) = 2`:
 
     >>> from hinfblocks.synthesis.structured import fixed_order
-    >>> mapped = BilinearController(fixed_order(1, 1, 1))
+    >>> mapped = BilinearController(fixed_order(1, 1, 1), 0.1)
     >>> K = mapped.controller([0.0, 1.0, 1.0, 0.5])   # D, C, B, A row by row
     >>> round(float(K.evaluate(0.0)[0, 0]), 12)
     2.0
     """
 
     structure: ControllerStructure
+    period: float
     n_u: int = field(init=False)
     n_y: int = field(init=False)
     order: int = field(init=False)
@@ -130,6 +171,7 @@ class BilinearController(ControllerStructure):
         if not isinstance(self.structure, ControllerStructure):
             raise TypeError(f"structure must be a ControllerStructure; got "
                             f"{type(self.structure).__name__}")
+        object.__setattr__(self, "period", checked_period(self.period))
         for name in ("n_u", "n_y", "order", "n_params"):
             object.__setattr__(self, name, getattr(self.structure, name))
 
@@ -139,9 +181,12 @@ class BilinearController(ControllerStructure):
 
     def _resolvent(self, A):
         shifted = A + np.eye(self.order)
-        if self.order and 1.0 / np.linalg.cond(shifted) < WELL_POSEDNESS_RCOND:
-            raise np.linalg.LinAlgError("the discrete controller has a pole at z = -1: it "
-                                        "has no bilinear equivalent")
+        relative = _relative_sigma_min(shifted)
+        if relative < NYQUIST_MODE_RTOL:
+            raise np.linalg.LinAlgError(
+                f"the discrete controller has a pole at z = -1 (sigma_min(A_d + I) / max(1, "
+                f"norm) = {relative:.3g} < {NYQUIST_MODE_RTOL:g}): it has no bilinear "
+                "equivalent")
         return np.linalg.inv(shifted)
 
     def omega(self, theta) -> np.ndarray:
@@ -150,9 +195,10 @@ class BilinearController(ControllerStructure):
             return Omega
         A, B, C, D = self._parts(Omega)
         M = self._resolvent(A)
-        root = np.sqrt(2.0)
-        return np.block([[D - C @ M @ B, root * C @ M], [root * M @ B, np.eye(self.order) -
-                                                          2.0 * M]])
+        scale = 2.0 / self.period
+        root = np.sqrt(2.0 * scale)
+        return np.block([[D - C @ M @ B, root * C @ M],
+                         [root * M @ B, scale * (np.eye(self.order) - 2.0 * M)]])
 
     def omega_derivatives(self, theta) -> np.ndarray:
         derivatives = self.structure.omega_derivatives(theta)
@@ -160,14 +206,15 @@ class BilinearController(ControllerStructure):
             return derivatives
         A, B, C, _ = self._parts(self.structure.omega(theta))
         M = self._resolvent(A)
-        root = np.sqrt(2.0)
+        scale = 2.0 / self.period
+        root = np.sqrt(2.0 * scale)
         out = np.empty_like(derivatives)
         for k, dOmega in enumerate(derivatives):
             dA, dB, dC, dD = self._parts(dOmega)
             dM = -M @ dA @ M
             out[k] = np.block([[dD - dC @ M @ B - C @ dM @ B - C @ M @ dB,
                                 root * (dC @ M + C @ dM)],
-                               [root * (dM @ B + M @ dB), -2.0 * dM]])
+                               [root * (dM @ B + M @ dB), -2.0 * scale * dM]])
         return out
 
     def random_theta(self, rng: np.random.Generator, scale: float) -> np.ndarray:
@@ -199,8 +246,14 @@ class Repeated(ControllerStructure):
     n_params: int = field(init=False)
 
     def __post_init__(self):
+        if not isinstance(self.structure, ControllerStructure):
+            raise TypeError(f"structure must be a ControllerStructure; got "
+                            f"{type(self.structure).__name__}")
         copies = self.copies
-        if isinstance(copies, bool) or not isinstance(copies, int | np.integer) or copies < 1:
+        if isinstance(copies, bool) or not isinstance(copies, int | np.integer):
+            raise TypeError(f"copies must be a positive integer; got "
+                            f"{type(copies).__name__} {copies!r}")
+        if copies < 1:
             raise ValueError(f"copies must be a positive integer; got {copies!r}")
         object.__setattr__(self, "_diagonal", BlockDiagonal((self.structure,) * int(copies)))
         for name in ("n_u", "n_y", "order"):

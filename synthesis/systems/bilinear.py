@@ -1,9 +1,12 @@
-"""A sampled-data loop as a continuous one: zero-order hold, then the bilinear (Cayley) map.
+"""A sampled-data loop as a continuous one: zero-order hold, then the scaled bilinear map.
 
 A controller that samples :math:`y(kT)` and holds :math:`u` over each period sees the
 continuous plant :math:`P(s) = (A, B, C, D)` exactly through its zero-order-hold model
-(:func:`~hinfblocks.synthesis.systems.lti.zoh_discretization`; every input held, the
-exogenous ones too, :mod:`~hinfblocks.synthesis.sof.sampled`):
+(:func:`~hinfblocks.synthesis.systems.lti.zoh_discretization`), *every input held, the
+exogenous ones too* (the convention of :mod:`~hinfblocks.synthesis.sof.sampled`: a
+disturbance or reference that is itself the output of a hold; for a continuous input the
+sample-instant response differs:
+:func:`~hinfblocks.diagrams.tuning.sampled.continuous_input_response`):
 
 .. math::
 
@@ -11,22 +14,35 @@ exogenous ones too, :mod:`~hinfblocks.synthesis.sof.sampled`):
     \\begin{bmatrix} A_d & B_d \\\\ 0 & I \\end{bmatrix}
     = \\exp\\!\\left(\\begin{bmatrix} A & B \\\\ 0 & 0 \\end{bmatrix} T\\right),
 
-:math:`C, D` unchanged. The bilinear map :math:`z = (1 + s)/(1 - s)`, i.e.
-:math:`s = (z - 1)/(z + 1)`, sends the unit disk onto the open left half-plane and the unit
-circle :math:`z = e^{j\\theta}` onto the imaginary axis at
+:math:`C, D` unchanged. The scaled bilinear (Tustin) map
 
 .. math::
 
-    \\nu = \\tan(\\theta / 2), \\qquad \\theta = \\omega T
+    s = \\frac{2}{T}\\,\\frac{z - 1}{z + 1}, \\qquad z = \\frac{1 + sT/2}{1 - sT/2},
 
-(:math:`\\nu` dimensionless: the *warped* frequency of the mapped plant, :math:`\\omega` in
-rad/s, :math:`\\theta` in rad/sample), so that the continuous plant
-:math:`P_c(s) = P_d\\big((1 + s)/(1 - s)\\big)`
-(:func:`~hinfblocks.synthesis.systems.lti.bilinear_equivalent`) has
-:math:`P_c(j\\tan(\\omega T/2)) = P_d(e^{j\\omega T})`. An LFT with a static gain is taken
-pointwise in the complex variable, so :math:`F_l(P_c, K)(s) = F_l(P_d, K)(z)`: the same
-:math:`K` is stable on both, with the same peak over corresponding bands (a controller with
-states :math:`K_d(z)` corresponds to :math:`K_c(s) = K_d((1+s)/(1-s))` of the same order).
+sends the unit disk onto the open left half-plane and the unit circle
+:math:`z = e^{j\\omega T}` onto the imaginary axis at the *warped* frequency
+
+.. math::
+
+    \\nu = \\frac{2}{T}\\tan\\frac{\\omega T}{2} \\quad \\text{(rad/s, } \\nu = \\omega
+    + O(\\omega^3 T^2)\\text{)},
+
+so that the continuous plant :math:`P_c(s) = P_d\\big((1 + sT/2)/(1 - sT/2)\\big)`
+(:func:`bilinear_plant`) has :math:`P_c(j\\nu) = P_d(e^{j\\omega T})` and keeps the physical
+time scale: its poles are those of :math:`P` to first order in :math:`T` (the unscaled map
+:math:`z = (1+s)/(1-s)` shrinks them by :math:`T/2`, which at :math:`T = 10^{-5}` s left the
+engine's certificates unsolvable). With :math:`M = (A_d + I)^{-1}`,
+
+.. math::
+
+    A_c = \\frac{2}{T} M (A_d - I), \\quad B_c = \\frac{2}{\\sqrt T} M B_d, \\quad
+    C_c = \\frac{2}{\\sqrt T} C M, \\quad D_c = D - C M B_d .
+
+An LFT with a static gain is taken pointwise in the complex variable, so
+:math:`F_l(P_c, K)(s) = F_l(P_d, K)(z)`: the same :math:`K` is stable on both, with the same
+peak over corresponding bands (a controller with states :math:`K_d(z)` corresponds to
+:math:`K_c(s) = K_d(z(s))` of the same order).
 
 The feedthrough is where the two differ: :math:`s = \\infty` is :math:`z = -1`, so
 
@@ -38,38 +54,88 @@ even for a strictly proper :math:`P` (:math:`D_{yu} = 0`): the mapped loop has a
 path from ``u`` to ``y``, well-posed exactly when :math:`I - K D_{c,yu}` is invertible, which
 is when the discrete closed loop has no pole at :math:`z = -1`; a stable one has none
 (:class:`~hinfblocks.synthesis.structured.sampled.AlgebraicFeedthrough` tunes through it).
+A plant mode at the Nyquist frequency (:math:`e^{\\lambda T} = -1`) has no image: a
+ValueError naming it and the rate (:func:`zoh_bilinear_plant`).
 
 A decay rate :math:`\\alpha` (1/s) of the continuous loop is the disk
 :math:`|z| \\le r = e^{-\\alpha T}`; its image is the disk with diameter
-:math:`[-\\coth(\\alpha T/2), -\\tanh(\\alpha T/2)]`, inside the half-plane
-:math:`\\mathrm{Re}\\, s \\le -\\tanh(\\alpha T/2)` (:func:`disk_decay_abscissa`) and tangent to
-it at :math:`z = r`: the half-plane is necessary for the disk, the same on the positive real
-axis and, to second order, for slow poles (:math:`|s| \\ll 1`, :math:`z` near 1). It is the
-disk :math:`|z + (1 - r)/2| \\le (1 + r)/2` in :math:`z` (diameter :math:`[-1, r]`): a pole
-near :math:`z = -1` (an oscillation near Nyquist) with :math:`|z| > r` satisfies it.
+:math:`\\frac{2}{T}[-\\coth(\\alpha T/2), -\\tanh(\\alpha T/2)]`, inside the half-plane
+:math:`\\mathrm{Re}\\, s \\le -\\frac{2}{T}\\tanh(\\alpha T/2)` (:func:`disk_decay_abscissa`;
+:math:`\\to -\\alpha` as :math:`T \\to 0`) and tangent to it at :math:`z = r`: the half-plane
+is necessary for the disk, the same on the positive real axis, and near there the two
+boundaries agree to first order (tangent) with a gap of second order in the angle
+:math:`\\arg z`: a slow lightly damped pole (:math:`z` near 1 at a small angle) can sit between
+them. It is the disk :math:`|z + (1 - r)/2| \\le (1 + r)/2` in :math:`z` (diameter
+:math:`[-1, r]`): a pole near :math:`z = -1` (an oscillation near Nyquist) with
+:math:`|z| > r` satisfies it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .lti import bilinear_equivalent, zoh_discretization
+from .lti import StateSpace, bilinear_equivalent, zoh_discretization
 from .plant import GeneralizedPlant
 
-__all__ = ["bilinear_plant", "disk_decay_abscissa", "warped_band", "zoh_bilinear_plant"]
+__all__ = ["NYQUIST_MODE_RTOL", "bilinear_plant", "checked_period", "disk_decay_abscissa",
+           "tustin_discretization", "warped_band", "zoh_bilinear_plant"]
+
+#: :math:`\sigma_{\min}(A_d + I)` below this fraction of :math:`\max(1, \|A_d + I\|)` is
+#: a mode at :math:`z = -1` (the Nyquist frequency): :math:`M = (A_d + I)^{-1}` would then
+#: amplify rounding (about 1e-16 relative in :math:`A_d`) beyond 1e-6 in the mapped plant.
+NYQUIST_MODE_RTOL = 1e-10
 
 
-def bilinear_plant(plant: GeneralizedPlant) -> GeneralizedPlant:
-    """The continuous plant :math:`P_c(s) = P_d((1+s)/(1-s))` of a discrete one (module
-    docstring), signals kept (``plant`` is read as discrete whatever its ``dt``)."""
-    return GeneralizedPlant(bilinear_equivalent(plant.system), plant.inputs, plant.outputs,
-                            plant.state_names)
+def checked_period(period) -> float:
+    """``period`` as a positive finite float (s), or a TypeError / ValueError."""
+    if isinstance(period, bool) or not isinstance(period, int | float | np.integer |
+                                                  np.floating):
+        raise TypeError(f"period must be a number of seconds; got {type(period).__name__}")
+    value = float(period)
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"period must be a positive finite number of seconds; got "
+                         f"{period!r}")
+    return value
+
+
+def bilinear_plant(plant: GeneralizedPlant, period: float) -> GeneralizedPlant:
+    """The continuous plant :math:`P_c(s) = P_d\\big((1 + sT/2)/(1 - sT/2)\\big)` of a
+    discrete one sampled every ``period`` s (module docstring), signals kept (``plant`` is
+    read as discrete whatever its ``dt``).
+
+    Raises
+    ------
+    ValueError
+        A mode at :math:`z = -1` (:data:`NYQUIST_MODE_RTOL`): it has no image.
+    """
+    period = checked_period(period)
+    system = plant.system
+    shifted = system.A + np.eye(system.n_states)
+    if system.n_states:
+        singular = np.linalg.svd(shifted, compute_uv=False)
+        if singular[-1] < NYQUIST_MODE_RTOL * max(1.0, singular[0]):
+            raise ValueError(f"the discrete plant sampled every {period:g} s has a mode at "
+                             f"z = -1 (sigma_min(A_d + I) = {singular[-1]:.3g}): a mode at "
+                             f"the Nyquist frequency pi/T = {np.pi / period:.6g} rad/s has "
+                             "no bilinear image; change the sample period")
+    unit = bilinear_equivalent(system)
+    scale = 2.0 / period
+    mapped = StateSpace(scale * unit.A, np.sqrt(scale) * unit.B, np.sqrt(scale) * unit.C,
+                        unit.D)
+    return GeneralizedPlant(mapped, plant.inputs, plant.outputs, plant.state_names)
 
 
 def zoh_bilinear_plant(plant: GeneralizedPlant, period: float) -> GeneralizedPlant:
-    """The bilinear equivalent of the continuous ``plant`` behind a zero-order hold of
-    ``period`` s: the continuous plant a static gain sampled every ``period`` s sees, in the
-    warped frequency :math:`\\nu = \\tan(\\omega T / 2)` (module docstring).
+    """The scaled bilinear equivalent of the continuous ``plant`` behind a zero-order hold of
+    ``period`` s on every input: the continuous plant a static gain sampled every ``period``
+    s sees, in the warped frequency :math:`\\nu = (2/T) \\tan(\\omega T / 2)` (module
+    docstring).
+
+    Raises
+    ------
+    ValueError
+        A mode of ``plant`` at the Nyquist frequency of the rate (:math:`e^{\\lambda T}
+        \\approx -1`, e.g. an undamped 1 rad/s mode sampled every π s), named.
 
     Examples
     --------
@@ -84,18 +150,31 @@ def zoh_bilinear_plant(plant: GeneralizedPlant, period: float) -> GeneralizedPla
     >>> a = np.exp(-0.1); b = 1 - a
     >>> bool(np.isclose(mapped.D("y", "u")[0, 0], -b / (1 + a)))
     True
-    >>> nu = np.tan(2.0 * 0.1 / 2)
+    >>> nu = 2 / 0.1 * np.tan(2.0 * 0.1 / 2)
     >>> bool(np.isclose(abs(mapped.system.evaluate(1j * nu)[0, 0]),
     ...                 abs(b / (np.exp(0.2j) - a))))
     True
     """
-    return bilinear_plant(GeneralizedPlant(zoh_discretization(plant.system, period),
-                                           plant.inputs, plant.outputs, plant.state_names))
+    period = checked_period(period)
+    try:
+        return bilinear_plant(GeneralizedPlant(zoh_discretization(plant.system, period),
+                                               plant.inputs, plant.outputs,
+                                               plant.state_names), period)
+    except ValueError as error:
+        if "mode at z = -1" not in str(error):
+            raise
+        modes = np.linalg.eigvals(plant.A)
+        near = modes[np.argsort(np.abs(np.exp(modes * period) + 1.0))[:2]]
+        raise ValueError(f"the plant has a mode at the Nyquist frequency pi/T = "
+                         f"{np.pi / period:.6g} rad/s of the sample period T = {period:g} s "
+                         f"(eigenvalues {np.round(near, 6).tolist()}: e^(lambda T) = -1, "
+                         "the discrete loop cannot tell it from its alias and the bilinear "
+                         "map has no image of it); sample at another rate") from None
 
 
 def warped_band(band: tuple[float, float], period: float) -> tuple[float, float]:
     """A band :math:`[\\omega_{lo}, \\omega_{hi}]` in rad/s as the mapped plant's
-    :math:`[\\tan(\\omega_{lo} T/2), \\tan(\\omega_{hi} T/2)]` (dimensionless).
+    :math:`\\frac{2}{T}[\\tan(\\omega_{lo} T/2), \\tan(\\omega_{hi} T/2)]` (rad/s).
 
     An infinite upper end is the Nyquist frequency :math:`\\pi/T` (:math:`\\nu = \\infty`):
     a sampled loop's response repeats beyond it. A finite end at or beyond it has no image
@@ -103,12 +182,12 @@ def warped_band(band: tuple[float, float], period: float) -> tuple[float, float]
 
     Examples
     --------
-    >>> lo, hi = warped_band((0.0, 10.0), 0.01)   # tan(0.05)
-    >>> lo, round(hi, 8)
-    (0.0, 0.05004171)
+    >>> lo, hi = warped_band((0.0, 10.0), 0.01)   # 200 tan(0.05)
+    >>> lo, round(hi, 6)
+    (0.0, 10.008342)
     """
     lo, hi = (float(v) for v in band)
-    period = float(period)
+    period = checked_period(period)
     nyquist = np.pi / period
     for edge in (lo, hi):
         if np.isfinite(edge) and edge * period >= np.pi:
@@ -117,20 +196,59 @@ def warped_band(band: tuple[float, float], period: float) -> tuple[float, float]
                 f"{nyquist:.6g} rad/s of the sample period T = {period:g} s (omega T = "
                 f"{edge * period:.4g} >= pi): sample faster than {edge / np.pi:.6g} Hz "
                 f"(T < {np.pi / edge:.6g} s) or narrow the band")
-    top = np.inf if not np.isfinite(hi) else float(np.tan(hi * period / 2.0))
-    return float(np.tan(lo * period / 2.0)), top
+    scale = 2.0 / period
+    top = np.inf if not np.isfinite(hi) else scale * float(np.tan(hi * period / 2.0))
+    return scale * float(np.tan(lo * period / 2.0)), top
 
 
 def disk_decay_abscissa(rate: float, period: float) -> float:
-    """:math:`\\tanh(\\alpha T / 2)`: the mapped plant's half-plane
-    :math:`\\mathrm{Re}\\,s \\le -\\tanh(\\alpha T/2)` that holds the image of the disk
-    :math:`|z| \\le e^{-\\alpha T}` (module docstring; necessary for the disk, exact on the
-    positive real axis).
+    """:math:`\\frac{2}{T}\\tanh(\\alpha T / 2)` (1/s): the mapped plant's half-plane
+    :math:`\\mathrm{Re}\\,s \\le -\\frac{2}{T}\\tanh(\\alpha T/2)` that holds the image of the
+    disk :math:`|z| \\le e^{-\\alpha T}` (module docstring; necessary for the disk, exact on
+    the positive real axis; :math:`\\alpha + O(\\alpha^3 T^2)`).
 
     Examples
     --------
     >>> r = np.exp(-0.5 * 0.1)   # the disk of 0.5 1/s sampled every 0.1 s
-    >>> bool(np.isclose(-disk_decay_abscissa(0.5, 0.1), (r - 1) / (r + 1)))
+    >>> bool(np.isclose(-disk_decay_abscissa(0.5, 0.1), 2 / 0.1 * (r - 1) / (r + 1)))
     True
     """
-    return float(np.tanh(float(rate) * float(period) / 2.0))
+    period = checked_period(period)
+    return 2.0 / period * float(np.tanh(float(rate) * period / 2.0))
+
+
+def tustin_discretization(system: StateSpace, period: float) -> StateSpace:
+    """The discrete system :math:`G_d(z) = G_c\\big(\\frac{2}{T}\\frac{z - 1}{z + 1}\\big)` of a
+    continuous one (Tustin), the inverse of the scaled map (:func:`bilinear_plant`): with
+    :math:`N = (I - A T/2)^{-1}`,
+
+    .. math::
+
+        A_d = N (I + A T/2), \\quad B_d = T N B, \\quad C_d = C N, \\quad
+        D_d = D + \\tfrac{T}{2}\\, C N B
+
+    (SciPy's ``cont2discrete(..., method="bilinear")``), ``dt = period``. Mapped back,
+    :math:`G_d(z(s)) = G_c(s)` exactly: a continuous controller the engine tunes on the
+    mapped plant is this discrete one on the sampled plant. A ValueError if
+    :math:`I - AT/2` is singular (a pole at :math:`s = 2/T`).
+
+    Examples
+    --------
+    A PI :math:`2 + 5/s` sampled every 0.1 s: :math:`2 + 5\\,\\frac{T}{2}\\frac{z + 1}{z - 1}`,
+    at :math:`z = -1` just :math:`2`:
+
+    >>> pi = tustin_discretization(StateSpace([[0.0]], [[1.0]], [[5.0]], [[2.0]]), 0.1)
+    >>> round(float(pi.evaluate(-1.0)[0, 0].real), 12)
+    2.0
+    """
+    period = checked_period(period)
+    n = system.n_states
+    left = np.eye(n) - system.A * period / 2.0
+    if n and np.linalg.svd(left, compute_uv=False)[-1] < NYQUIST_MODE_RTOL * max(
+            1.0, np.linalg.norm(left, 2)):
+        raise ValueError(f"the continuous system has a pole at s = 2/T = {2.0 / period:.6g} "
+                         "1/s: it has no Tustin discretization at this period")
+    N = np.linalg.inv(left) if n else np.zeros((0, 0))
+    B = period * N @ system.B
+    return StateSpace(N @ (np.eye(n) + system.A * period / 2.0), B, system.C @ N,
+                      system.D + system.C @ B / 2.0, dt=period)

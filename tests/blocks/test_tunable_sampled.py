@@ -105,9 +105,80 @@ def test_a_sampled_controller_runs_its_difference_equation():
         assert block.GetOutputPort("u").Eval(context)[0] == pytest.approx(u, abs=1e-14)
 
 
-def test_a_sampled_pid_is_refused():
+def test_a_sampled_pid_runs_the_tustin_pid():
+    # K_d(z) = k_p + k_i (T/2)(z+1)/(z-1) + k_d s_z/(1 + τ s_z), s_z = (2/T)(z-1)/(z+1),
+    # written out as its difference equation: u_k = k_p y_k + I_k + D_k with
+    # I_k = I_{k-1} + k_i (T/2)(y_k + y_{k-1}) and
+    # (1 + 2τ/T) D_k = (2τ/T - 1) D_{k-1} + (2 k_d/T)(y_k - y_{k-1}); against Drake; and the
+    # block's discrete controller equals K_c at s = (2/T) (z-1)/(z+1) on the unit circle
+    from hinfblocks.blocks import TunableController
+    from hinfblocks.blocks.tunable import discrete_controller
+    from hinfblocks.synthesis.structured import Pid
+
+    kp, ki, kd, tau = 1.5, 4.0, 0.3, 0.05
+    structure = Pid(1, tau=tau)
+    builder = DiagramBuilder()
+    source = builder.AddNamedSystem("source", Sine(1.0, 3.0, 0.0, 1))
+    block = builder.AddNamedSystem("pid", TunableController(structure, "e", "u",
+                                                            initial=[kp, ki, kd],
+                                                            period=PERIOD))
+    builder.Connect(source.get_output_port(0), block.GetInputPort("e"))
+    simulator = Simulator(builder.Build())
+    integral = derivative = previous = 0.0
+    for k in range(8):
+        y = np.sin(3.0 * k * PERIOD)
+        integral += ki * PERIOD / 2 * (y + previous)
+        derivative = ((2 * tau / PERIOD - 1) * derivative + 2 * kd / PERIOD * (y - previous)) \
+            / (1 + 2 * tau / PERIOD)
+        previous = y
+        simulator.AdvanceTo((k + 0.5) * PERIOD)
+        context = block.GetMyContextFromRoot(simulator.get_context())
+        assert block.GetOutputPort("u").Eval(context)[0] == pytest.approx(
+            kp * y + integral + derivative, abs=1e-13)
+    K = discrete_controller(structure, [kp, ki, kd], PERIOD)
+    for omega in (0.5, 7.0, 30.0):
+        z = np.exp(1j * omega * PERIOD)
+        s = 2 / PERIOD * (z - 1) / (z + 1)
+        assert complex(K.evaluate(z)[0, 0]) == pytest.approx(
+            kp + ki / s + kd * s / (1 + tau * s), rel=1e-12)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(structure_tau=None), r"a sampled PID needs fixed filter time constants"),
+    (dict(limit=2.0), r"a sampled PID with a limit \(anti-windup\) is not available yet; got "
+                      r"period=0\.1 s and limit=2\.0"),
+])
+def test_a_sampled_pid_with_a_tuned_filter_or_a_limit_is_refused(kwargs, match):
     from hinfblocks.blocks import TunableController
     from hinfblocks.synthesis.structured import Pid
 
-    with pytest.raises(ValueError, match=r"a sampled PID is not available yet"):
-        TunableController(Pid(1, tau=0.01), "e", "u", period=PERIOD)
+    structure = Pid(1, tau=kwargs.pop("structure_tau", 0.01))
+    with pytest.raises(ValueError, match=match):
+        TunableController(structure, "e", "u", period=PERIOD, **kwargs)
+
+
+def test_the_discrete_law_read_from_the_blocks_update_is_their_structures():
+    # the tuner verifies with (A_K, B_K, C_K, D_K) from the AutoDiff Jacobian of the block's
+    # own periodic update and output: for a first-order controller (2 inputs, 1 output) and a
+    # gain with a tie, equal to the structure's reading of θ; a cut hook c = 0.25 scales the
+    # output's dependence on the held value (u = (1 - c) u_h + v) and so C_K, D_K
+    from hinfblocks.blocks import TunableController
+    from hinfblocks.diagrams.tuning.sampled import block_discrete_law
+    from hinfblocks.synthesis.structured import fixed_order
+
+    structure = fixed_order(1, 1, 2)  # Ω = [D (1x2), C; B (1x2), A]
+    theta = np.array([0.3, -0.7, 1.5, 0.2, -0.4, 0.6])
+    controller = TunableController(structure, [("y", 2)], "u", period=PERIOD)
+    context = controller.CreateDefaultContext()
+    controller.set_theta(context, theta)
+    law, expected = block_discrete_law(controller, context), structure.controller(theta)
+    assert law.dt == PERIOD
+    for name in "ABCD":
+        np.testing.assert_allclose(getattr(law, name), getattr(expected, name), rtol=1e-14)
+    gain = TunableGain(["a", "b"], [("u", 2)], ties=[[0, 1], [1, -1]],
+                       initial=[[2.0, -3.0], [-3.0, 0.0]], period=PERIOD)
+    context = gain.CreateDefaultContext()
+    gain.set_hooks(context, 0.25, [0.0, 0.0])
+    law = block_discrete_law(gain, context)
+    assert law.n_states == 0
+    np.testing.assert_allclose(law.D, 0.75 * np.array([[2.0, -3.0], [-3.0, 0.0]]), rtol=1e-14)

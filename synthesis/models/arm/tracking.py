@@ -80,6 +80,12 @@ def arm_tracking_plant(weights: TrackingWeights = ARM_TRACKING_WEIGHTS, *,
     -------
     GeneralizedPlant
         ``w_r, w = [d; n; n_s], u = τ`` → ``z_r, z, y = [η; e]`` with r ∈ [-1, 1].
+
+    Examples
+    --------
+    >>> plant = arm_tracking_plant()
+    >>> plant.n_states, plant.size("y"), plant.scheduling.ranges  # arm, integrals; [η, e]
+    (6, 4, {'r': (-1.0, 1.0)})
     """
     lft = arm_lft(True, equations=equations)
     return tracking_plant(lft, N_STATES, tracked=[0, 1], weights=weights,
@@ -142,13 +148,8 @@ def design_arm_tracking(weights: TrackingWeights = ARM_TRACKING_WEIGHTS, *,
     progress : callable, optional
         Receives the robust LTI search's progress lines.
 
-    Examples
-    --------
-    >>> designs = design_arm_tracking(with_lti=False)
-    >>> round(designs.scheduled.gamma_optimal, 2), designs.scheduled.certified
-    (1.88, True)
-    >>> designs.scheduled_controller.n_y  # from the two joint errors
-    2
+    The optimum on the paper's arm with :data:`ARM_TRACKING_WEIGHTS` is γ_opt ≈ 1.88
+    (``tests/cli/test_reproduce_urdf.py`` runs it with the URDF's equations).
     """
     plant = arm_tracking_plant(weights, equations=equations)
     scheduled = lft_synthesis(plant, backoff=backoff)

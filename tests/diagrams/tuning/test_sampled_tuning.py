@@ -1,7 +1,9 @@
-"""The tuner on diagrams with sampled TunableGains (one rate T): the design on the bilinear map
-of the ZOH model against independent optima, the continuous limit, the discrete checks
-against a dense unit-circle grid and a Drake simulation of the hybrid loop, and the requests it
-refuses."""
+"""The tuner on diagrams with sampled TunableGains (one rate T): the design on the scaled
+bilinear map of the ZOH model against independent optima, the continuous limit and a fast
+rate, the discrete checks against a dense unit-circle grid and a Drake simulation of the
+hybrid loop, the continuous-input peak against a closed form and a simulation with a
+continuous sine, the verification from the blocks' own law, the decay retries' two ends, and
+the requests it refuses."""
 
 from __future__ import annotations
 
@@ -14,9 +16,14 @@ from pydrake.systems.primitives import Adder, Gain, LinearSystem, Multiplexer, S
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from hinfblocks.blocks import AnalysisPoint, TunableController, TunableGain
+from hinfblocks.blocks.tunable import TunableGain_
 from hinfblocks.diagrams.tuning import DampingGoal, DecayGoal, GainGoal, tune
+from hinfblocks.diagrams.tuning import tuner as tuner_module
+from hinfblocks.diagrams.tuning.sampled import continuous_input_response
 from hinfblocks.synthesis.errors import VerificationError
 from hinfblocks.synthesis.structured import fixed_order
+from hinfblocks.synthesis.systems.lti import StateSpace
+from hinfblocks.synthesis.systems.plant import GeneralizedPlant
 
 #: The effort weight ρ of z = [x; ρ u] on the lag (and on the oscillator: OSCILLATOR_RHO).
 RHO = 0.5
@@ -153,6 +160,7 @@ def test_the_discrete_check_is_the_dense_unit_circle_peak(slow_lag):
     assert grid <= check.achieved <= grid * (1 + 1e-6)
 
 
+@pytest.mark.slow  # a tuning and a Drake simulation (0.7 s)
 def test_a_drake_simulation_of_the_hybrid_loop_matches_the_discrete_model(slow_lag):
     # x(0) = 0.3, d = 1 (a step: held by itself): x_k of the simulation against
     # x_{k+1} = (a + b k) x_k + b d; Drake's error-controlled integrator at accuracy 1e-10
@@ -231,7 +239,9 @@ def test_a_pole_between_the_imposed_half_plane_and_the_disk_is_named():
     goals = [GainGoal("d", "z", band=(0.0, 3.0)), DecayGoal(0.3)]
     with pytest.raises(VerificationError, match=r"decay 0\.3 1/s .* \|z\| = 0\.996.* > "
                                                 r"e\^\(-rate T\) = 0\.970446: the engine "
-                                                r"imposes the half-plane"):
+                                                r"imposes the half-plane.*; no tighter "
+                                                r"half-plane reaches the pole z = -0\.996.* "
+                                                r"so the retries stopped"):
         tune(_loop(*OSCILLATOR, 0.1), ["k"], goals, starts=2)
 
 
@@ -354,11 +364,15 @@ SEA_200_HZ_GAIN = (-1.2625368268618224, -1432.571753889373)
 SEA_200_HZ_PEAK = 0.01850748944150613
 
 
-@pytest.mark.slow  # 1.2 s
-def test_the_sea_diagram_sampled_at_200_hz_reaches_the_discrete_lmi_design():
-    # the README's SEA loop with the gain sampled at 200 Hz: the first design misses the disk
-    # at the lightly damped pair (|z| = 0.99758 at arg z = 0.35 > e^{-0.5/200}), the retry with
-    # the half-plane through that angle meets it and lands on the LMI design's gain
+#: The SEA at 200 Hz with the tuned gain: the sample-instant peak over 0-5 Hz for a
+#: continuous sinusoidal handle angle (the weight filtering the true signal, not a staircase),
+#: measured by /tmp/review3/heldw.py's 2000-point grid of the same formula (0.0207977) and by
+#: a Drake simulation of the hybrid loop with a continuous sine (weighted_hybrid.py).
+SEA_200_HZ_CONTINUOUS_PEAK = 0.0207977
+
+
+def _sea_loop(period):
+    """The README's SEA loop with its gain sampled every ``period`` s, and its goals."""
     from hinfblocks.blocks import DesiredStiffness, IdentifiedSEA
     from hinfblocks.synthesis.models.sea.model import (
         WEIGHT_DENOMINATOR,
@@ -372,7 +386,7 @@ def test_the_sea_diagram_sampled_at_200_hz_reaches_the_discrete_lmi_design():
     stiffness = builder.AddNamedSystem("desired_stiffness",
                                        DesiredStiffness(0.6 * params.spring_stiffness))
     controller = builder.AddNamedSystem("controller", TunableGain(
-        ["interaction_torque", "torque_error"], "commanded_speed", period=1 / 200))
+        ["interaction_torque", "torque_error"], "commanded_speed", period=period))
     builder.Connect(controller.commanded_speed_output, sea.commanded_speed_input)
     builder.Connect(sea.interaction_torque_output, stiffness.interaction_torque_input)
     builder.Connect(sea.interaction_torque_output, controller.interaction_torque_input)
@@ -380,13 +394,40 @@ def test_the_sea_diagram_sampled_at_200_hz_reaches_the_discrete_lmi_design():
     builder.ExportInput(sea.handle_angle_input, "handle_angle")
     builder.ConnectInput("handle_angle", stiffness.handle_angle_input)
     builder.ExportOutput(stiffness.torque_error_output, "torque_error")
-    result = tune(builder.Build(), ["controller"], [
-        GainGoal("handle_angle", "torque_error", band_hz=(0.0, 5.0),
-                 weight=(WEIGHT_NUMERATOR, WEIGHT_DENOMINATOR)), DecayGoal(0.5)])
+    goals = [GainGoal("handle_angle", "torque_error", band_hz=(0.0, 5.0),
+                      weight=(WEIGHT_NUMERATOR, WEIGHT_DENOMINATOR)), DecayGoal(0.5)]
+    return builder.Build(), goals
+
+
+@pytest.mark.slow  # 1.3 s
+def test_the_sea_diagram_sampled_at_200_hz_reaches_the_discrete_lmi_design():
+    # the README's SEA loop with the gain sampled at 200 Hz: the first design misses the disk
+    # at the lightly damped pair (|z| = 0.99758 at arg z = 0.35 > e^{-0.5/200}), the retry with
+    # the half-plane through that angle meets it and lands on the LMI design's gain; the
+    # held-input peak is the LMI design's, the continuous-input one (reported beside it) is
+    # 12 % above it
+    diagram, goals = _sea_loop(1 / 200)
+    result = tune(diagram, ["controller"], goals)
     np.testing.assert_allclose(result.gains["controller"][0], SEA_200_HZ_GAIN, rtol=1e-5)
     assert result.value == pytest.approx(SEA_200_HZ_PEAK, rel=2e-6)
     decay = result.checks[1]
     assert decay.met and abs(decay.where) <= np.exp(-0.5 / 200)
+    gain = result.checks[0]
+    assert gain.continuous_input_peak == pytest.approx(SEA_200_HZ_CONTINUOUS_PEAK, rel=1e-5)
+    assert gain.continuous_input_peak > 1.1 * gain.achieved
+    assert gain.as_dict()["continuous_input_peak"] == gain.continuous_input_peak
+    assert "continuous input 0.0207977 at 31.42 rad/s" in result.report()
+
+
+@pytest.mark.slow  # 0.7 s
+def test_the_sea_without_retries_says_they_ran_out(monkeypatch):
+    # the SEA's first design misses the disk at a pole a tighter half-plane reaches; with no
+    # retry allowed the error says so instead of naming a pole it could have fixed
+    monkeypatch.setattr(tuner_module, "DISK_RETRIES", 0)
+    diagram, goals = _sea_loop(1 / 200)
+    with pytest.raises(VerificationError, match=r"decay 0\.5 1/s .*; the disk is still missed "
+                                                r"after 0 retries \(DISK_RETRIES"):
+        tune(diagram, ["controller"], goals)
 
 
 def test_a_sampled_cascade_is_refused():
@@ -401,6 +442,124 @@ def test_a_sampled_cascade_is_refused():
     builder.ExportOutput(plant.get_output_port(), "x")
     point = builder.AddNamedSystem("loop", AnalysisPoint(1))
     builder.Connect(plant.get_output_port(), point.signal_input)
-    with pytest.raises(ValueError, match=r"reach their inputs without dynamics \(a sampled "
-                                         r"cascade\): not yet supported"):
+    with pytest.raises(ValueError, match=r"the sampled block 'outer''s output 'r'\[0\] reaches "
+                                         r"the sampled block 'inner''s input 'r'\[0\] without "
+                                         r"dynamics \(D = 1 .* a sampled cascade\): not yet "
+                                         r"supported"):
         tune(builder.Build(), ["outer", "inner"], [GainGoal("loop", "x")])
+
+
+def test_a_sampled_block_behind_a_plant_feedthrough_is_refused_with_the_cause():
+    # one block, and the plant passes u straight to y (D = 0.5): not a cascade, a delay
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", LinearSystem([[-1.0]], [[1.0]], [[1.0]], [[0.5]]))
+    gain = builder.AddNamedSystem("k", TunableGain("y", "u", period=SLOW))
+    builder.Connect(plant.get_output_port(), gain.GetInputPort("y"))
+    builder.Connect(gain.GetOutputPort("u"), plant.get_input_port())
+    builder.ExportOutput(plant.get_output_port(), "x")
+    point = builder.AddNamedSystem("loop", AnalysisPoint(1))
+    builder.Connect(plant.get_output_port(), point.signal_input)
+    with pytest.raises(ValueError, match=r"passes the sampled block 'k''s output 'u'\[0\] "
+                                         r"straight to its input 'y'\[0\] \(direct "
+                                         r"feedthrough D = 0\.5 at operating point 0\): .* "
+                                         r"previous held output"):
+        tune(builder.Build(), ["k"], [GainGoal("loop", "x")])
+
+
+def test_a_plant_mode_at_the_nyquist_frequency_is_named():
+    # an undamped 1 rad/s mode sampled every π s: e^{±jπ} = -1, the rate cannot see it
+    with pytest.raises(ValueError, match=r"mode at the Nyquist frequency pi/T = 1 rad/s of the "
+                                         r"sample period T = 3\.14159 s"):
+        tune(_loop([[0.0, 1.0], [-1.0, 0.0]], [[0.0], [1.0]], np.pi), ["k"],
+             [GainGoal("d", "z")])
+
+
+@pytest.mark.slow  # a tuning and its checks (about 1.4 s in the parallel suite)
+def test_the_oscillator_tunes_at_a_fast_rate_on_the_scaled_map():
+    # T = 1e-5 s: the unscaled map z = (1+s)/(1-s) shrank the plant's poles by T/2 and the
+    # engine found no GKYP certificate; on the scaled one it tunes, meets the disk and lands
+    # on the continuous optimum (peak 0.993903, measured: the tuning at T = 1e-6 and the
+    # continuous one agree to 4e-7)
+    goals = [GainGoal("d", "z"), DecayGoal(0.3)]
+    result = tune(_loop(*OSCILLATOR, 1e-5, initial=[[-1.0, -5.0]], rho=OSCILLATOR_RHO), ["k"],
+                  goals, starts=1)
+    assert result.checks[1].met and result.checks[1].achieved >= 0.3 * (1 - 1e-9)
+    assert result.value == pytest.approx(0.993903, rel=1e-5)
+
+
+def test_the_continuous_input_response_is_the_simulated_one(slow_lag):
+    # the slow lag's deadbeat loop (a + b k = 0): with d(t) = sin(ωt) from t = 0, exactly
+    # x_k = Im(B̃(ω) e^{jω(k-1)T}), B̃ = (e^{jωT} - a)/(jω + 1) (the closed form), against the
+    # library's response and a Drake simulation of the hybrid loop with a continuous sine
+    # (no hold); the reported continuous-input peak against a dense grid of that closed form
+    diagram, result = slow_lag
+    a, k = np.exp(-SLOW), float(result.gains["k"][0, 0])
+    plant = GeneralizedPlant(StateSpace([[-1.0]], [[1.0, 1.0]], [[1.0], [1.0]],
+                                        np.zeros((2, 2))), [("d", 1), ("u", 1)],
+                             [("x", 1), ("y", 1)])
+    omegas = np.array([0.4, 2.0, 5.5])
+    z = np.exp(1j * omegas * SLOW)
+    tilde = (z - a) / (1j * omegas + 1.0)
+    response = continuous_input_response(plant, [[k]], SLOW, "y", "u", "d", "x", omegas)
+    np.testing.assert_allclose(response[:, 0, 0], tilde / z, rtol=1e-12)
+    held = [result.checks[0].system.evaluate(v)[0, 0] for v in z]
+    np.testing.assert_allclose(held, (1.0 - a) / z, rtol=1e-12)  # B_{d,w} = b = B̃(0)
+    builder = DiagramBuilder()  # d = the sum of the three sines (the loop is linear)
+    loop = builder.AddNamedSystem("loop", diagram)
+    adder = builder.AddNamedSystem("sum", Adder(3, 1))
+    for n, omega in enumerate(omegas):
+        sine = builder.AddNamedSystem(f"sine_{n}", Sine(1.0, omega, 0.0, 1))
+        builder.Connect(sine.get_output_port(0), adder.get_input_port(n))
+    builder.Connect(adder.get_output_port(), loop.GetInputPort("d"))
+    outer = builder.Build()
+    context = outer.CreateDefaultContext()
+    result.apply(context)
+    simulator = Simulator(outer, context)
+    simulator.get_mutable_integrator().set_target_accuracy(1e-11)
+    for step in range(1, 7):
+        simulator.AdvanceTo(step * SLOW)
+        state = loop.GetMyContextFromRoot(simulator.get_context())
+        x = state.get_continuous_state_vector().CopyToVector()[0]
+        assert x == pytest.approx(np.sum(response[:, 0, 0] * z ** step).imag, abs=1e-8)
+    omega = np.linspace(0.0, np.pi / SLOW, 200001)
+    tilde = np.abs((np.exp(1j * omega * SLOW) - a) / (1j * omega + 1.0))
+    grid = float(tilde.max()) * np.hypot(1.0, RHO * k)
+    check = result.checks[0]
+    assert grid * (1 - 1e-6) <= check.continuous_input_peak <= grid * (1 + 1e-12)
+
+
+@pytest.mark.slow  # a tuning and its checks (about 1.4 s in the parallel suite)
+def test_the_verification_uses_the_blocks_own_law(monkeypatch):
+    # a block whose AutoDiff update samples twice the gain its θ says: the design (on the
+    # cut plant) is unaffected, the verification from the block's Jacobian sees 2k and fails
+    def doubled(self, context, discrete_state):
+        discrete_state.get_mutable_vector(self._held_index).SetFromVector(
+            2.0 * self._gain_times_input(context))
+
+    from pydrake.autodiffutils import AutoDiffXd
+
+    monkeypatch.setattr(TunableGain_[AutoDiffXd], "_sample", doubled)
+    with pytest.raises(VerificationError, match="the tuned diagram, linearized again"):
+        tune(_loop(*LAG, SLOW, initial=[[-1.0]]), ["k"], [GainGoal("d", "z")], starts=1)
+
+
+@pytest.mark.slow  # 0.45 s
+def test_a_sampled_pid_is_tuned_as_the_continuous_pid_on_the_map():
+    # the engine tunes the continuous Pid on the scaled map of the ZOH lag; the block runs
+    # its Tustin discretization. Checked from scratch: the discrete loop with the Tustin PID
+    # written out, K_d(z) = k_p + k_i/s_z + k_d s_z/(1 + τ s_z), s_z = (2/T)(z-1)/(z+1), on a
+    # dense grid of the unit circle (T_xd = b/(z - a - b K_d), T_ud = K_d T_xd)
+    from hinfblocks.synthesis.structured import Pid
+
+    period, tau, rho = 0.1, 0.05, 0.1
+    diagram = _loop(*LAG, period, rho=rho, structure=Pid(1, tau=tau))
+    result = tune(diagram, ["k"], [GainGoal("d", "z")], starts=1)
+    kp, ki, kd = result.theta["k"]
+    a = np.exp(-period)
+    b = 1.0 - a
+    z = np.exp(1j * np.linspace(1e-9, np.pi, 200001))
+    s = 2 / period * (z - 1) / (z + 1)
+    K = kp + ki / s + kd * s / (1 + tau * s)
+    grid = np.max(np.abs(b / (z - a - b * K)) * np.sqrt(1 + rho ** 2 * np.abs(K) ** 2))
+    assert grid <= result.value <= grid * (1 + 1e-6)
+    assert result.value < 0.14 and result.controllers["k"].dt == period

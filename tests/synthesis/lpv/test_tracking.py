@@ -72,6 +72,7 @@ def test_folded_controller_closes_the_same_loop_as_the_plant(design):
     assert checked == 12
 
 
+@pytest.mark.slow  # a second LFT synthesis (0.4 s)
 def test_a_disturbance_input_enters_past_the_parameter():
     """``disturbance_input = [0; 1]``: d is an acceleration, the same at every μ."""
     weights = TrackingWeights(integral=2.0, effort=0.5, noise=0.05, state=[[0.0, 0.5]])
