@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..systems.bilinear import NYQUIST_MODE_RTOL, checked_period
-from ..systems.lti import as_matrix
 from .structures import BlockDiagonal, ControllerStructure, LoopFeedthrough
 
 __all__ = ["ALGEBRAIC_LOOP_RTOL", "AlgebraicFeedthrough", "BilinearController", "Repeated"]
@@ -88,17 +87,9 @@ class AlgebraicFeedthrough(LoopFeedthrough):
     4.0
     """
 
-    def __post_init__(self):
-        base = self.structure
-        if not isinstance(base, ControllerStructure):
-            raise TypeError(f"structure must be a ControllerStructure; got "
-                            f"{type(base).__name__}")
-        D22 = as_matrix(self.feedthrough, "feedthrough", (base.n_y, base.n_u))
-        D = np.zeros((base.n_y + base.order, base.n_u + base.order))
-        D[:base.n_y, :base.n_u] = D22
-        object.__setattr__(self, "feedthrough", D)
-        for name in ("n_u", "n_y", "order", "n_params"):
-            object.__setattr__(self, name, getattr(base, name))
+    def _check_loop(self) -> None:
+        """Any feedthrough: the loop's well-posedness is checked where it is evaluated
+        (:meth:`_inverse`), since it depends on θ."""
 
     def _inverse(self, Omega):
         loop = np.eye(Omega.shape[0]) - Omega @ self.feedthrough

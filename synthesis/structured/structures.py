@@ -388,13 +388,21 @@ class LoopFeedthrough(ControllerStructure):
 
     def __post_init__(self):
         base = self.structure
+        if not isinstance(base, ControllerStructure):
+            raise TypeError(f"structure must be a ControllerStructure; got "
+                            f"{type(base).__name__}")
         D22 = as_matrix(self.feedthrough, "feedthrough", (base.n_y, base.n_u))
         D = np.zeros((base.n_y + base.order, base.n_u + base.order))
         D[:base.n_y, :base.n_u] = D22
         object.__setattr__(self, "feedthrough", D)
         for name in ("n_u", "n_y", "order", "n_params"):
             object.__setattr__(self, name, getattr(base, name))
-        if not _nilpotent(_pattern(base) @ (D != 0)):
+        self._check_loop()
+
+    def _check_loop(self) -> None:
+        """Refuse a feedthrough that closes an algebraic loop through the structure (the
+        inverse could then fail for some θ)."""
+        if not _nilpotent(_pattern(self.structure) @ (self.feedthrough != 0)):
             raise ValueError("the feedthrough closes an algebraic loop through the structure "
                              "(u reaches y and comes back without dynamics)")
 

@@ -179,3 +179,5 @@ def test_a_cascade_seen_through_its_feedthrough():
     np.testing.assert_allclose(seen.omega_derivatives(theta), numeric, atol=1e-8)
     with pytest.raises(ValueError, match="closes an algebraic loop"):
         LoopFeedthrough(static_gain(1, 1), [[1.0]])
+    with pytest.raises(TypeError, match="structure must be a ControllerStructure; got str"):
+        LoopFeedthrough("gain", [[0.0]])
