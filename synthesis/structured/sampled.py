@@ -22,7 +22,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..systems.bilinear import NYQUIST_MODE_RTOL, checked_period
-from .structures import BlockDiagonal, ControllerStructure, LoopFeedthrough
+from .structures import (
+    BlockDiagonal,
+    ControllerStructure,
+    LoopFeedthrough,
+    adopt_sizes,
+    checked_structure,
+)
 
 __all__ = ["ALGEBRAIC_LOOP_RTOL", "AlgebraicFeedthrough", "BilinearController", "Repeated"]
 
@@ -159,12 +165,8 @@ class BilinearController(ControllerStructure):
     n_params: int = field(init=False)
 
     def __post_init__(self):
-        if not isinstance(self.structure, ControllerStructure):
-            raise TypeError(f"structure must be a ControllerStructure; got "
-                            f"{type(self.structure).__name__}")
+        adopt_sizes(self)
         object.__setattr__(self, "period", checked_period(self.period))
-        for name in ("n_u", "n_y", "order", "n_params"):
-            object.__setattr__(self, name, getattr(self.structure, name))
 
     def _parts(self, Omega):
         m, p = self.n_u, self.n_y
@@ -237,9 +239,7 @@ class Repeated(ControllerStructure):
     n_params: int = field(init=False)
 
     def __post_init__(self):
-        if not isinstance(self.structure, ControllerStructure):
-            raise TypeError(f"structure must be a ControllerStructure; got "
-                            f"{type(self.structure).__name__}")
+        checked_structure(self.structure)
         copies = self.copies
         if isinstance(copies, bool) or not isinstance(copies, int | np.integer):
             raise TypeError(f"copies must be a positive integer; got "

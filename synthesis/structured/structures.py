@@ -354,6 +354,24 @@ class BlockDiagonal(ControllerStructure):
         return np.concatenate([p.random_theta(rng, scale) for p in self.parts])
 
 
+def checked_structure(structure) -> ControllerStructure:
+    """``structure``, or a TypeError naming what came: the one check of the structures that
+    wrap another."""
+    if not isinstance(structure, ControllerStructure):
+        raise TypeError(f"structure must be a ControllerStructure; got "
+                        f"{type(structure).__name__}")
+    return structure
+
+
+def adopt_sizes(wrapper) -> ControllerStructure:
+    """Check ``wrapper.structure`` and give the (frozen) wrapper its sizes ``n_u, n_y, order,
+    n_params``; returns the wrapped structure."""
+    base = checked_structure(wrapper.structure)
+    for name in ("n_u", "n_y", "order", "n_params"):
+        object.__setattr__(wrapper, name, getattr(base, name))
+    return base
+
+
 @dataclass(frozen=True)
 class LoopFeedthrough(ControllerStructure):
     r"""A structure seen through the plant's own feedthrough :math:`D_{22}` from ``u`` to ``y``.
@@ -387,16 +405,11 @@ class LoopFeedthrough(ControllerStructure):
     n_params: int = field(init=False)
 
     def __post_init__(self):
-        base = self.structure
-        if not isinstance(base, ControllerStructure):
-            raise TypeError(f"structure must be a ControllerStructure; got "
-                            f"{type(base).__name__}")
+        base = adopt_sizes(self)
         D22 = as_matrix(self.feedthrough, "feedthrough", (base.n_y, base.n_u))
         D = np.zeros((base.n_y + base.order, base.n_u + base.order))
         D[:base.n_y, :base.n_u] = D22
         object.__setattr__(self, "feedthrough", D)
-        for name in ("n_u", "n_y", "order", "n_params"):
-            object.__setattr__(self, name, getattr(base, name))
         self._check_loop()
 
     def _check_loop(self) -> None:
