@@ -51,7 +51,9 @@ __all__ = [
     "ArmLoop",
     "ArmManoeuvre",
     "ArmRun",
+    "arm_joint_metrics",
     "minimum_jerk_manoeuvre",
+    "run_logged",
     "simulate_arm",
     "sweep_manoeuvre",
     "workspace_manoeuvre",
@@ -425,34 +427,53 @@ class ArmRun:
                 "wall_time_s": self.wall_time_s, "realtime_factor": self.realtime_factor}
 
 
+def run_logged(loop: Diagram, ports, duration: float, accuracy: float, set_state
+               ) -> tuple[np.ndarray, dict, float]:
+    """Simulate ``loop`` for ``duration`` s (RK3 at ``accuracy``), every integration step of
+    its output ``ports`` logged; ``set_state(root_context)`` sets the initial state.
+
+    Returns ``(t, {port: samples × size}, wall time of AdvanceTo in s)``; the loggers record
+    at the same steps, so one ``t`` serves every port.
+    """
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("loop", loop)
+    logs = {name: LogVectorOutput(loop.GetOutputPort(name), builder) for name in ports}
+    simulator = Simulator(builder.Build())
+    context = simulator.get_mutable_context()
+    set_state(context)
+    simulator.get_mutable_integrator().set_target_accuracy(accuracy)
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(duration)
+    wall = time.perf_counter() - start
+    data = {name: log.FindLog(context) for name, log in logs.items()}
+    return (data[ports[0]].sample_times(), {name: d.data().T for name, d in data.items()},
+            wall)
+
+
+def arm_joint_metrics(t, reference, angles, torques, manoeuvre: ArmManoeuvre) -> tuple:
+    """The two joints' :class:`JointMetrics`: joint 1 measured at the manoeuvre's switches,
+    joint 2 without steps."""
+    return (joint_metrics(t, reference[:, 0], angles[:, 0], torques[:, 0],
+                          manoeuvre.switch_times()),
+            joint_metrics(t, reference[:, 1], angles[:, 1], torques[:, 1], None))
+
+
 def simulate_arm(controller, manoeuvre: ArmManoeuvre = ArmManoeuvre(),
                  params: ArmParameters | None = None,
                  accuracy: float = INTEGRATOR_ACCURACY) -> ArmRun:
     """Run the experiment with Drake's Simulator (RK3, error-controlled) and measure it."""
-    builder = DiagramBuilder()
-    loop = builder.AddNamedSystem("loop", ArmLoop(controller, manoeuvre, params))
-    logs = {name: LogVectorOutput(loop.GetOutputPort(name), builder)
-            for name in ("reference_angles", "joint_angles", "joint_torques",
-                         "scheduling_parameter")}
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    arm_context = loop.arm.GetMyMutableContextFromRoot(context)
-    arm_context.SetContinuousState(np.asarray(manoeuvre.initial_state))
-    integrator = simulator.get_mutable_integrator()
-    integrator.set_target_accuracy(accuracy)
-    simulator.Initialize()
-    start = time.perf_counter()
-    simulator.AdvanceTo(manoeuvre.duration)
-    wall = time.perf_counter() - start
-    data = {name: log.FindLog(context) for name, log in logs.items()}
-    t = data["joint_angles"].sample_times()
-    reference = data["reference_angles"].data().T
-    angles = data["joint_angles"].data().T
-    torques = data["joint_torques"].data().T
-    r = data["scheduling_parameter"].data().ravel()
-    switches = manoeuvre.switch_times()
-    joints = (joint_metrics(t, reference[:, 0], angles[:, 0], torques[:, 0], switches),
-              joint_metrics(t, reference[:, 1], angles[:, 1], torques[:, 1], None))
+    loop = ArmLoop(controller, manoeuvre, params)
+
+    def set_state(context):
+        loop.arm.GetMyMutableContextFromRoot(context).SetContinuousState(
+            np.asarray(manoeuvre.initial_state))
+
+    t, series, wall = run_logged(loop, ("joint_angles", "reference_angles", "joint_torques",
+                                        "scheduling_parameter"),
+                                 manoeuvre.duration, accuracy, set_state)
+    reference, angles = series["reference_angles"], series["joint_angles"]
+    torques, r = series["joint_torques"], series["scheduling_parameter"].ravel()
+    joints = arm_joint_metrics(t, reference, angles, torques, manoeuvre)
     kind = "lpv" if isinstance(controller, ScheduledController) else "lti"
     return ArmRun(manoeuvre, kind, t, reference, angles, torques, r, joints, wall)

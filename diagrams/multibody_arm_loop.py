@@ -47,20 +47,17 @@ controller's coordinates that this loop adds.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import InverseDynamics, InverseDynamicsController
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (
     Adder,
     ConstantVectorSource,
     LinearSystem,
-    LogVectorOutput,
     MatrixGain,
     Multiplexer,
     Saturation,
@@ -72,8 +69,13 @@ from ..blocks.arm_multibody import ABSOLUTE_TO_JOINT
 from ..blocks.lft_controller import LftScheduledController
 from ..synthesis.lpv.scheduled import ScheduledController
 from ..synthesis.systems.lti import StateSpace
-from .arm_loop import INTEGRATOR_ACCURACY, ArmManoeuvre, ArmRun
-from .arm_metrics import joint_metrics
+from .arm_loop import (
+    INTEGRATOR_ACCURACY,
+    ArmManoeuvre,
+    ArmRun,
+    arm_joint_metrics,
+    run_logged,
+)
 from .urdf_arm import arm_urdf_plant
 
 __all__ = [
@@ -597,23 +599,11 @@ def simulate_multibody_arm(plant_or_urdf, controller, manoeuvre: ArmManoeuvre | 
     ('computed_torque', 0.0, True)
     """
     manoeuvre = ArmManoeuvre() if manoeuvre is None else manoeuvre
-    builder = DiagramBuilder()
-    loop = builder.AddNamedSystem("loop", MultibodyArmLoop(
-        plant_or_urdf, controller, manoeuvre, coordinates=coordinates,
-        torque_limits=torque_limits, gravity_compensation=gravity_compensation))
-    logs = {name: LogVectorOutput(loop.GetOutputPort(name), builder) for name in _LOGGED}
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    context = simulator.get_mutable_context()
-    loop.set_initial_state(context)
-    simulator.get_mutable_integrator().set_target_accuracy(accuracy)
-    simulator.Initialize()
-    start = time.perf_counter()
-    simulator.AdvanceTo(manoeuvre.duration)
-    wall = time.perf_counter() - start
-    data = {name: log.FindLog(context) for name, log in logs.items()}
-    series = {name: d.data().T for name, d in data.items()}
-    t = data["joint_angles"].sample_times()
+    loop = MultibodyArmLoop(plant_or_urdf, controller, manoeuvre, coordinates=coordinates,
+                            torque_limits=torque_limits,
+                            gravity_compensation=gravity_compensation)
+    t, series, wall = run_logged(loop, _LOGGED, manoeuvre.duration, accuracy,
+                                 loop.set_initial_state)
     return _run_from_logs(loop, t, series, wall)
 
 
@@ -628,9 +618,7 @@ def _run_from_logs(loop: MultibodyArmLoop, t, series: dict, wall: float) -> Mult
     actuation = torques @ loop.actuation_from_torques.T
     clamped = np.any(np.abs(actuation - applied) > _EFFORT_LIMIT_RTOL
                      * np.maximum(np.abs(actuation), 1.0), axis=1)
-    switches = loop.manoeuvre.switch_times()
-    joints = (joint_metrics(t, reference[:, 0], angles[:, 0], torques[:, 0], switches),
-              joint_metrics(t, reference[:, 1], angles[:, 1], torques[:, 1], None))
+    joints = arm_joint_metrics(t, reference, angles, torques, loop.manoeuvre)
     return MultibodyArmRun(
         manoeuvre=loop.manoeuvre, controller_kind=_controller_kind(loop.controller), time=t,
         reference=reference, angles=angles, torques=torques, r=r, joints=joints,
