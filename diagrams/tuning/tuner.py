@@ -31,7 +31,7 @@ from ...synthesis.structured import (
     static_gain,
     structured_synthesis,
 )
-from ...synthesis.structured.design import DAMPING_ATOL, StructuredDesign
+from ...synthesis.structured.design import DAMPING_ATOL, StructuredDesign, single_threaded_blas
 from ...synthesis.structured.sampled import AlgebraicFeedthrough, BilinearController, Repeated
 from ...synthesis.systems.bilinear import disk_decay_abscissa, warped_band, zoh_bilinear_plant
 from ...synthesis.systems.frequency_range import FrequencyRange
@@ -516,6 +516,13 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, sta
         disk says why the retries stopped: no half-plane reaches the pole, no tighter one,
         or :data:`~.sampled.DISK_RETRIES` used up).
     """
+    with single_threaded_blas():  # the linearizations, the design and every check
+        return _tune(diagram, blocks, goals, operating_points, at,
+                     dict(starts=starts, seed=seed, workers=workers, executor=executor))
+
+
+def _tune(diagram, blocks, goals, operating_points, at, options: dict) -> TuningResult:
+    """:func:`tune`'s work, under the engine's BLAS limit."""
     if not isinstance(diagram, Diagram):
         raise TypeError(f"diagram must be a built Drake Diagram; got {type(diagram).__name__}")
     gain_goals, decay_goals = _check_goals(goals)
@@ -537,7 +544,6 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, sta
     _check_static_inputs(resolved, operating)
     initial = np.concatenate([b.theta(b.GetMyContextFromRoot(contexts[0]))
                               for _, b in resolved])
-    options = dict(starts=starts, seed=seed, workers=workers, executor=executor)
     blocks = [b for _, b in resolved]
     if period is None:
         problems, constraints, structure = _design_problems(plants, blocks, gain_goals,

@@ -43,7 +43,8 @@ from .objective import LoopGoal, StructuredLoop
 from .structures import AffineGain, ControllerStructure, augment, static_gain
 
 __all__ = ["BLAS_THREADS", "CERTIFY_MAX_STATES", "DAMPING_ATOL", "DEFAULT_STARTS", "POLE_CAP",
-           "StructuredDesign", "augmented_problem", "closed_loop_damping", "structured_synthesis"]
+           "StructuredDesign", "augmented_problem", "closed_loop_damping", "single_threaded_blas",
+           "structured_synthesis"]
 
 #: Starts of a design: the given (or zero) point and three seeded random ones.
 DEFAULT_STARTS = 4
@@ -256,6 +257,15 @@ class _BlasLimit:
 
 
 _BLAS_LIMIT = _BlasLimit(BLAS_THREADS)
+
+
+def single_threaded_blas() -> _BlasLimit:
+    """The engine's process-wide, re-entrant BLAS limit (:data:`BLAS_THREADS`) as a context
+    manager, for work on the engine's small matrices outside a design (e.g. the tuner's
+    checks): under load, threaded BLAS on them waits on its own threads (measured on this
+    2-core machine beside two busy processes: a sampled tuning's checks 5.9 s threaded,
+    0.18 s single-threaded)."""
+    return _BLAS_LIMIT
 
 
 def _single_threaded(function, *args):
