@@ -31,6 +31,7 @@ from pydrake import math as drake_math
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from ..synthesis.structured.sampled import sampled_pid
 from ..synthesis.structured.structures import AffineGain, ControllerStructure, Pid, static_gain
 from ..synthesis.systems.bilinear import tustin_discretization
 from .controllers import _check_port_names, _port_group
@@ -249,6 +250,30 @@ def TunableController_(T):
         (:math:`T_t = \infty`, :math:`g = 0`, when :math:`k_i = 0`).
         :meth:`tracking_times` gives the values in use.
 
+        Sampled (``period`` :math:`T`), the same back-calculation in discrete time: at each
+        :math:`t_k` the block computes :math:`w_k = C_d x_k + D_d y_k` (the Tustin PID's
+        law), holds its saturation and corrects the integrators by the forward difference
+        of the continuous correction (Åström & Hägglund, *Advanced PID Control*, the
+        computer code of the back-calculation: ``I = I + bi*e + ar*(u - v)``,
+        :math:`a_r = T/T_t`):
+
+        .. math::
+
+            u_k = \operatorname{sat}_L(w_k) \text{ held on } [t_k, t_{k+1}), \qquad
+            x_{k+1} = A_d x_k + B_d y_k + T\, g \odot E_I\,(u_k - w_k),
+
+        :math:`E_I` placing channel :math:`i`'s term on its integrator state
+        :math:`x_{I,i}` (:math:`x_{I,k+1} = x_{I,k} + T y_k` in the Tustin realization, whose
+        integral term is :math:`k_i (x_{I,k} + \tfrac{T}{2} y_k)`), so that the integral's
+        state part moves by :math:`(T/T_t)(u_k - w_k)` each sample. Saturated with a
+        constant input, :math:`w_k` approaches :math:`L + k_i T_t y` geometrically by
+        :math:`1 - T/T_t` per sample: :math:`T_t` follows the rule above floored at
+        :math:`T` (monotone, deadbeat at :math:`T_t = T`), and a given ``tracking_time``
+        below :math:`T` is refused. Inside the limit (:math:`|w_k| < L`) the update is
+        exactly the plain discrete law (the tuner's linearization and
+        :func:`~hinfblocks.diagrams.tuning.sampled.block_discrete_law` are unchanged there);
+        the hook's :math:`v` is added to the held value as without a limit.
+
         .. pydrake_system::
 
             name: TunableController
@@ -266,7 +291,8 @@ def TunableController_(T):
             The measured and control ports (module docstring), sizes summing to the
             structure's ``n_y`` and ``n_u``.
         initial : array_like, optional
-            θ of a default Context; default zero (a PID with tuned τ: τ = 1 s).
+            θ of a default Context, in the block's :attr:`structure`'s parameters; default
+            zero (a PID with tuned τ: τ = 1 s; sampled, τ = T, below).
         limit : float or array_like, shape (channels,), optional
             The saturation :math:`|u_i| \le L_i` (> 0, in the control ports' units), one
             for all channels or one per channel; only for a
@@ -287,16 +313,26 @@ def TunableController_(T):
             {z + 1}\big) = k_p + k_i \frac{T}{2}\frac{z + 1}{z - 1} + \dots`
             (:func:`~hinfblocks.synthesis.systems.bilinear.tustin_discretization` of its
             realization; the tuner designs the continuous Pid on the scaled bilinear map
-            of the sampled plant, which is exactly this loop; its τ must be fixed). Not
-            with a ``limit`` (a sampled anti-windup is not available yet). Default
+            of the sampled plant, which is exactly this loop). A Pid whose τ is tuned is
+            sampled as :class:`~hinfblocks.synthesis.structured.sampled.FlooredPid` (the
+            block's :attr:`structure`, from
+            :func:`~hinfblocks.synthesis.structured.sampled.sampled_pid`):
+            :math:`\tau_i = \tfrac{T}{2}(1 + e^{\varphi_i})`, θ ending with
+            :math:`\varphi_i` (``structure.theta_of_gains(kp, ki, kd, tau)`` gives θ), τ
+            kept above the floor
+            :data:`~hinfblocks.synthesis.structured.sampled.TUSTIN_TAU_FLOOR`
+            :math:`\cdot T = T/2`, where the Tustin filter's pole
+            :math:`(2\tau - T)/(2\tau + T)` is at 0 and the derivative the backward
+            difference (below, the pole is negative and tends to :math:`z = -1`); a fixed τ
+            is kept as given. With a ``limit``: the sampled anti-windup above. Default
             ``None``: continuous.
 
         Raises
         ------
         ValueError
             A ``limit`` on a structure other than a Pid, a ``tracking_time`` without a
-            ``limit``, values not positive and finite or not one per channel; a ``period``
-            with a ``limit``, or with a Pid whose τ is tuned.
+            ``limit``, values not positive and finite or not one per channel; a sampled
+            block's ``tracking_time`` below its ``period``.
 
         Examples
         --------
@@ -323,6 +359,19 @@ def TunableController_(T):
         1.5
         >>> float(limited.EvalTimeDerivatives(context).CopyToVector()[0])   # 0.5 - 0.25
         0.25
+
+        Sampled every 0.1 s: :math:`w_0 = 2 \cdot 0.5 + 5\,(0.2 + 0.05 \cdot 0.5) = 2.125`
+        is held at 1.5, and the integrator takes :math:`0.2 + 0.1 \cdot 0.5 + 0.1\,(1.5 -
+        2.125)/(5 \cdot 0.4) = 0.21875`.
+
+        >>> sampled = TunableController(Pid(1, tau=0.05), "speed_error", "motor_torque",
+        ...                             initial=[2.0, 5.0, 0.0], limit=1.5, period=0.1)
+        >>> context = sampled.CreateDefaultContext()
+        >>> _ = sampled.GetInputPort("speed_error").FixValue(context, [0.5])
+        >>> context.get_mutable_discrete_state(0).SetFromVector([0.2, 0.0])   # x_I, x_F
+        >>> update = sampled.EvalUniquePeriodicDiscreteUpdate(context)
+        >>> float(update.get_vector(1)[0]), round(float(update.get_vector(0)[0]), 12)
+        (1.5, 0.21875)
         """
 
         def _construct(self, structure, inputs, outputs, initial=None, limit=None,
@@ -331,9 +380,12 @@ def TunableController_(T):
             if not isinstance(structure, ControllerStructure):
                 raise TypeError(f"structure must be a ControllerStructure; got "
                                 f"{type(structure).__name__}")
-            self.period = _sampled_structure_period(structure, period, limit)
+            self.period = _period(period)
+            if self.period is not None and isinstance(structure, Pid):
+                structure = sampled_pid(structure, self.period)
             self.structure, self.initial = structure, initial
-            self.limit, self.tracking_time = _saturation(structure, limit, tracking_time)
+            self.limit, self.tracking_time = _saturation(structure, limit, tracking_time,
+                                                         self.period)
             self.inputs = _ports(inputs, "input")
             self.outputs = _ports(outputs, "output")
             self.n_u, self.n_y = structure.n_u, structure.n_y
@@ -363,7 +415,8 @@ def TunableController_(T):
             key = theta.tobytes()
             if self._omega_cache[0] != key:
                 gain = None if self.limit is None else \
-                    _back_calculation_gain(self.structure, theta, self.tracking_time)[0]
+                    _back_calculation_gain(self.structure, theta, self.tracking_time,
+                                           self.period)[0]
                 self._omega_cache = (key, _sampled_omega(self.structure, theta, self.period),
                                      gain)
             return self._omega_cache[1], self._omega_cache[2]
@@ -401,12 +454,13 @@ def TunableController_(T):
 
         def tracking_times(self, context) -> np.ndarray:
             """The anti-windup's :math:`T_t` per channel in s at this ``context``'s θ (the
-            given ``tracking_time`` or the class docstring's rule; ``inf`` where
-            :math:`k_i = 0`); a ValueError for a block without a ``limit``."""
+            given ``tracking_time`` or the class docstring's rule, at least the period for a
+            sampled block; ``inf`` where :math:`k_i = 0`); a ValueError for a block without a
+            ``limit``."""
             if self.limit is None:
                 raise ValueError("this block has no limit, hence no anti-windup tracking time")
             return _back_calculation_gain(self.structure, self.theta(context),
-                                          self.tracking_time)[1]
+                                          self.tracking_time, self.period)[1]
 
     return Impl
 
@@ -452,8 +506,10 @@ def _per_channel(value, channels: int, what: str, unit: str) -> np.ndarray:
     return np.broadcast_to(values, (channels,)).copy()
 
 
-def _saturation(structure, limit, tracking_time):
-    """``(limit, tracking_time)`` checked, per channel (``None`` where not given)."""
+def _saturation(structure, limit, tracking_time, period=None):
+    """``(limit, tracking_time)`` checked, per channel (``None`` where not given); a sampled
+    block's given ``tracking_time`` at least its ``period`` (the discrete back-calculation's
+    tracking error contracts by :math:`1 - T/T_t` per sample)."""
     if limit is None:
         if tracking_time is not None:
             raise ValueError(f"tracking_time (the anti-windup's) needs a limit; got "
@@ -466,19 +522,27 @@ def _saturation(structure, limit, tracking_time):
     q = structure.channels
     tracking = None if tracking_time is None else \
         _per_channel(tracking_time, q, "tracking_time", "s")
+    if tracking is not None and period is not None and np.any(tracking < period):
+        raise ValueError(f"tracking_time must be at least the period {period:g} s for a "
+                         f"sampled PID (its back-calculation's error is multiplied by "
+                         f"1 - T/T_t each sample: it overshoots below T, diverges below T/2); "
+                         f"got {tracking.tolist()}")
     return _per_channel(limit, q, "limit", "the control's units"), tracking
 
 
-def _back_calculation_gain(structure: Pid, theta, tracking_time=None):
+def _back_calculation_gain(structure: Pid, theta, tracking_time=None, period=None):
     """``(g, T_t)`` per channel at θ: the anti-windup gain :math:`g = 1/(k_i T_t)` (zero
     where :math:`k_i = 0`) and :math:`T_t` (given, or the rule of
-    :class:`TunableController`; ``inf`` where :math:`k_i = 0`)."""
+    :class:`TunableController`, at least ``period`` for a sampled block; ``inf`` where
+    :math:`k_i = 0`)."""
     kp, ki, kd, tau = structure.gains(theta)
     if tracking_time is None:
         a_p, a_i, a_d = np.abs(kp), np.abs(ki), np.abs(kd)
         with np.errstate(divide="ignore", invalid="ignore"):
             tracking_time = np.where(a_d > 0, np.sqrt(a_d / a_i),
                                      np.where(a_p > 0, a_p / a_i, tau))
+        if period is not None:
+            tracking_time = np.maximum(tracking_time, period)
     tracking_time = np.where(ki == 0, np.inf, tracking_time)
     with np.errstate(divide="ignore", invalid="ignore"):  # k_i = 0: the other branch
         gain = np.where(ki == 0, 0.0, 1.0 / (ki * tracking_time))
@@ -498,23 +562,6 @@ def _controller_derivatives(self, context, derivatives) -> None:
             w = Omega[:m, :p] @ y + Omega[:m, p:] @ x
             xdot[:m] = xdot[:m] + gain * (_saturate(w, self.limit) - w)
         derivatives.get_mutable_vector().SetFromVector(xdot)
-
-
-def _sampled_structure_period(structure, period, limit) -> float | None:
-    """A controller's ``period`` checked (:func:`_period`), refused with a ``limit`` and for a
-    Pid whose τ is tuned."""
-    period = _period(period)
-    if period is not None and isinstance(structure, Pid) and structure.tau is None:
-        raise ValueError("a sampled PID needs fixed filter time constants (Pid(..., tau=...)): "
-                         "with τ tuned, the engine's line search on the sampled loop's map "
-                         "reaches τ where the mapped loop is ill-posed or log τ underflows "
-                         "(a filter pole at z = -1), which it does not recover from; fix τ, "
-                         "e.g. a few sample periods")
-    if period is not None and limit is not None:
-        raise ValueError(f"a sampled PID with a limit (anti-windup) is not available yet; got "
-                         f"period={period:g} s and limit={limit!r}: drop the limit, or tune "
-                         "the PID continuous (period=None)")
-    return period
 
 
 def discrete_controller(structure: ControllerStructure, theta, period: float | None):
@@ -573,16 +620,22 @@ def _controller_state(block, context):
 
 
 def _sample_controller(self, context, discrete_state) -> None:
-    """A sampled controller's periodic update: :math:`u_k = C_K x_k + D_K y(t_k)` held,
-    :math:`x_{k+1} = A_K x_k + B_K y(t_k)`."""
-    Omega, _, y, x = self._parts(context)
+    """A sampled controller's periodic update: :math:`w_k = C_K x_k + D_K y(t_k)`, held
+    :math:`u_k = \\operatorname{sat}_L(w_k)` (:math:`w_k` without a limit),
+    :math:`x_{k+1} = A_K x_k + B_K y(t_k)` plus, with a limit, the back-calculation
+    :math:`T g\\,(u_k - w_k)` on the integrators (the first ``n_u`` states; class
+    docstring)."""
+    Omega, gain, y, x = self._parts(context)
     m, p = self.n_u, self.n_y
     with np.errstate(invalid="ignore"):
-        discrete_state.get_mutable_vector(self._held_index).SetFromVector(
-            Omega[:m, :p] @ y + Omega[:m, p:] @ x)
+        w = Omega[:m, :p] @ y + Omega[:m, p:] @ x
+        held = _saturate(w, self.limit)
+        discrete_state.get_mutable_vector(self._held_index).SetFromVector(held)
         if self.order:
-            discrete_state.get_mutable_vector(self._state_index).SetFromVector(
-                Omega[m:, :p] @ y + Omega[m:, p:] @ x)
+            x_next = Omega[m:, :p] @ y + Omega[m:, p:] @ x
+            if gain is not None:  # a Pid: its integrators are the first m states
+                x_next[:m] = x_next[:m] + self.period * gain * (held - w)
+            discrete_state.get_mutable_vector(self._state_index).SetFromVector(x_next)
 
 
 def _held(self, context) -> np.ndarray:

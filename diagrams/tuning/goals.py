@@ -13,6 +13,12 @@ diagram, or ``"block.port"`` (a subsystem's output port, measured only).
 - :func:`tracking_goal`, :func:`margin_goal` and :func:`effort_goal`: gain goals stated the way
   one asks for them (a response time and a steady-state error; gain and phase margins at a loop
   point; a bound on the control a reference or disturbance asks of the tuned blocks).
+
+With sampled tuned blocks (``period=T``, :mod:`~hinfblocks.diagrams.tuning.sampled`) every goal
+is on the discrete loop of the zero-order-hold model, every input held: a gain goal's peak on
+the unit circle, a decay rate the disk :math:`|z| \\le e^{-\\sigma T}`, a damping ratio on the
+poles read as :math:`\\ln(z)/T`, passivity of the discrete port on the unit circle, margins of
+the discrete loop opened at the point; each class states its own.
 """
 
 from __future__ import annotations
@@ -180,6 +186,20 @@ class DampingGoal(Goal):
     16 %). The poles
     lie in the sector :math:`|\\arg(-\\lambda)| \\le \\arccos\\zeta`. A hard goal.
 
+    Sampled blocks (period :math:`T`): the goal is on the discrete closed loop's movable poles
+    :math:`z` read as :math:`s = \\ln(z)/T` (principal branch), whose damping does not depend
+    on :math:`T`,
+
+    .. math::
+
+        \\zeta(z) = \\frac{-\\ln|z|}{\\sqrt{\\ln^2|z| + \\arg^2 z}} \\ge \\zeta
+
+    (:func:`~hinfblocks.diagrams.tuning.sampled.sampled_damping`): the same decay per period
+    of oscillation as a continuous pole of damping ζ. The engine imposes a cone on the
+    bilinear map's poles and tightens it where a pole misses (the relation between the two,
+    and the one case no cone reaches, a pole on the negative real axis:
+    :func:`~hinfblocks.diagrams.tuning.sampled.tightened_damping`).
+
     Examples
     --------
     >>> DampingGoal(0.5).name
@@ -229,6 +249,17 @@ class PassivityGoal(Goal):
     meet: the goal is stated for :math:`T + \\delta I`, ``shortage`` :math:`\\delta \\ge 0`
     (default :math:`10^{-3}\\rho`), i.e. :math:`T + T^H \\succeq -2\\delta I`: passive up to a
     shortfall of δ in the port's units (δ = 0: exact, for ports that stay inside the circle).
+
+    Sampled blocks (period :math:`T`): the port is the discrete map :math:`T_d(z)` from the
+    source held over each period to the target's samples, and the goal is discrete passivity,
+    :math:`T_d(e^{j\\theta}) + T_d(e^{j\\theta})^H \\succeq -2\\delta I` for every
+    :math:`\\theta` (:math:`\\sum_k z_k^T w_k \\ge -\\delta \\sum_k |w_k|^2` from rest), through
+    the discrete scattering on the unit circle. The bilinear map sends the circle onto the
+    imaginary axis, so the bound carries over to the mapped loop exactly. A strictly proper
+    port (a held force to a sampled velocity) is not passive near the Nyquist frequency
+    whatever the gain: the hold's half-sample lag gives :math:`\\mathrm{Re}\\, T_d(-1) < 0`
+    (:math:`-T/2` per unit of high-frequency gain for an integrator), so such a port needs a
+    shortage of that order, or an effort read with a direct term (a series damper).
 
     Examples
     --------
@@ -377,7 +408,18 @@ class MarginGoal(GainGoal):
     """Gain and phase margins at an analysis point (:func:`margin_goal` builds it): the hard
     sensitivity bound there, :attr:`bound` = :func:`sensitivity_bound`, and the margins asked
     (``gain_margin_db`` in dB, ``phase_margin_deg`` in degrees), which the tuner checks
-    again on the loop opened at the point (:func:`~.linearize.loop_at`) after tuning."""
+    again on the loop opened at the point (:func:`~.linearize.loop_at`) after tuning.
+
+    Sampled blocks (period :math:`T`): the sensitivity bound is a discrete gain goal from the
+    point's injection, held like every input, to the point's samples, and the margins are
+    those of the discrete loop :math:`L(z)` opened at the point with the opened signal held
+    (:func:`~hinfblocks.diagrams.tuning.sampled.opened_at_point`), on the unit circle
+    (frequencies in rad/s up to Nyquist): a gain :math:`k` or a phase :math:`e^{-j\\varphi}`
+    inserted at the samples. Exact for a point on a sampled block's input (the block reads
+    only its samples) or output (the signal there is held already); elsewhere it is the
+    held-injection model of the hybrid loop. As :math:`T \\to 0` they tend to the continuous
+    margins, the phase margin short of it by about the hold's half-sample lag
+    :math:`\\omega_c T/2` rad (:math:`\\omega_c` the gain crossover)."""
 
     gain_margin_db: float = 6.0
     phase_margin_deg: float = 30.0

@@ -4,7 +4,10 @@ A gain goal's panel is :math:`\\sigma_{\\max}` of its checked closed-loop channe
 diagram linearized again, weight included) over its band and a decade either side, with the
 bound (or, for the soft goal, the achieved peak) and the band marked; a decay goal's panel is the
 closed loop's poles with the line :math:`\\mathrm{Re}\\,s = -\\sigma`, a damping goal's the poles
-with the sector's edges :math:`\\arg(-s) = \\pm\\arccos\\zeta`.
+with the sector's edges :math:`\\arg(-s) = \\pm\\arccos\\zeta`. A sampled check's poles are
+:math:`z`: a decay goal's against the disk :math:`|z| = e^{-\\sigma T}`, a damping goal's
+against the spiral :math:`z = e^{(-\\zeta \\pm j\\sqrt{1 - \\zeta^2})\\,\\omega_n T}` of constant
+damping (the sector's edges sampled), with the unit circle.
 """
 
 from __future__ import annotations
@@ -96,6 +99,19 @@ def _pole_panel(ax, check: GoalCheck) -> None:
         angle = np.linspace(0.0, 2 * np.pi, 361)
         ax.plot(radius * np.cos(angle), radius * np.sin(angle), color="tab:red",
                 linestyle="--", label="|z| = exp(-σT)")
+        ax.set_aspect("equal")
+        ax.set_xlabel("Re z")
+        ax.set_ylabel("Im z")
+        ax.legend(fontsize=7)
+        return
+    if check.sample_time is not None:  # damping: the spiral of ζ on ln(z)/T, |arg z| <= π
+        angle = np.linspace(0.0, np.pi, 181)
+        radius = np.exp(-angle * check.required / np.sqrt(1.0 - check.required ** 2))
+        circle = np.linspace(0.0, 2 * np.pi, 361)
+        ax.plot(np.cos(circle), np.sin(circle), color="tab:gray", linewidth=0.5)
+        for sign in (1.0, -1.0):
+            ax.plot(radius * np.cos(angle), sign * radius * np.sin(angle), color="tab:red",
+                    linestyle="--", label=f"damping {check.required:g}" if sign > 0 else None)
         ax.set_aspect("equal")
         ax.set_xlabel("Re z")
         ax.set_ylabel("Im z")

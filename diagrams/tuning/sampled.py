@@ -49,6 +49,37 @@ the held model's 0.0185. The goals are mapped by
   Nyquist that a band goal leaves free) cannot be reached, and the VerificationError says
   which of the two ended the retries (a full-band gain goal, up to Nyquist, keeps such poles
   away);
+- a damping ratio :math:`\\zeta` is on the discrete poles read as :math:`s = \\ln(z)/T`
+  (principal branch: :func:`sampled_damping`); the engine imposes the cone
+  :math:`-\\mathrm{Re}\\, s_c \\ge \\zeta' |s_c|` on the mapped loop's poles
+  :math:`s_c = \\frac{2}{T}\\frac{z - 1}{z + 1}` (:func:`mapped_damping`), first with
+  :math:`\\zeta' = \\zeta`: necessary (the goal's region lies inside it) and nearly
+  sufficient for slow poles, the boundaries tangent at :math:`z = 1`; at the angle
+  :math:`\\phi = \\omega_n T\\sqrt{1 - \\zeta^2}` the cone through the goal's boundary has
+  :math:`\\zeta' = \\zeta(1 + (1 - \\zeta^2)(\\omega_n T)^2/6 + \\dots)`
+  (:func:`tightened_damping`, exact at each angle). A movable pole that misses the goal
+  makes :func:`~.tuner.tune` design again with the largest :math:`\\zeta'` of the missed
+  poles' angles (the same :data:`DISK_RETRIES`); a pole on the negative real axis
+  (:math:`\\phi = \\pi`: its image is real, inside every cone) cannot be reached, and the
+  VerificationError says so;
+- a passivity goal is on the discrete port :math:`T_d(z)` from the held source to the
+  sampled target: :math:`T_d + T_d^H \\succeq -2\\delta I` on the unit circle, through its
+  scattering :math:`S_d = (T_d + \\delta - \\rho)(T_d + \\delta + \\rho)^{-1}`. The map sends
+  the circle onto the imaginary axis and is a pointwise change of variable, so the mapped
+  port :math:`T_c(s) = T_d(z(s))` is positive real exactly when :math:`T_d` is passive on
+  the circle and :math:`\\|S_c\\|_\\infty = \\|S_d\\|_\\infty`: the bound carries over
+  exactly. The port terminated by :math:`\\rho` is a loop of its own whose mapped
+  feedthrough from ``u`` to ``y`` is not the goals' (:math:`P_d(-1)` changes with the load),
+  so it joins the stack as one more copy of the repeated gain with its own feedthrough (the
+  hard bound :math:`\\|S_c\\| \\le 1` on that copy); the stack's decay and damping then also
+  apply to the terminated loop (a sufficient condition, the real loop is what is checked);
+- a margin goal's sensitivity bound is the gain goal from the point to itself with the
+  injection held, and its margins are those of the discrete loop opened at the point
+  (:func:`opened_at_point` with the opened signal held, every other input as before),
+  computed on the unit circle. Both are exact for a point on a sampled block's input (only
+  its samples are read) or output (the signal there is held already); elsewhere they are the
+  held-injection model of a hybrid loop, whose true gain and phase margins (the continuous
+  signal scaled or delayed between samples) the discrete loop does not define;
 - the feedthrough :math:`P_c` gains from ``u`` to ``y`` (:math:`P_d(-1)`) is tuned through
   :class:`~hinfblocks.synthesis.structured.sampled.AlgebraicFeedthrough`.
 
@@ -66,20 +97,35 @@ into one block-diagonal plant (:func:`stacked_plant`) closed by the gain repeate
 diagonal with the same parameters (:class:`~hinfblocks.synthesis.structured.sampled.Repeated`):
 a goal's channel of the stacked loop is block-diagonal, its peak the worst operating point's.
 
-A sampled :class:`~hinfblocks.synthesis.structured.Pid` (fixed τ) runs the Tustin PID
+A sampled :class:`~hinfblocks.synthesis.structured.Pid` runs the Tustin PID
 :math:`K_d(z) = K_c\\big(\\frac{2}{T}\\frac{z - 1}{z + 1}\\big)`, whose image under the
 scaled map is the continuous PID :math:`K_c(s) = k_p + k_i/s + k_d s/(\\tau s + 1)` itself:
 the engine tunes the continuous Pid on the mapped plant, and the block runs the same gains
-(:func:`~hinfblocks.blocks.tunable.discrete_controller`).
+(:func:`~hinfblocks.blocks.tunable.discrete_controller`). A tuned τ is kept above
+:math:`T/2` (:class:`~hinfblocks.synthesis.structured.sampled.FlooredPid`, where the filter's
+pole :math:`z_F = (2\\tau - T)/(2\\tau + T)` would turn negative), and θ where the mapped loop
+is ill-posed through :math:`P_d(-1)` are infeasible points the engine's line search backs
+off from. A PID with a ``limit`` is linearized inside it, where its sampled back-calculation
+anti-windup is inactive (the block's docstring): the design is the plain law's.
 
-Not yet sampled: a PID with τ tuned or with a limit (anti-windup; the block refuses both
-with a period), damping, passivity and margin goals, and
-a feedthrough from a sampled block's output to a sampled input: between two blocks (a
-sampled cascade: Drake's blocks update together, so the inner one samples the outer one's
-previous output), or from a block to itself (the plant's direct feedthrough :math:`D_{yu}`:
-at :math:`t_k` the block reads :math:`y(t_k)` computed with its previous held output
-:math:`u_{k-1}`); both are a one-sample delay the ZOH model does not have
-(:func:`check_sampled_tuning` names the blocks and channels).
+A feedthrough of the cut plant from a sampled block's output to a sampled input, between
+two blocks (a sampled cascade: an outer loop's held output is the inner loop's reference)
+or from a block to itself (the plant's direct feedthrough :math:`D_{yu}`), is a one-sample
+delay: Drake's periodic updates at :math:`t_k` all read the context before any of them is
+applied, where the held outputs are still :math:`u_{k-1}`, so
+
+.. math::
+
+    y_k = C_y x_k + D_{yw} w_k + D_{yu} u_{k-1}, \\qquad
+    z_k = C_z x_k + D_{zw} w_k + D_{zu} u_k .
+
+The held model gets delay states :math:`\\xi_k = u_{k-1}` on the columns of :math:`D_{yu}`
+that are not zero (:func:`~hinfblocks.synthesis.systems.bilinear.zoh_delayed_plant`: a
+discrete plant without ``u -> y`` feedthrough, the plain ZOH model when :math:`D_{yu} = 0`),
+in the design (:func:`~hinfblocks.synthesis.systems.bilinear.zoh_bilinear_plant` with
+``delayed``) and in every check (:func:`sampled_closed_loop`,
+:func:`continuous_input_response`, the movable poles); a Drake simulation of the hybrid
+loop follows it at the samples to rounding.
 """
 
 from __future__ import annotations
@@ -87,14 +133,15 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from ...synthesis.sof.sampled import zoh_plant
-from ...synthesis.systems.bilinear import checked_period
+from ...synthesis.systems.bilinear import checked_period, zoh_delayed_plant
 from ...synthesis.systems.lti import StateSpace
 from ...synthesis.systems.plant import GeneralizedPlant, lft_lower
 
-__all__ = ["CONTINUOUS_INPUT_GRID", "DISK_RETRIES", "block_discrete_law", "check_sampled_tuning",
-           "continuous_input_peak", "continuous_input_response", "copy_name", "sample_period",
-           "sampled_closed_loop", "sampled_decay_rate", "stacked_plant", "tightened_abscissa"]
+__all__ = ["CONTINUOUS_INPUT_GRID", "DISK_RETRIES", "OPENING_RTOL", "block_discrete_law",
+           "continuous_input_peak", "continuous_input_response",
+           "copy_name", "mapped_damping", "opened_at_point", "sample_period",
+           "sampled_closed_loop", "sampled_damping", "sampled_decay_rate", "stacked_plant",
+           "tightened_abscissa", "tightened_damping"]
 
 #: Designs after the first when the verified disk misses a decay goal: each moves the imposed
 #: half-plane to the missed pole's angle (:func:`tightened_abscissa`); on the SEA at 200 Hz one
@@ -123,63 +170,11 @@ def sample_period(blocks) -> float | None:
     return found.pop()
 
 
-def check_sampled_tuning(period: float, goals, plants, blocks) -> None:
-    """What :func:`~.tuner.tune` can do with sampled blocks (module docstring), or a
-    ValueError naming what is not yet supported. ``goals``: all goals; ``plants``: the cut
-    plants (their ``u -> y`` feedthrough must be zero); ``blocks``: the tuned blocks
-    ``[(path, block)]`` in the order of the plants' ``u`` and ``y``."""
-    from .goals import DecayGoal, GainGoal, MarginGoal
-
-    unsupported = [g.name for g in goals if isinstance(g, MarginGoal) or
-                   not isinstance(g, GainGoal | DecayGoal)]
-    if unsupported:
-        raise ValueError(f"with blocks sampled every {period:g} s the tuner takes gain goals "
-                         f"(a band, a weight; tracking and effort goals) and decay goals; not "
-                         f"yet {unsupported} (damping, passivity and margin goals are "
-                         "continuous-time checks)")
-    from .linearize import CONTROL, MEASUREMENT
-
-    for k, plant in enumerate(plants):
-        D = plant.D(MEASUREMENT, CONTROL)
-        if np.any(D):
-            _refuse_feedthrough(D, blocks, k)
-
-
-def _channels(blocks, side: str) -> list[tuple[str, str]]:
-    """``(path, "port[i]")`` of every input (``side="inputs"``) or output channel of the
-    tuned blocks, in order."""
-    return [(path, f"{name!r}[{i}]") for path, block in blocks
-            for name, size in getattr(block, side) for i in range(size)]
-
-
-def _refuse_feedthrough(D: np.ndarray, blocks, index: int) -> None:
-    """The ValueError for a nonzero ``u -> y`` feedthrough ``D`` of the cut plant at
-    operating point ``index``: the first channel named, a block's own output reaching its own
-    input (the plant's direct feedthrough) or another block's (a sampled cascade)."""
-    rows, columns = _channels(blocks, "inputs"), _channels(blocks, "outputs")
-    i, j = (int(v[0]) for v in np.nonzero(D))
-    (target, port_in), (source, port_out) = rows[i], columns[j]
-    if target == source:
-        raise ValueError(
-            f"the plant passes the sampled block {source!r}'s output {port_out} straight to "
-            f"its input {port_in} (direct feedthrough D = {D[i, j]:.6g} at operating point "
-            f"{index}): at each sample t_k the block reads y(t_k) computed with its previous "
-            "held output u_(k-1) (Drake updates the held value from the inputs at t_k), a "
-            "one-sample delay the zero-order-hold model does not have; not yet supported: "
-            "put dynamics (a filter) between that output and that input, or tune the block "
-            "continuous (period=None)")
-    raise ValueError(
-        f"the sampled block {source!r}'s output {port_out} reaches the sampled block "
-        f"{target!r}'s input {port_in} without dynamics (D = {D[i, j]:.6g} at operating point "
-        f"{index}, a sampled cascade): not yet supported, the blocks update together and "
-        f"{target!r} samples {source!r}'s previous output, a one-sample delay the "
-        "zero-order-hold model does not have")
-
-
 def sampled_closed_loop(plant: GeneralizedPlant, controller, period: float, measured: str,
                         control: str) -> GeneralizedPlant:
     """The discrete closed loop of a continuous ``plant`` behind a zero-order hold of
-    ``period`` s with ``control = K measured`` at the samples: for a static gain
+    ``period`` s with ``control = K measured`` at the samples: for a static gain and a plant
+    without feedthrough from ``control`` to ``measured``
 
     .. math::
 
@@ -187,11 +182,26 @@ def sampled_closed_loop(plant: GeneralizedPlant, controller, period: float, meas
 
     outputs :math:`z_k = (C_z + D_{zu} K C_y) x_k + (D_{zw} + D_{zu} K D_{yw}) w_k` (``dt`` =
     ``period``): the sampled loop at the instants :math:`t_k` for inputs held over each
-    period. ``controller``: a matrix, or a discrete StateSpace (``dt = period``; state
-    :math:`[x; x_K]` then)."""
+    period. A feedthrough :math:`D_{yu}` (the plant's own, or a sampled cascade's) is read
+    one sample late, as the blocks' simultaneous updates read it
+    (:func:`~hinfblocks.synthesis.systems.bilinear.zoh_delayed_plant`): with
+    :math:`\\xi_k = u_{k-1}` (kept only on the columns of :math:`D_{yu}` that are not zero),
+    :math:`u_k = K (C_y x_k + D_{yu} \\xi_k + D_{yw} w_k)` and
+
+    .. math::
+
+        x_{k+1} &= (A_d + B_{d,u} K C_y)\\, x_k + B_{d,u} K D_{yu}\\, \\xi_k
+        + (B_{d,w} + B_{d,u} K D_{yw})\\, w_k, \\qquad \\xi_{k+1} = u_k, \\\\
+        z_k &= (C_z + D_{zu} K C_y)\\, x_k + D_{zu} K D_{yu}\\, \\xi_k
+        + (D_{zw} + D_{zu} K D_{yw})\\, w_k,
+
+    always well posed. ``controller``: a matrix, or a discrete StateSpace (``dt = period``);
+    the state is :math:`[x; \\xi; x_K]` (:math:`\\xi` only where :math:`D_{yu} \\ne 0`,
+    :math:`x_K` the controller's own)."""
     if not isinstance(controller, StateSpace):
         controller = np.atleast_2d(np.asarray(controller, float))
-    return lft_lower(zoh_plant(plant, period), controller, measured, control)
+    return lft_lower(zoh_delayed_plant(plant, period, measured, control), controller,
+                     measured, control)
 
 
 def continuous_input_response(plant: GeneralizedPlant, controller, period: float,
@@ -215,12 +225,14 @@ def continuous_input_response(plant: GeneralizedPlant, controller, period: float
     the upper right block of :math:`\exp([A, B_w; 0, j\omega I]\, T)`, which has no such
     exception), in place of the held model's :math:`B_{d,w} = \tilde B_w(0)`; the
     measurement and the output read :math:`w(kT) = e^{j\omega kT}` through :math:`D` as
-    before. So :math:`G(\omega) = G_{held}(e^{j\omega T}) + C_{cl} (e^{j\omega T} I -
-    A_{cl})^{-1} [\tilde B_w(\omega) - B_{d,w}; 0]` with the held closed loop's
-    :math:`(A_{cl}, C_{cl})` (state :math:`[x; x_K]`).
+    before, and a feedthrough :math:`D_{yu}` one sample late (its delay states :math:`\xi`
+    are not driven by :math:`w`: :func:`sampled_closed_loop`). So :math:`G(\omega) =
+    G_{held}(e^{j\omega T}) + C_{cl} (e^{j\omega T} I - A_{cl})^{-1} [\tilde B_w(\omega) -
+    B_{d,w}; 0]` with the held closed loop's :math:`(A_{cl}, C_{cl})` (state
+    :math:`[x; \xi; x_K]`).
     """
     omegas = np.atleast_1d(np.asarray(omegas, float))
-    held = zoh_plant(plant, period)
+    held = zoh_delayed_plant(plant, period, measured, control)
     closed = lft_lower(held, controller, measured, control)
     n, n_cl = plant.n_states, closed.n_states
     B_w = plant.B(source)
@@ -234,7 +246,7 @@ def continuous_input_response(plant: GeneralizedPlant, controller, period: float
     # stacked solve for every frequency (a Python loop of small solves is slow where BLAS
     # threads contend)
     columns = np.broadcast_to(closed.B(source).astype(complex), (omegas.size, n_cl, m)).copy()
-    columns[:, :n] += integral - held.B(source)
+    columns[:, :n] += integral - held.B(source)[:n]
     z = np.exp(1j * omegas * period)
     resolvent = np.linalg.solve(z[:, None, None] * np.eye(n_cl) - closed.A, columns)
     return closed.C(output) @ resolvent + closed.D(output, source)
@@ -411,3 +423,156 @@ def tightened_abscissa(pole: complex, rate: float, period: float) -> float | Non
     r = float(np.exp(-float(rate) * period))
     shrunk = r * (r + np.cos(phi)) / (1.0 + r * np.cos(phi))
     return 2.0 / period * float((1.0 - shrunk) / (1.0 + shrunk))
+
+
+def sampled_damping(poles) -> np.ndarray:
+    r"""The damping ratios of discrete poles :math:`z` read as continuous ones,
+    :math:`s = \ln(z)/T` (principal branch, :math:`|\mathrm{Im}\, sT| \le \pi`): with
+    :math:`z = r e^{j\phi}`,
+
+    .. math::
+
+        \zeta(z) = \frac{-\mathrm{Re}\, s}{|s|} = \frac{-\ln r}{\sqrt{\ln^2 r + \phi^2}},
+
+    which does not depend on :math:`T` (dimensionless; 1 at the deadbeat :math:`z = 0` and
+    on :math:`(0, 1)`, 0 on the unit circle, negative outside it).
+
+    Examples
+    --------
+    >>> s = -0.5 + 0.5j * np.sqrt(3.0)          # ζ = 0.5, ω_n = 1 rad/s, sampled every 0.2 s
+    >>> np.round(sampled_damping([np.exp(0.2 * s), 0.0]), 12).tolist()
+    [0.5, 1.0]
+    """
+    z = np.atleast_1d(np.asarray(poles, complex))
+    zeta = np.ones(z.shape)
+    nonzero = z != 0
+    s = np.log(z[nonzero])
+    modulus = np.abs(s)
+    zeta[nonzero] = np.divide(-s.real, modulus, out=np.zeros(s.shape), where=modulus > 0)
+    return zeta
+
+
+def mapped_damping(poles) -> np.ndarray:
+    r"""The damping ratios of the images :math:`s_c = \frac{2}{T}\frac{z - 1}{z + 1}` of
+    discrete poles on the scaled bilinear map (the loop the engine designs on): with
+    :math:`z = r e^{j\phi}`,
+
+    .. math::
+
+        \zeta_c(z) = \frac{-\mathrm{Re}\, s_c}{|s_c|}
+        = \frac{1 - r^2}{\sqrt{(1 - r^2)^2 + 4 r^2 \sin^2\phi}}
+
+    (independent of :math:`T`; 1 on the negative real axis :math:`-1 < z \le 0`, whose
+    images are real).
+
+    Examples
+    --------
+    >>> r, phi = 0.9, 0.3
+    >>> bool(np.isclose(mapped_damping([r * np.exp(1j * phi)])[0],
+    ...                 (1 - r**2) / np.sqrt((1 - r**2)**2 + 4 * r**2 * np.sin(phi)**2)))
+    True
+    """
+    z = np.atleast_1d(np.asarray(poles, complex))
+    w = (z - 1.0) / (z + 1.0)
+    modulus = np.abs(w)
+    return np.divide(-w.real, modulus, out=np.zeros(w.shape), where=modulus > 0)
+
+
+def tightened_damping(pole: complex, ratio: float) -> float | None:
+    r"""The damping ratio :math:`\zeta'` of the cone on the scaled bilinear map whose image in
+    :math:`z` meets the goal's boundary (ratio :math:`\zeta` on :math:`\ln(z)/T`) at the
+    angle :math:`\phi = |\arg|` ``pole``: the goal's boundary there is
+    :math:`z^* = r^* e^{j\phi}` with :math:`r^* = e^{-\phi\zeta/\sqrt{1 - \zeta^2}}` (the pole
+    :math:`s = \omega_n(-\zeta + j\sqrt{1 - \zeta^2})` sampled, :math:`\phi = \omega_n T
+    \sqrt{1 - \zeta^2}`), and :math:`\zeta' = \zeta_c(z^*)` (:func:`mapped_damping`).
+
+    On a ray :math:`\arg z = \phi` both :math:`\zeta(z)` (:func:`sampled_damping`) and
+    :math:`\zeta_c(z)` decrease as :math:`r` grows, so there :math:`\zeta(z) \ge \zeta
+    \iff r \le r^* \iff \zeta_c(z) \ge \zeta'`: a cone through the missed pole's angle is
+    exact at that angle. :math:`\zeta'` grows with :math:`\phi` from :math:`\zeta`
+    (:math:`\phi \to 0`, where the two boundaries are tangent at :math:`z = 1`;
+    :math:`\zeta' = \zeta\,(1 + (1 - \zeta^2)(\omega_n T)^2/6 + O((\omega_n T)^4))`) to 1
+    (:math:`\phi \to \pi`). ``None`` where :math:`\zeta' \ge 1` (a pole on the negative real
+    axis, :math:`\phi = \pi`: its image is real, inside every cone, and no ratio below 1
+    excludes it).
+
+    Examples
+    --------
+    >>> pole = 0.8 * np.exp(0.4j)
+    >>> sharper = tightened_damping(pole, 0.5)
+    >>> r_star = np.exp(-0.4 * 0.5 / np.sqrt(0.75))      # the goal's boundary at arg z = 0.4
+    >>> bool(np.isclose(mapped_damping([r_star * np.exp(0.4j)])[0], sharper)), sharper > 0.5
+    (True, True)
+    """
+    zeta = float(ratio)
+    phi = abs(float(np.angle(pole)))
+    boundary = np.exp(-phi * zeta / np.sqrt(1.0 - zeta ** 2) + 1j * phi)
+    sharper = float(mapped_damping([boundary])[0])
+    return sharper if sharper < 1.0 else None
+
+
+#: :math:`\sigma_{\min}` of an analysis point's feedthrough :math:`\partial s/\partial v`
+#: (:func:`opened_at_point`) below this fraction of :math:`\max(1, \sigma_{\max})` is an
+#: algebraic loop through the point that is not well posed: its inverse would amplify the
+#: linearization's rounding (about 1e-15 relative) beyond 1e-5 in the opened loop.
+OPENING_RTOL = 1e-10
+
+
+def opened_at_point(plant: GeneralizedPlant, injection: str, measurement: str
+                    ) -> GeneralizedPlant:
+    r"""The plant with the loop opened at an analysis point, from ``plant`` closed there.
+
+    An :class:`~hinfblocks.blocks.tunable.AnalysisPoint` passes :math:`s = r + v` (``r`` its
+    input, ``v`` the injection ``injection``) and everything downstream reads :math:`s`, the
+    measurement ``measurement``; so with the plant's rows :math:`s = C_s x + D_{sv} v +
+    D_{sq} q` (``q`` its other inputs), the loop opened at the point, driven by
+    :math:`\xi = s` in place of :math:`v`, has
+
+    .. math::
+
+        v = E(\xi - C_s x - D_{sq} q), \quad E = D_{sv}^{-1}, \qquad
+        r = \xi - v
+
+    substituted into every row: the same signal groups, ``injection`` now :math:`\xi` (the
+    point's output, driven) and ``measurement`` now :math:`r` (the signal returning to the
+    point). :math:`D_{sv} = (I - G_{rs}(\infty))^{-1}` is invertible whenever the loop
+    through the point is well posed (a ValueError naming the point otherwise,
+    :data:`OPENING_RTOL`). Closed by :math:`\xi = r + v` it is ``plant`` again.
+
+    Examples
+    --------
+    A lag :math:`1/(s + 1)` behind the point, fed back with gain :math:`-k`: closed at the
+    point, :math:`s = v - k\,x`; opened, the returning signal is :math:`r = -k\,x` with
+    :math:`\dot x = -x + \xi`:
+
+    >>> k = 2.0
+    >>> closed = GeneralizedPlant(StateSpace([[-1.0 - k]], [[1.0]], [[-k]], [[1.0]]),
+    ...                           [("v", 1)], [("s", 1)])
+    >>> opened = opened_at_point(closed, "v", "s").system
+    >>> opened.A.tolist(), opened.B.tolist(), opened.C.tolist(), opened.D.tolist()
+    ([[-1.0]], [[1.0]], [[-2.0]], [[0.0]])
+    """
+    system = plant.system
+    v, s = plant.input_slice(injection), plant.output_slice(measurement)
+    D_sv = system.D[s, v]
+    singular = np.linalg.svd(D_sv, compute_uv=False)
+    if singular[-1] < OPENING_RTOL * max(1.0, singular[0]):
+        raise ValueError(f"the loop through the point {measurement!r} is not well posed "
+                         f"(sigma_min of its feedthrough = {singular[-1]:.3g}): it cannot be "
+                         "opened there")
+    E = np.linalg.inv(D_sv)
+    n_q = system.n_inputs
+    embed = np.zeros((n_q, D_sv.shape[0]))  # v's columns among all inputs
+    embed[v] = np.eye(D_sv.shape[0])
+    others = np.eye(n_q)
+    others[v, v] = 0.0
+    # v = F x + G q', q' the new inputs (ξ in v's place); q = H q' + embed F x
+    F = -E @ system.C[s]
+    G = -E @ system.D[s] @ others + E @ embed.T
+    H = others + embed @ G
+    A = system.A + system.B @ embed @ F
+    C = system.C + system.D @ embed @ F
+    D = system.D @ H
+    C[s], D[s] = -F, embed.T - G  # r = ξ - v
+    return GeneralizedPlant(StateSpace(A, system.B @ H, C, D, system.dt), plant.inputs,
+                            plant.outputs, plant.state_names)

@@ -22,7 +22,6 @@ from ...blocks.tunable import discrete_controller
 from ...synthesis.errors import SynthesisError, VerificationError
 from ...synthesis.results import jsonable
 from ...synthesis.sof.problem import DecayMargin, GainBound, SofProblem
-from ...synthesis.sof.sampled import zoh_plant
 from ...synthesis.sof.verify import DECAY_SLACK
 from ...synthesis.structured import (
     BlockDiagonal,
@@ -33,7 +32,13 @@ from ...synthesis.structured import (
 )
 from ...synthesis.structured.design import DAMPING_ATOL, StructuredDesign, single_threaded_blas
 from ...synthesis.structured.sampled import AlgebraicFeedthrough, BilinearController, Repeated
-from ...synthesis.systems.bilinear import disk_decay_abscissa, warped_band, zoh_bilinear_plant
+from ...synthesis.systems.bilinear import (
+    disk_decay_abscissa,
+    warped_band,
+    zoh_bilinear_plant,
+    zoh_delayed_plant,
+)
+from ...synthesis.systems.fixed_modes import movable_part
 from ...synthesis.systems.frequency_range import FrequencyRange
 from ...synthesis.systems.lti import StateSpace, balanced_coordinates, series
 from ...synthesis.systems.norms import peak_gain
@@ -64,14 +69,16 @@ from .points import is_gain, resolve_point, resolve_tunable, system_at
 from .sampled import (
     DISK_RETRIES,
     block_discrete_law,
-    check_sampled_tuning,
     continuous_input_peak,
     copy_name,
+    opened_at_point,
     sample_period,
     sampled_closed_loop,
+    sampled_damping,
     sampled_decay_rate,
     stacked_plant,
     tightened_abscissa,
+    tightened_damping,
 )
 
 __all__ = ["AGREEMENT_RTOL", "GoalCheck", "TuningResult", "tune"]
@@ -117,7 +124,10 @@ class GoalCheck:
     peak; ``where`` the peak's frequency (rad/s) or that pole. For sampled blocks a gain
     goal's ``achieved`` is the discrete peak of the ZOH model with every input held, its
     source too; ``continuous_input_peak`` is the same channel's sample-instant peak for a
-    continuous source (a grid value, beside it).
+    continuous source (a grid value, beside it); a damping check's ratio is that of the
+    poles :math:`z` read as :math:`\\ln(z)/T`, a passivity check's scattering is the
+    discrete port's on the unit circle, and a margin goal's margins are the discrete loop's
+    opened at the point (:mod:`~.sampled`).
     """
 
     goal: str
@@ -148,7 +158,8 @@ class GoalCheck:
     #: frequency in rad/s. None for continuous loops and other goals.
     continuous_input_peak: float | None = None
     continuous_input_frequency: float | None = None
-    #: Sampled decay goals: the movable closed-loop poles :math:`z` (what the retries use).
+    #: Sampled decay and damping goals: the movable closed-loop poles :math:`z` (what the
+    #: retries use).
     movable_poles: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def as_dict(self) -> dict:
@@ -365,12 +376,33 @@ def _problem(plant: GeneralizedPlant, goals, decay) -> SofProblem:
                       MEASUREMENT, CONTROL)
 
 
-def _mapped_plants(plants, goals, period: float) -> GeneralizedPlant:
-    r"""The cut plants with the goals' weights behind the hold (every input held), mapped by
+def _mapped_plants(plants, goals, period: float, ports=()) -> GeneralizedPlant:
+    r"""The cut plants with the goals' weights behind the hold (every input held; a
+    feedthrough from ``u`` to ``y`` read one sample late, :math:`y_k = C_y x_k + D_{yw} w_k +
+    D_{yu} u_{k-1}`, as the blocks' updates read it:
+    :func:`~hinfblocks.synthesis.systems.bilinear.zoh_delayed_plant`), mapped by
     :math:`s = (2/T)(z - 1)/(z + 1)`, balanced, and stacked over the operating points
-    (:func:`~.sampled.stacked_plant`): the plant of every design of :func:`tune`'s retries."""
-    return stacked_plant([well_scaled(zoh_bilinear_plant(_goal_plant(p, goals), period))
-                          for p in plants], (CONTROL, MEASUREMENT))
+    (:func:`~.sampled.stacked_plant`): the plant of every design of :func:`tune`'s retries.
+    Each passivity goal of ``ports`` adds one more copy per operating point after them, its
+    port terminated on the map (:func:`_mapped_port`)."""
+    copies = [well_scaled(zoh_bilinear_plant(_goal_plant(p, goals), period,
+                                             delayed=(MEASUREMENT, CONTROL))) for p in plants]
+    copies += [_mapped_port(p, goal, period) for goal in ports for p in plants]
+    return stacked_plant(copies, (CONTROL, MEASUREMENT))
+
+
+def _mapped_port(plant: GeneralizedPlant, goal: PassivityGoal, period: float
+                 ) -> GeneralizedPlant:
+    r"""The cut plant's port plus its shortage (:func:`_port_plant`) behind the hold (the
+    port's source held too), mapped by :math:`s = (2/T)(z - 1)/(z + 1)` and terminated by
+    its reference: the mapped loop on that copy is the scattering of the discrete port,
+    :math:`S_c(s) = S_d(z(s))`, whose peak over the imaginary axis is :math:`S_d`'s over the
+    unit circle (:mod:`~.sampled`). Its ``u -> y`` feedthrough (the loaded loop's
+    :math:`P_d(-1)`) is its own, moved into the structure with the others'."""
+    mapped = zoh_bilinear_plant(_port_plant(plant, goal), period,
+                                delayed=(MEASUREMENT, CONTROL))
+    return well_scaled(terminate_port(mapped, injection_name(goal.source),
+                                      measurement_name(goal.target), goal.reference))
 
 
 def _sampled_problem(mapped: GeneralizedPlant, copies: int, goals, decay, period: float,
@@ -382,20 +414,28 @@ def _sampled_problem(mapped: GeneralizedPlant, copies: int, goals, decay, period
     (:class:`~hinfblocks.synthesis.structured.sampled.AlgebraicFeedthrough`), the bands
     warped (:math:`\nu = (2/T)\tan(\omega T/2)`) and a decay rate α imposed as
     :math:`\mathrm{Re}\,s \le -(2/T)\tanh(\alpha T/2)` (or ``-abscissa``, a tighter one
-    after a missed disk: :func:`_tightened`)."""
+    after a missed disk: :func:`_tightened`). The passivity goals among ``decay`` bound the
+    scattering on their copies (:func:`_mapped_plants`) by 1, hard."""
     N = copies
+    ports = [d for d in decay if isinstance(d, PassivityGoal)]
+    total = N * (1 + len(ports))
     system = mapped.system
     D = system.D.copy()
     rows, columns = mapped.output_slice(MEASUREMENT), mapped.input_slice(CONTROL)
-    seen = AlgebraicFeedthrough(Repeated(structure, N) if N > 1 else structure,
+    seen = AlgebraicFeedthrough(Repeated(structure, total) if total > 1 else structure,
                                 D[rows, columns])
     D[rows, columns] = 0.0
     stripped = GeneralizedPlant(StateSpace(system.A, system.B, system.C, D), mapped.inputs,
                                 mapped.outputs)
-    bounds = [GainBound(tuple(copy_name(_goal_output(k), i, N) for i in range(N)),
-                        tuple(copy_name(injection_name(g.source), i, N) for i in range(N)),
+    bounds = [GainBound(tuple(copy_name(_goal_output(k), i, total) for i in range(N)),
+                        tuple(copy_name(injection_name(g.source), i, total) for i in range(N)),
                         band_range(warped_band(g.band, period)), g.bound, g.name)
               for k, g in enumerate(goals)]
+    bounds += [GainBound(tuple(copy_name(measurement_name(g.target), N * (1 + j) + i, total)
+                               for i in range(N)),
+                         tuple(copy_name(injection_name(g.source), N * (1 + j) + i, total)
+                               for i in range(N)), FrequencyRange.full(), 1.0, g.name)
+               for j, g in enumerate(ports)]
     rate = max((d.rate for d in decay if isinstance(d, DecayGoal)), default=None)
     if rate is None:
         margin = DecayMargin()
@@ -477,7 +517,8 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, sta
         Names (or paths) of its :class:`~hinfblocks.blocks.tunable.TunableGain` and
         :class:`~hinfblocks.blocks.tunable.TunableController` blocks: all continuous, or all
         sampled with one period T (``period=T``; :mod:`~.sampled`: the design on the scaled
-        bilinear map of the ZOH model, discrete-time checks; gain and decay goals). **A
+        bilinear map of the ZOH model, discrete-time checks; every goal kind, with the
+        sampled meanings of damping, passivity and margins stated there). **A
         sampled design holds every input of the diagram's continuous part, the goals'
         sources too**: its peaks are those of disturbances and references that are
         themselves zero-order-hold signals of the same rate (the convention of
@@ -540,6 +581,7 @@ def _tune(diagram, blocks, goals, operating_points, at, options: dict) -> Tuning
     targets = _unique([resolve_point(diagram, g.target, False) for g in gain_goals + ports])
     ad = autodiff_copy(diagram)
     plants = [linearize_between(diagram, c, sources, targets, paths, ad) for c in contexts]
+    _check_goal_paths(plants, gain_goals + ports)
     operating = [operating_context(diagram, c) for c in contexts]
     _check_static_inputs(resolved, operating)
     initial = np.concatenate([b.theta(b.GetMyContextFromRoot(contexts[0]))
@@ -569,45 +611,67 @@ def _tune_sampled(setting, plants, points, gain_goals, decay_goals, period: floa
                   options):
     """``(design, theta, checks, note)`` of blocks sampled every ``period`` s: designs on the
     mapped plants (built once), verified on the discrete loop, again with a tightened decay
-    half-plane while a disk is missed at poles one reaches (:func:`_tightened`, at most
-    :data:`~.sampled.DISK_RETRIES` times); ``note`` says why the retries stopped if a disk
+    half-plane while a disk is missed at poles one reaches (:func:`_tightened`) and with a
+    tightened cone while a damping goal is (:func:`_tightened_damping`), at most
+    :data:`~.sampled.DISK_RETRIES` times; ``note`` says why the retries stopped if a goal
     is still missed (empty otherwise). ``setting``: the diagram, its AutoDiff copy, the
     contexts, their operating points and the resolved blocks."""
     diagram, ad, contexts, operating, resolved = setting
     blocks, paths = [b for _, b in resolved], [path for path, _ in resolved]
     structure = _mapped_structure(blocks, period)
-    check_sampled_tuning(period, gain_goals + decay_goals, plants, resolved)
-    mapped = _mapped_plants(plants, gain_goals, period)
-    abscissa, note = None, ""
+    mapped = _mapped_plants(plants, gain_goals, period,
+                            [g for g in decay_goals if isinstance(g, PassivityGoal)])
+    abscissa = ratio = None
     for attempt in range(DISK_RETRIES + 1):
         problem, seen = _sampled_problem(mapped, len(plants), gain_goals, decay_goals, period,
                                          structure, abscissa)
         design = _synthesize([problem], seen, [], initial, options, paths,
-                             gain_goals + decay_goals)
+                             gain_goals + decay_goals, ratio)
         theta = _split(design.theta, blocks, paths)
         _write(contexts, operating, resolved, theta)
         checks = tuple(check for k, c in enumerate(contexts) for check in
                        _verify_sampled(diagram, ad, c, k, points, resolved, gain_goals,
                                        decay_goals, period))
         proposal, note = _tightened(checks, period, abscissa)
-        if proposal is None:
+        sharper, why = _tightened_damping(checks, ratio)
+        note = "; ".join(text for text in (note, why) if text)
+        if proposal is None and sharper is None:
             break
         if attempt == DISK_RETRIES:
-            last = "the disk's tangent one" if abscissa is None else \
-                f"Re s <= -{abscissa:.6g} 1/s"
-            note = (f"the disk is still missed after {DISK_RETRIES} retries (DISK_RETRIES; "
-                    f"the last half-plane {last}, the next would be Re s <= "
-                    f"-{proposal:.6g} 1/s)")
+            note = _retries_used_up(abscissa, proposal, ratio, sharper)
             break
-        abscissa, initial = proposal, design.theta
+        abscissa = abscissa if proposal is None else proposal
+        ratio = ratio if sharper is None else sharper
+        initial = design.theta
     return design, theta, checks, note
 
 
+def _retries_used_up(abscissa, proposal, ratio, sharper) -> str:
+    """Why :func:`_tune_sampled` stopped after :data:`~.sampled.DISK_RETRIES` retries: the
+    last and the next decay half-plane (``abscissa``, ``proposal``) and damping cone
+    (``ratio``, ``sharper``) where one was still to be tightened."""
+    notes = []
+    if proposal is not None:
+        last = "the disk's tangent one" if abscissa is None else f"Re s <= -{abscissa:.6g} 1/s"
+        notes.append(f"the disk is still missed after {DISK_RETRIES} retries (DISK_RETRIES; "
+                     f"the last half-plane {last}, the next would be Re s <= "
+                     f"-{proposal:.6g} 1/s)")
+    if sharper is not None:
+        last = "the goal's own ratio" if ratio is None else f"{ratio:.6g}"
+        notes.append(f"the damping is still missed after {DISK_RETRIES} retries "
+                     f"(DISK_RETRIES; the last cone on the bilinear map had {last}, the "
+                     f"next would have {sharper:.6g})")
+    return "; ".join(notes)
+
+
 def _synthesize(problems, structure, constraints, initial, options, paths,
-                goals) -> StructuredDesign:
+                goals, damping: float | None = None) -> StructuredDesign:
     """The structured engine's design (``options``: its starts, seed, workers, executor), or
-    its SynthesisError naming the blocks and the goals."""
-    damping = max((g.ratio for g in goals if isinstance(g, DampingGoal)), default=0.0)
+    its SynthesisError naming the blocks and the goals. ``damping``: the engine's damping
+    ratio (default the largest :class:`~.goals.DampingGoal`'s; a sampled loop's tightened
+    cone: :func:`_tightened_damping`)."""
+    if damping is None:
+        damping = max((g.ratio for g in goals if isinstance(g, DampingGoal)), default=0.0)
     try:
         return structured_synthesis(problems, structure, initial=initial, damping=damping,
                                     constraints=constraints, **options)
@@ -654,6 +718,35 @@ def _tightened(checks, period: float, current: float | None) -> tuple[float | No
         return None, (f"the half-plane Re s <= -{current:.6g} 1/s already passes through the "
                       "missed poles' angles and cannot be tightened further, so the retries "
                       "stopped")
+    return proposal, ""
+
+
+def _tightened_damping(checks, current: float | None) -> tuple[float | None, str]:
+    """``(ratio, note)``: the next design's damping ratio on the bilinear map when sampled
+    damping checks missed their goal at movable poles a tighter cone reaches (the largest
+    :func:`~.sampled.tightened_damping` over every movable pole below the goal's ratio, at
+    least the last ratio), else ``None`` with the reason as ``note`` (empty when every
+    damping goal is met): a pole on the negative real axis no cone reaches, or a proposal no
+    tighter than the last (:data:`TIGHTENING_RTOL`)."""
+    needed = []
+    for c in checks:
+        if c.kind != "damping" or c.met or c.movable_poles is None:
+            continue
+        zeta = sampled_damping(c.movable_poles)
+        for pole in c.movable_poles[zeta < c.required - DAMPING_ATOL]:
+            sharper = tightened_damping(pole, c.required)
+            if sharper is None:
+                return None, (f"no cone on the bilinear map reaches the pole z = "
+                              f"{complex(pole):.6g} (on the negative real axis, arg z = pi: "
+                              "its image is real, inside every cone), so the retries stopped")
+            needed.append(max(sharper, c.required))
+    if not needed:
+        return None, ""
+    proposal = max(max(needed), current or 0.0)
+    if current is not None and proposal <= current * (1 + TIGHTENING_RTOL):
+        return None, (f"the cone of damping {current:.6g} on the bilinear map already passes "
+                      "through the missed poles' angles and cannot be tightened further, so "
+                      "the retries stopped")
     return proposal, ""
 
 
@@ -707,6 +800,29 @@ def _evaluated(block, root_context):
         return block_io(block, root_context)
     except RuntimeError:
         return None
+
+
+def _check_goal_paths(plants, goals) -> None:
+    """A ValueError for a goal whose channel is zero whatever the tuned blocks do, at every
+    operating point: no path from its source to its target, neither directly nor through the
+    tuned blocks (:math:`P_{zw} \\equiv 0` and :math:`P_{zu} \\equiv 0` or
+    :math:`P_{yw} \\equiv 0`; a connection the user left out, e.g. an analysis point whose
+    output drives nothing)."""
+    for goal in goals:
+        w, z = injection_name(goal.source), measurement_name(goal.target)
+        if all(_zero(p, w, z) and (_zero(p, CONTROL, z) or _zero(p, w, MEASUREMENT))
+               for p in plants):
+            raise ValueError(f"the goal {goal.name!r} asks for a channel the diagram does not "
+                             f"have: nothing injected at {goal.source!r} reaches "
+                             f"{goal.target!r}, directly or through the tuned blocks (check "
+                             "the connections of the points)")
+
+
+def _zero(plant: GeneralizedPlant, source: str, target: str) -> bool:
+    """Whether the transfer function from group ``source`` to ``target`` is identically zero
+    (no feedthrough, no controllable and observable state: :func:`movable_part`)."""
+    A, B, C, D = plant.A, plant.B(source), plant.C(target), plant.D(target, source)
+    return not np.any(D) and movable_part(A, B, C)[0].n_states == 0
 
 
 def _check_static_inputs(resolved, operating) -> None:
@@ -801,14 +917,12 @@ def _verify(diagram, ad, context, index, sources, targets, gain_goals, decay_goa
         peak = peak_gain(system, goal.band)
         met = goal.bound is None or peak.upper <= goal.bound * (1 + BOUND_RTOL)
         margins = _margins(diagram, ad, context, sources, goal)
-        if margins is not None:
-            met = met and margins["gain_margin_db"] >= goal.gain_margin_db * (1 - MARGIN_RTOL) \
-                and margins["phase_margin_deg"] >= goal.phase_margin_deg * (1 - MARGIN_RTOL)
+        met = met and _margins_met(margins, goal)
         checks.append(GoalCheck(goal.name, "gain", goal.hard, index, goal.bound, peak.upper,
                                 peak.frequency, met, system, goal.band, margins=margins))
     for goal in decay_goals:
         if isinstance(goal, DampingGoal):
-            checks.append(_damping_check(goal, index, closed.A, plant))
+            checks.append(_damping_check(goal, index, closed.A, _movable_poles(closed.A, plant)))
             continue
         if isinstance(goal, PassivityGoal):
             checks.append(_passivity_check(goal, index, closed))
@@ -827,13 +941,14 @@ def _verify_sampled(diagram, ad, context, index, points, resolved, gain_goals, d
     r"""Every goal on the discrete closed loop of the tuned diagram sampled every ``period``
     s: its continuous part linearized again at ``context`` (the sampled blocks cut), with
     the goals' weights, behind the hold (:func:`~.sampled.sampled_closed_loop`, every input
-    held), closed with the discrete controllers the blocks themselves implement in
-    ``context`` (:func:`~.sampled.block_discrete_law`). Gain goals: the discrete peak on the
-    unit circle over the band (:func:`~hinfblocks.synthesis.systems.norms.peak_gain` of the
-    ``dt = T`` channel, after the spectral radius is below :math:`1 - 10^{-9}`), and the
-    sample-instant peak for a continuous source beside it
-    (:func:`~.sampled.continuous_input_peak`); decay goals: the movable poles in the disk
-    :math:`|z| \le e^{-\alpha T}`."""
+    held, a ``u -> y`` feedthrough one sample late), closed with the discrete controllers the
+    blocks themselves implement in ``context`` (:func:`~.sampled.block_discrete_law`). Gain
+    goals: the discrete peak on the unit circle over the band
+    (:func:`~hinfblocks.synthesis.systems.norms.peak_gain` of the ``dt = T`` channel, after
+    the spectral radius is below :math:`1 - 10^{-9}`), and the sample-instant peak for a
+    continuous source beside it (:func:`~.sampled.continuous_input_peak`), a margin goal's
+    margins of the discrete loop opened at its point (:func:`_sampled_margins`); decay,
+    damping and passivity goals: :func:`_sampled_pole_check`."""
     sources, targets = points
     paths = [path for path, _ in resolved]
     cut = linearize_between(diagram, context, sources, targets, paths, ad)
@@ -847,25 +962,40 @@ def _verify_sampled(diagram, ad, context, index, points, resolved, gain_goals, d
         peak = peak_gain(system, goal.band) if stable else None
         achieved = np.inf if peak is None else peak.upper
         met = stable and (goal.bound is None or achieved <= goal.bound * (1 + BOUND_RTOL))
+        margins = _sampled_margins(cut, gain, period, sources, goal) if stable else None
+        met = met and _margins_met(margins, goal)
         continuous = continuous_input_peak(
             weighted, gain, period, MEASUREMENT, CONTROL, injection_name(goal.source),
             _goal_output(k), goal.band, also=(peak.frequency,)) if stable else (np.inf, np.nan)
         checks.append(GoalCheck(goal.name, "gain", goal.hard, index, goal.bound, achieved,
                                 np.nan if peak is None else peak.frequency, met, system,
-                                goal.band, sample_time=period,
+                                goal.band, margins=margins, sample_time=period,
                                 continuous_input_peak=continuous[0],
                                 continuous_input_frequency=continuous[1]))
     loop = sampled_closed_loop(cut, gain, period, MEASUREMENT, CONTROL)
-    movable = _movable_poles(loop.A, zoh_plant(cut, period)) if decay_goals else []
-    for goal in decay_goals:
-        achieved = sampled_decay_rate(movable, period)
-        pole = complex(max(movable, key=abs)) if movable else complex(0.0)
-        met = stable and achieved >= goal.rate * (1 - DECAY_RTOL) - DECAY_SLACK
-        checks.append(GoalCheck(goal.name, "decay", True, index, goal.rate, achieved, pole, met,
-                                poles=np.linalg.eigvals(loop.A) if loop.A.size else None,
-                                sample_time=period,
-                                movable_poles=np.array(movable, complex)))
-    return checks
+    movable = _movable_poles(loop.A, zoh_delayed_plant(cut, period, MEASUREMENT, CONTROL)) \
+        if decay_goals else []
+    return checks + [_sampled_pole_check(goal, index, loop, movable, period, stable)
+                     for goal in decay_goals]
+
+
+def _sampled_pole_check(goal, index: int, loop: GeneralizedPlant, movable, period: float,
+                        stable: bool) -> GoalCheck:
+    r"""A decay, damping or passivity goal on the discrete closed loop ``loop`` (``movable``:
+    its poles without the fixed modes; ``stable``: the weighted loop's verdict): the movable
+    poles in the disk :math:`|z| \le e^{-\alpha T}`, their damping read on
+    :math:`\ln(z)/T` (:func:`_damping_check`), or the discrete port's scattering on the unit
+    circle (:func:`_passivity_check`)."""
+    if isinstance(goal, PassivityGoal):
+        return _passivity_check(goal, index, loop)
+    if isinstance(goal, DampingGoal):
+        return _damping_check(goal, index, loop.A, movable, period, stable)
+    achieved = sampled_decay_rate(movable, period)
+    pole = complex(max(movable, key=abs)) if movable else complex(0.0)
+    met = stable and achieved >= goal.rate * (1 - DECAY_RTOL) - DECAY_SLACK
+    return GoalCheck(goal.name, "decay", True, index, goal.rate, achieved, pole, met,
+                     poles=np.linalg.eigvals(loop.A) if loop.A.size else None,
+                     sample_time=period, movable_poles=np.array(movable, complex))
 
 
 def _side_by_side(controllers, period: float) -> StateSpace:
@@ -878,29 +1008,70 @@ def _side_by_side(controllers, period: float) -> StateSpace:
 
 
 def _margins(diagram, ad, context, sources, goal) -> dict | None:
-    """The classical margins of the loop opened at a margin goal's single-channel analysis
-    point, from python-control's ``stability_margins`` (an independent computation: the
-    crossings of the opened loop's frequency response), or None for other goals.
+    """The classical margins (:func:`_loop_margins`) of the loop opened at a margin goal's
+    single-channel analysis point (:func:`~.linearize.loop_at`), or None for other goals."""
+    point = _margin_point(sources, goal)
+    return None if point is None else _loop_margins(loop_at(diagram, context, point, ad))
+
+
+def _sampled_margins(cut: GeneralizedPlant, gain: StateSpace, period: float, sources,
+                     goal) -> dict | None:
+    r"""The classical margins (:func:`_loop_margins`, on the unit circle) of the discrete loop
+    opened at a margin goal's single-channel analysis point, or None for other goals: the
+    cut plant opened there (:func:`~.sampled.opened_at_point`) behind the hold, the opened
+    signal :math:`\xi` held like every input, closed with the blocks' discrete law ``gain``:
+    :math:`L_r(z)` from :math:`\xi_k` to the returning signal's samples. Exact for a point
+    on a sampled block's input or output; elsewhere the held-injection model
+    (:mod:`~.sampled`)."""
+    point = _margin_point(sources, goal)
+    if point is None:
+        return None
+    w, z = injection_name(point.name), measurement_name(point.name)
+    opened = sampled_closed_loop(opened_at_point(cut, w, z), gain, period, MEASUREMENT,
+                                 CONTROL)
+    return _loop_margins(opened.subsystem([z], [w]))
+
+
+def _margin_point(sources, goal):
+    """A margin goal's analysis point when it has one channel (the margins are SISO), else
+    None (and for other goals)."""
+    if not isinstance(goal, MarginGoal):
+        return None
+    point = next(p for p in sources if p.name == goal.source)
+    return point if point.kind == "analysis" and point.size == 1 else None
+
+
+def _margins_met(margins: dict | None, goal) -> bool:
+    """Whether the opened loop's margins are at least the goal's (True without margins)."""
+    return margins is None or (
+        margins["gain_margin_db"] >= goal.gain_margin_db * (1 - MARGIN_RTOL)
+        and margins["phase_margin_deg"] >= goal.phase_margin_deg * (1 - MARGIN_RTOL))
+
+
+def _loop_margins(opened: StateSpace) -> dict:
+    """The classical margins of an opened loop :math:`L_r` (the returning signal per unit of
+    the opened one; continuous, or discrete with ``dt``: then on the unit circle, frequencies
+    in rad/s up to Nyquist), from python-control's ``stability_margins`` (an independent
+    computation: the crossings of the opened loop's frequency response) of :math:`L = -L_r`.
 
     ``gain_margin_db``: the smallest gain increase (> 1) that destabilizes the loop, in dB (inf
     if none); ``gain_reduction_db``: the smallest decrease (< 1), as a positive number of dB (inf
     if none: a conditionally stable loop, a PID on a double integrator, has one);
-    ``phase_margin_deg``: the smallest phase margin over the gain crossovers. The sensitivity
-    bound guarantees the increase and the phase margin (:func:`~.goals.sensitivity_bound`), the
-    ones checked.
+    ``phase_margin_deg``: the smallest phase margin over the gain crossovers, as the distance
+    of the crossover's phase from -180 deg either way (python-control's signed value, in
+    (-180, 180], is negative at a crossover with phase lead, e.g. +70 deg: 110 deg of lead
+    reach -180 before 250 of lag; a sampled loop's velocity feedback has one). The sensitivity
+    bound guarantees the increase and the phase margin both ways
+    (:func:`~.goals.sensitivity_bound`: :math:`|1 + L| \\ge 1/M_s`), the ones checked.
     """
-    if not isinstance(goal, MarginGoal):
-        return None
-    point = next(p for p in sources if p.name == goal.source)
-    if point.kind != "analysis" or point.size != 1:
-        return None
     import control  # python-control, only where a margin goal asks (its import is slow)
 
-    opened = loop_at(diagram, context, point, ad)
-    loop = control.ss(opened.A, -opened.B, opened.C, -opened.D)  # L = -L_r
+    loop = control.ss(opened.A, -opened.B, opened.C, -opened.D,
+                      0 if opened.dt is None else opened.dt)  # L = -L_r
     gms, pms, _, wpcs, wgcs, _ = (np.atleast_1d(np.asarray(v, float)) for v in
                                   control.stability_margins(loop, returnall=True))
     up, down = gms > 1, (gms > 0) & (gms < 1)
+    pms = np.abs(pms)
     k_up = int(np.argmin(np.where(up, gms, np.inf))) if up.any() else None
     return {"gain_margin_db": 20.0 * np.log10(gms[k_up]) if k_up is not None else np.inf,
             "gain_reduction_db": -20.0 * np.log10(gms[down].max()) if down.any() else np.inf,
@@ -924,15 +1095,7 @@ def _scattering_problem(plant: GeneralizedPlant, goal: PassivityGoal) -> SofProb
     port and the tuned blocks' signals: the closed loop on the port is its scattering
     (:func:`~.goals.scattering`), at most 1 (hard)."""
     w, z = injection_name(goal.source), measurement_name(goal.target)
-    if plant.size(w) != plant.size(z):
-        raise ValueError(f"goal {goal.name!r}: a port is square; {goal.source!r} injects "
-                         f"{plant.size(w)} signals and {goal.target!r} carries {plant.size(z)}")
-    D = np.block([[plant.D(z, w) + goal.shortage * np.eye(plant.size(w)), plant.D(z, CONTROL)],
-                  [plant.D(MEASUREMENT, w), plant.D(MEASUREMENT, CONTROL)]])
-    port = GeneralizedPlant(StateSpace(plant.A, plant.B(w, CONTROL), plant.C(z, MEASUREMENT), D),
-                            [(w, plant.size(w)), (CONTROL, plant.size(CONTROL))],
-                            [(z, plant.size(z)), (MEASUREMENT, plant.size(MEASUREMENT))])
-    terminated = terminate_port(port, w, z, goal.reference)
+    terminated = terminate_port(_port_plant(plant, goal), w, z, goal.reference)
     D_yu = plant.D(MEASUREMENT, CONTROL)
     if np.any(np.abs(terminated.D(MEASUREMENT, CONTROL) - D_yu) >
               1e-12 * max(1.0, np.abs(D_yu).max(initial=0.0))):
@@ -944,31 +1107,54 @@ def _scattering_problem(plant: GeneralizedPlant, goal: PassivityGoal) -> SofProb
                       decay=DecayMargin(0.0), measured=MEASUREMENT, control=CONTROL)
 
 
+def _port_plant(plant: GeneralizedPlant, goal: PassivityGoal) -> GeneralizedPlant:
+    """The cut plant's port plus its shortage δ (:math:`D_{zw} + \\delta I`), with only the
+    port and the tuned blocks' signals; a ValueError if the port is not square."""
+    w, z = injection_name(goal.source), measurement_name(goal.target)
+    if plant.size(w) != plant.size(z):
+        raise ValueError(f"goal {goal.name!r}: a port is square; {goal.source!r} injects "
+                         f"{plant.size(w)} signals and {goal.target!r} carries {plant.size(z)}")
+    D = np.block([[plant.D(z, w) + goal.shortage * np.eye(plant.size(w)), plant.D(z, CONTROL)],
+                  [plant.D(MEASUREMENT, w), plant.D(MEASUREMENT, CONTROL)]])
+    return GeneralizedPlant(StateSpace(plant.A, plant.B(w, CONTROL), plant.C(z, MEASUREMENT), D),
+                            [(w, plant.size(w)), (CONTROL, plant.size(CONTROL))],
+                            [(z, plant.size(z)), (MEASUREMENT, plant.size(MEASUREMENT))])
+
+
 def _passivity_check(goal: PassivityGoal, index: int, closed: GeneralizedPlant) -> GoalCheck:
     """The scattering of the port plus its shortage δ on the re-linearized tuned diagram:
     :math:`T + T^H \\succeq -2\\delta I` when the port and that scattering are stable and its
-    peak is at most 1."""
+    peak is at most 1 (a sampled loop's discrete port, ``dt`` kept: on the unit circle)."""
     port = closed.subsystem([measurement_name(goal.target)], [injection_name(goal.source)])
-    shifted = StateSpace(port.A, port.B, port.C, port.D + goal.shortage * np.eye(port.n_inputs))
+    shifted = StateSpace(port.A, port.B, port.C, port.D + goal.shortage * np.eye(port.n_inputs),
+                         port.dt)
     wave = scattering(shifted, goal.reference)
     if not (port.is_stable() and wave.is_stable()):
         return GoalCheck(goal.name, "passivity", True, index, 1.0, np.inf, np.nan, False, wave,
-                         (0.0, np.inf))
+                         (0.0, np.inf), sample_time=port.dt)
     peak = peak_gain(wave, (0.0, np.inf))
     return GoalCheck(goal.name, "passivity", True, index, 1.0, peak.upper, peak.frequency,
-                     peak.upper <= 1.0 + BOUND_RTOL, wave, (0.0, np.inf))
+                     peak.upper <= 1.0 + BOUND_RTOL, wave, (0.0, np.inf), sample_time=port.dt)
 
 
-def _damping_check(goal: DampingGoal, index: int, A: np.ndarray, plant) -> GoalCheck:
-    """The least damped closed-loop pole the tuned blocks move, against the goal's ratio."""
-    movable = np.array(_movable_poles(A, plant), complex)
-    modulus = np.abs(movable)
-    zeta = np.divide(-movable.real, modulus, out=np.zeros(movable.size), where=modulus > 0)
+def _damping_check(goal: DampingGoal, index: int, A: np.ndarray, movable,
+                   period: float | None = None, stable: bool = True) -> GoalCheck:
+    """The least damped closed-loop pole the tuned blocks move (``movable``, of the closed
+    loop ``A``), against the goal's ratio; for a loop sampled every ``period`` s its poles
+    :math:`z` read as :math:`\\ln(z)/T` (:func:`~.sampled.sampled_damping`), and the loop
+    must be ``stable``."""
+    movable = np.array(movable, complex)
+    if period is None:
+        modulus = np.abs(movable)
+        zeta = np.divide(-movable.real, modulus, out=np.zeros(movable.size), where=modulus > 0)
+    else:
+        zeta = sampled_damping(movable)
     k = int(np.argmin(zeta)) if zeta.size else None
     achieved, where = (1.0, complex(np.nan)) if k is None else (float(zeta[k]), movable[k])
     return GoalCheck(goal.name, "damping", True, index, goal.ratio, achieved, complex(where),
-                     achieved >= goal.ratio - DAMPING_ATOL,
-                     poles=np.linalg.eigvals(A) if A.size else None)
+                     stable and achieved >= goal.ratio - DAMPING_ATOL,
+                     poles=np.linalg.eigvals(A) if A.size else None, sample_time=period,
+                     movable_poles=movable if period is not None else None)
 
 
 def _movable_poles(A: np.ndarray, plant: GeneralizedPlant) -> list:
@@ -1004,6 +1190,13 @@ def _missed(check: GoalCheck) -> str:
                  "the disk and exact for positive real poles, tightened at the missed poles' "
                  "angles when |arg z| < pi/2; sample faster, ask a lower rate or extend a gain "
                  "goal's band to Nyquist (band=None)")
+    if check.kind == "damping" and check.sample_time is not None:
+        text += (f"; the least damped movable pole z = {check.where:.6g} read as ln(z)/T: the "
+                 "engine imposes the damping cone on the bilinear map's poles "
+                 "(2/T)(z - 1)/(z + 1), necessary for the goal and exact as z -> 1, "
+                 "tightened at the missed poles' angles, none on the negative real axis; "
+                 "sample faster, ask less damping or extend a gain goal's band to Nyquist "
+                 "(band=None)")
     if check.margins is not None:
         text += (f"; the loop opened there: gain margin {check.margins['gain_margin_db']:.4g} "
                  f"dB, phase margin {check.margins['phase_margin_deg']:.4g} deg")

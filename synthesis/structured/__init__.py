@@ -13,7 +13,8 @@ _SOURCES = {
     ".design": ("StructuredDesign", "augmented_problem", "structured_synthesis"),
     ".engine": ("StructuredProblem", "local_search"),
     ".objective": ("LoopGoal", "StructuredLoop"),
-    ".sampled": ("AlgebraicFeedthrough", "BilinearController", "Repeated"),
+    ".sampled": ("AlgebraicFeedthrough", "BilinearController", "FlooredPid", "Repeated",
+                 "sampled_pid"),
     ".structures": ("AffineGain", "BlockDiagonal", "ControllerStructure", "LoopFeedthrough",
                     "Pid", "fixed_order", "proportional_integral", "static_gain"),
 }

@@ -120,8 +120,12 @@ class StructuredProblem:
 
         The largest of the decay loops' :math:`\\alpha + \\sigma`, the full loops'
         :math:`\\alpha + \\text{floor}`, the decay loops' :math:`\\rho - \\text{cap}` and,
-        with a ``damping``, their :meth:`StructuredLoop.sector`.
+        with a ``damping``, their :meth:`StructuredLoop.sector`; ``(inf, None)`` where a
+        closed loop does not exist (:meth:`StructuredLoop.defined_at` of the full loops,
+        whose Ω every decay loop shares), which every phase then treats as infeasible.
         """
+        if not all(loop.defined_at(theta) for loop in self.loops):
+            return np.inf, None
         best, grad = -np.inf, None
         for loop, shift in [(d, self.sigma) for d in self.decay_loops] + \
                 [(f, self.floor) for f in self.loops]:
@@ -199,6 +203,8 @@ def _stabilize(problem: StructuredProblem, theta):
     c, _ = problem.constraint(theta, gradient=False)
     if c < 0:
         return theta, 0, 0, "feasible at the start"
+    if not np.isfinite(c):
+        return theta, 0, 0, "the closed loop does not exist at the start"
     feasible_for = [0]
 
     def stop(x, f) -> bool:
@@ -234,7 +240,12 @@ def local_search(problem: StructuredProblem, theta0, index: int = 0,
     """
     start = time.perf_counter()
     problem = problem.fresh()
-    theta, iterations, evaluations, reason = _stabilize(problem, np.asarray(theta0, float))
+    # the engine's own copies: an array a transport unpickled (a Dask worker's) can sit in
+    # memory BLAS treats differently (alignment), which changes its rounding and, on a flat
+    # optimum, the path
+    theta0 = np.array(theta0, float, order="C", copy=True)
+    hessian = None if hessian is None else np.array(hessian, float, order="C", copy=True)
+    theta, iterations, evaluations, reason = _stabilize(problem, theta0)
     c, _ = problem.constraint(theta, gradient=False)
     if not c < 0:
         return LocalResult(index, kind, theta, np.inf, np.inf, c, iterations, evaluations,

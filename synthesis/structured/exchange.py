@@ -70,8 +70,10 @@ EXCHANGE_RTOL = 1e-6
 #: ``SLSQP_FTOL``, ``TRUST_SHRINK``, ``TRUST_GROWTH``).
 #: 300 iterations: SLSQP rebuilds its Hessian each round, and on COMPleib DIS1, DIS3, DIS4 and
 #: AC3 100 ended every round at the limit with the polish 0.02–0.6 % above the refinement's γ;
-#: with 300 all but DIS4 reach it or go below (the 27 problems: 29 s → 37 s).
-MAX_ROUNDS = 12
+#: with 300 all but DIS4 reach it or go below (the 27 problems: 29 s → 37 s). 20 rounds: on
+#: TF1 each round lowers γ by about 3e-4 in some 60 iterations, and 12 stopped it at 0.38041,
+#: 20 at 0.37846 (0.6 s more); the iteration budget bounds the others.
+MAX_ROUNDS = 20
 SLSQP_ITERATIONS = 300
 TRUST_RETRIES = 6
 #: SLSQP iterations of a whole polish (its rounds and retries): on the 27 small COMPleib
@@ -134,8 +136,9 @@ class _Round:
         p = problem
         # every pole of every loop: with only the slowest ones a round's SLSQP walks along a
         # flat valley until a pole it does not see crosses, and the exact check rejects it
-        self.poles = [(d, p.sigma) for d in p.decay_loops] + [(f, p.floor) for f in p.loops]
+        self.poles = _pole_rows(p)
         self._cache = (None, None)
+        self._responses = {}
 
     def _samples(self, hard: bool):
         """``[(loop, goal, frequencies)]`` of the soft or hard goals."""
@@ -164,12 +167,14 @@ class _Round:
         key = np.asarray(phi).tobytes()
         cached_key, cached = self._cache
         if cached_key != key or (gradient and cached[1] is None):
+            # the responses of a value call at this φ, which its gradient call reuses
+            known = self._responses if cached_key == key else {}
             theta = self.theta(phi)
             n = theta.size
-            soft, soft_j = _stack([_sampled(lp, g, w, theta, gradient)
-                                   for lp, g, w in self.soft], n, gradient)
-            hard, hard_j = _stack([_sampled(lp, g, w, theta, gradient)
-                                   for lp, g, w in self.hard], n, gradient)
+            soft, soft_j = _stack([self._sampled(k, row, theta, gradient, known)
+                                   for k, row in enumerate(self.soft)], n, gradient)
+            hard, hard_j = _stack([self._sampled(-1 - k, row, theta, gradient, known)
+                                   for k, row in enumerate(self.hard)], n, gradient)
             poles, poles_j = self._pole_values(theta, gradient)
             values = (soft, HARD_LEVEL - SAMPLE_BACKOFF - hard, poles)
             jacobians = (soft_j @ self.W, -hard_j @ self.W, poles_j.reshape(-1, n) @ self.W) \
@@ -177,6 +182,14 @@ class _Round:
             self._cache = (key, (values[0], jacobians[0], values[1], jacobians[1], values[2],
                                  jacobians[2]))
         return self._cache[1]
+
+    def _sampled(self, index: int, row, theta, gradient: bool, known: dict):
+        """:func:`_sampled` of one ``(loop, goal, frequencies)`` row, its responses kept
+        under ``index`` for a gradient call at the same θ (``known``: a value call's)."""
+        loop, goal, omegas = row
+        values, grads, self._responses[index] = _sampled(loop, goal, omegas, theta, gradient,
+                                                         known.get(index))
+        return values, grads
 
     def _pole_values(self, theta, gradient: bool = True):
         """``-(Re λ + shift) - slack`` of the constrained poles (≥ 0 to hold) and gradients
@@ -250,6 +263,19 @@ class _Round:
         return found.x[:-1], int(found.nit)
 
 
+def _pole_rows(problem: StructuredProblem) -> list:
+    """``[(loop, shift)]``: every loop whose poles a round bounds by ``Re λ ≤ -shift``, the
+    decay loops with the decay margin and all loops with the floor, each loop once with the
+    larger shift (a decay loop that is a goal loop, :func:`~.design._structured_problem`,
+    would otherwise give each pole twice: the same rows, one of them never active)."""
+    shifts: dict[int, list] = {}
+    for loop, shift in [(d, problem.sigma) for d in problem.decay_loops] + \
+            [(f, problem.floor) for f in problem.loops]:
+        entry = shifts.setdefault(id(loop), [loop, shift])
+        entry[1] = max(entry[1], shift)
+    return [tuple(entry) for entry in shifts.values()]
+
+
 def _stack(parts, n: int, gradient: bool = True):
     """Concatenated values and gradient rows (``n`` columns; ``None`` without ``gradient``) of
     several sampled goals."""
@@ -266,19 +292,20 @@ def _around(peaks: np.ndarray, band) -> np.ndarray:
     return np.unique(near[(near >= lo) & (near <= hi)])
 
 
-def _sampled(loop, goal, omegas: np.ndarray, theta, gradient: bool = True):
-    """``σ_max/scale`` of one goal at the sampled frequencies and its θ-gradient rows (``None``
-    without ``gradient``: only :math:`T` is formed, and only its largest singular value)."""
+def _sampled(loop, goal, omegas: np.ndarray, theta, gradient: bool = True, known=None):
+    """``(σ_max/scale, θ-gradient rows, T)`` of one goal at the sampled frequencies (the
+    gradient ``None`` without ``gradient``: only :math:`T` is formed, and only its largest
+    singular value); ``known``: :math:`T` at this θ if formed already."""
     if not gradient:
         T = _responses(loop, goal, omegas, theta, closed_only=True)[0]
-        return _top_singular(T, vectors=False)[0] / goal.scale, None
-    T, L, M = _responses(loop, goal, omegas, theta)
+        return _top_singular(T, vectors=False)[0] / goal.scale, None, T
+    T, L, M = _responses(loop, goal, omegas, theta, known=known)
     S, u, v = _top_singular(T, vectors=True)
     a = np.einsum("fp,fpm->fm", u.conj(), L)
     b = np.einsum("fyq,fq->fy", M, v)
     G = np.real(a[:, :, None] * b[:, None, :])
     grads = np.tensordot(G, loop.structure.omega_derivatives(theta), axes=([1, 2], [1, 2]))
-    return S / goal.scale, grads / goal.scale
+    return S / goal.scale, grads / goal.scale, T
 
 
 def _top_singular(T: np.ndarray, vectors: bool):
@@ -307,19 +334,20 @@ def _top_singular(T: np.ndarray, vectors: bool):
     return S, np.einsum("fpm,fm->fp", T, top) / scale, top
 
 
-def _responses(loop, goal, omegas: np.ndarray, theta, closed_only: bool = False):
+def _responses(loop, goal, omegas: np.ndarray, theta, closed_only: bool = False, known=None):
     """:math:`T = C_z R B_w + D_{zw}`, :math:`L = C_z R B_2 + D_{12}` and
     :math:`M = C_2 R B_w + D_{21}` at each ω, :math:`R = (j\\omega I - A_{cl})^{-1}`
-    (``L`` and ``M`` ``None`` with ``closed_only``).
+    (``L`` and ``M`` ``None`` with ``closed_only``; ``known``: :math:`T` formed already,
+    the same values).
 
     From the closed loop's eigendecomposition (:math:`R = V (j\\omega - \\Lambda)^{-1}
     V^{-1}`, shared with the pole constraints: O(n) per frequency) unless an eigenvalue's
     condition number exceeds :data:`~.objective.MODAL_CONDITION_LIMIT`, then by one solve
     per frequency.
     """
-    A, B_w, C_z, D_zw, D12, D21 = loop.goal_matrices(loop.structure.omega(theta), goal)
+    A, B_w, C_z, D_zw, D12, D21 = loop.goal_matrices_at(theta, goal)
     finite = np.isfinite(omegas)
-    T = np.empty((omegas.size, *D_zw.shape), complex)
+    T = np.empty((omegas.size, *D_zw.shape), complex) if known is None else known
     T[~finite] = D_zw
     L = M = None
     if not closed_only:
@@ -328,13 +356,13 @@ def _responses(loop, goal, omegas: np.ndarray, theta, closed_only: bool = False)
         L[~finite], M[~finite] = D12, D21
     if not finite.any():
         return T, L, M
-    if loop.modal_ok(theta):
-        w, vl, vr = loop._eigen(theta)
-        left = vl.conj().T / np.sum(vl.conj() * vr, axis=0)[:, None]
+    w, left, vr, modal = loop.modal_parts(theta)
+    if modal:
         r = 1.0 / (1j * omegas[finite, None] - w[None, :])
         CzVr = (C_z @ vr)[None] * r[:, None, :]
         WBw = left @ B_w
-        T[finite] = CzVr @ WBw + D_zw
+        if known is None:
+            T[finite] = CzVr @ WBw + D_zw
         if not closed_only:
             L[finite] = CzVr @ (left @ loop.B2) + D12
             M[finite] = ((loop.C2 @ vr)[None] * r[:, None, :]) @ WBw + D21
@@ -343,7 +371,8 @@ def _responses(loop, goal, omegas: np.ndarray, theta, closed_only: bool = False)
     rhs = B_w if closed_only else np.concatenate([B_w, loop.B2], axis=1)
     X = np.linalg.solve(pencil, np.broadcast_to(rhs, (int(finite.sum()), *rhs.shape)))
     Xw = X[:, :, :B_w.shape[1]]
-    T[finite] = C_z @ Xw + D_zw
+    if known is None:
+        T[finite] = C_z @ Xw + D_zw
     if not closed_only:
         Xu = X[:, :, B_w.shape[1]:]
         L[finite], M[finite] = C_z @ Xu + D12, loop.C2 @ Xw + D21

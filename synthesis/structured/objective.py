@@ -118,6 +118,8 @@ class StructuredLoop:
         self._frequencies = {}
         self._eigen_cache = (None, None)
         self._poles_cache = (None, None)
+        self._closed_cache = (None, None)
+        self._modal_cache = (None, None)
 
     def closed(self, Omega: np.ndarray):
         """``(A_cl, B_cl, C_cl, D_cl)`` for the gain Ω."""
@@ -126,13 +128,54 @@ class StructuredLoop:
         return (self.A + BO @ self.C2, self.B1 + BO @ self.D21, self.C1 + DO @ self.C2,
                 self.D11 + DO @ self.D21)
 
+    def closed_at(self, theta):
+        """``(Ω, (A_cl, B_cl, C_cl, D_cl))`` at θ (the last θ kept: the rounds and the level
+        sets ask them once per goal and per pole set at the same θ)."""
+        key = np.asarray(theta, float).tobytes()
+        if self._closed_cache[0] != key:
+            Omega = self.structure.omega(theta)
+            self._closed_cache = (key, (Omega, self.closed(Omega)))
+        return self._closed_cache[1]
+
+    def defined_at(self, theta) -> bool:
+        """Whether the closed loop exists at θ: θ finite, :math:`\\Omega(\\theta)` defined
+        (a structure raises :class:`numpy.linalg.LinAlgError` where it is not, e.g. an
+        ill-posed loop through a feedthrough) and finite (a filter constant
+        :math:`e^{\\theta}` that underflowed makes it infinite), and :math:`A_{cl}` finite.
+        Elsewhere the engine's values are ``inf``
+        (:meth:`~.engine.StructuredProblem.constraint`): a barrier its line search backs
+        off from, like an unstable loop (Ω and :math:`A_{cl}` are :meth:`closed_at`'s, kept
+        for the eigensolve that follows: a few µs where it is defined)."""
+        if not np.isfinite(np.asarray(theta, float)).all():
+            return False
+        try:
+            with np.errstate(all="ignore"):
+                Omega, closed = self.closed_at(theta)
+        except np.linalg.LinAlgError:
+            return False
+        return bool(np.isfinite(Omega).all() and np.isfinite(closed[0]).all())
+
     def _eigen(self, theta):
         """Eigenvalues and left/right eigenvectors of the closed loop at θ (the last θ kept)."""
         key = np.asarray(theta, float).tobytes()
         if self._eigen_cache[0] != key:
-            A_cl = self.closed(self.structure.omega(theta))[0]
+            A_cl = self.closed_at(theta)[1][0]
             self._eigen_cache = (key, scipy.linalg.eig(A_cl, left=True, right=True))
         return self._eigen_cache[1]
+
+    def modal_parts(self, theta):
+        """``(λ, Y, V, ok)`` at θ: the closed loop's eigenvalues, its left eigenvectors
+        normalized to :math:`Y = (V_l^H V_r)^{-1}`-rows (:math:`y_k^H/(y_k^H x_k)`), its
+        right eigenvectors :math:`V_r`, and :meth:`modal_ok` (kept with the
+        eigendecomposition: the rounds ask them once per goal at the same θ)."""
+        key = np.asarray(theta, float).tobytes()
+        if self._modal_cache[0] != key:
+            w, vl, vr = self._eigen(theta)
+            products = np.sum(vl.conj() * vr, axis=0)
+            self._modal_cache = (key, (w, vl.conj().T / products[:, None], vr,
+                                       bool(np.all(np.abs(products) * MODAL_CONDITION_LIMIT
+                                                   > 1.0))))
+        return self._modal_cache[1]
 
     def _poles(self, theta) -> np.ndarray:
         """The closed loop's eigenvalues at θ (without eigenvectors unless they are cached)."""
@@ -140,7 +183,7 @@ class StructuredLoop:
         if self._eigen_cache[0] == key:
             return self._eigen_cache[1][0]
         if self._poles_cache[0] != key:
-            A_cl = self.closed(self.structure.omega(theta))[0]
+            A_cl = self.closed_at(theta)[1][0]
             self._poles_cache = (key, scipy.linalg.eigvals(A_cl))
         return self._poles_cache[1]
 
@@ -206,7 +249,14 @@ class StructuredLoop:
         """``(A_cl, B_w, C_z, D_zw, D_12, D_21)``: the closed loop of one goal's channel and
         its plant's control-to-``z`` and ``w``-to-measurement blocks (:math:`L` and :math:`M`
         of the module docstring come from them)."""
-        A, B, C, D = self.closed(Omega)
+        return self._goal_parts(self.closed(Omega), goal)
+
+    def goal_matrices_at(self, theta, goal: LoopGoal):
+        """:meth:`goal_matrices` at θ (through :meth:`closed_at`)."""
+        return self._goal_parts(self.closed_at(theta)[1], goal)
+
+    def _goal_parts(self, closed, goal: LoopGoal):
+        A, B, C, D = closed
         rows, cols = goal.outputs, goal.inputs
         return (A, B[:, cols], C[rows], D[np.ix_(rows, cols)], self.D12[rows],
                 self.D21[:, cols])
@@ -224,8 +274,7 @@ class StructuredLoop:
         above ``ceiling`` turns up first, it is returned without gradient or level-set test
         (``tracked_peak``'s ``ceiling``), and the warm start is kept.
         """
-        Omega = self.structure.omega(theta)
-        system = self.goal_system(Omega, goal)
+        system = StateSpace(*self.goal_matrices_at(theta, goal)[:4])
         sigma = self._sigma_of(theta, goal)
         try:
             peak = tracked_peak(system, goal.band, self._frequencies.get(goal.name, ()),
@@ -244,7 +293,7 @@ class StructuredLoop:
         self._frequencies[goal.name] = (peak.frequency,)
         if not gradient:
             return value, peak.frequency, None
-        G = self._peak_gradient(Omega, goal, peak.frequency)
+        G = self._peak_gradient(theta, goal, peak.frequency)
         return value, peak.frequency, self._theta_gradient(theta, G) / goal.scale
 
     def goal_pieces(self, theta, goal: LoopGoal, ratio: float) -> list[Piece]:
@@ -257,7 +306,7 @@ class StructuredLoop:
         value, frequency, _ = self.goal_value(theta, goal, gradient=False)
         if not np.isfinite(value):
             return []
-        system = self.goal_system(self.structure.omega(theta), goal)
+        system = StateSpace(*self.goal_matrices_at(theta, goal)[:4])
         found = [(value * goal.scale, frequency)] + self._grid_maxima(
             theta, system, goal, ratio * value * goal.scale)
         pieces = []
@@ -312,9 +361,7 @@ class StructuredLoop:
         """Whether every eigenvalue's condition number :math:`1/|y^*x|` (unit eigenvectors)
         is below :data:`MODAL_CONDITION_LIMIT`: responses from the eigendecomposition are
         then accurate to about that times the rounding."""
-        _, vl, vr = self._eigen(theta)
-        return bool(np.all(np.abs(np.sum(vl.conj() * vr, axis=0)) * MODAL_CONDITION_LIMIT
-                           > 1.0))
+        return self.modal_parts(theta)[3]
 
     def grid_sigma(self, theta, goal: LoopGoal, grid: np.ndarray) -> np.ndarray:
         """:math:`\\sigma_{\\max}` of the goal on a grid (rad/s): :meth:`modal_sigma` while
@@ -322,7 +369,7 @@ class StructuredLoop:
         one stacked solve (:func:`~hinfblocks.synthesis.systems.norms.sigma_max_on`)."""
         if self.modal_ok(theta):
             return self.modal_sigma(theta, goal, grid)
-        return sigma_max_on(self.goal_system(self.structure.omega(theta), goal), grid)
+        return sigma_max_on(StateSpace(*self.goal_matrices_at(theta, goal)[:4]), grid)
 
     def modal_sigma(self, theta, goal: LoopGoal, grid: np.ndarray) -> np.ndarray:
         r""":math:`\sigma_{\max}` on the grid from the closed loop's eigendecomposition.
@@ -333,7 +380,7 @@ class StructuredLoop:
         rounding).
         """
         w, vl, vr = self._eigen(theta)
-        _, B_w, C_z, D_zw, _, _ = self.goal_matrices(self.structure.omega(theta), goal)
+        _, B_w, C_z, D_zw, _, _ = self.goal_matrices_at(theta, goal)
         with np.errstate(all="ignore"):
             left = (vl.conj().T @ B_w) / np.sum(vl.conj() * vr, axis=0)[:, None]
             right = C_z @ vr
@@ -345,8 +392,8 @@ class StructuredLoop:
             values[finite] = np.linalg.svd(T, compute_uv=False)[:, 0]
         return np.nan_to_num(values, nan=0.0, posinf=np.finfo(float).max)
 
-    def _peak_gradient(self, Omega, goal: LoopGoal, omega: float) -> np.ndarray:
-        A, B_w, C_z, D_zw, D12, D21 = self.goal_matrices(Omega, goal)
+    def _peak_gradient(self, theta, goal: LoopGoal, omega: float) -> np.ndarray:
+        A, B_w, C_z, D_zw, D12, D21 = self.goal_matrices_at(theta, goal)
         if np.isfinite(omega):
             X = np.linalg.solve(1j * omega * np.eye(self.n) - A, np.hstack([B_w, self.B2]))
             X_w, X_u = X[:, :B_w.shape[1]], X[:, B_w.shape[1]:]

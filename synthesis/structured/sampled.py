@@ -13,6 +13,13 @@ every input of the plant held, the exogenous ones too). Three structures carry a
   :math:`D_{22} = P_d(-1)`, which closes an algebraic loop through it;
 - :class:`Repeated`: one structure on the diagonal ``copies`` times with the same θ (one
   gain for the stacked plants of several operating points).
+
+and one for the PID a sampled block runs with its filter time constants tuned:
+
+- :class:`FlooredPid`: a :class:`~hinfblocks.synthesis.structured.structures.Pid` whose
+  :math:`\\tau_i` stay above a floor, :math:`\\tau_i = \\tau_{\\min,i}(1 + e^{\\varphi_i})`;
+  :func:`sampled_pid` gives the one of a period :math:`T`, floor :data:`TUSTIN_TAU_FLOOR`
+  :math:`\\cdot T`.
 """
 
 from __future__ import annotations
@@ -26,11 +33,13 @@ from .structures import (
     BlockDiagonal,
     ControllerStructure,
     LoopFeedthrough,
+    Pid,
     adopt_sizes,
     checked_structure,
 )
 
-__all__ = ["ALGEBRAIC_LOOP_RTOL", "AlgebraicFeedthrough", "BilinearController", "Repeated"]
+__all__ = ["ALGEBRAIC_LOOP_RTOL", "FILTER_START_SPREAD", "TUSTIN_TAU_FLOOR",
+           "AlgebraicFeedthrough", "BilinearController", "FlooredPid", "Repeated", "sampled_pid"]
 
 #: :math:`\sigma_{\min}(I - \Omega D)` below this fraction of
 #: :math:`\max(1, \|I - \Omega D\|)` is an ill-posed loop: :math:`(I - \Omega D)^{-1}`
@@ -39,6 +48,18 @@ __all__ = ["ALGEBRAIC_LOOP_RTOL", "AlgebraicFeedthrough", "BilinearController", 
 #: :math:`z = -1`). Scale-aware, unlike a condition number: a loop :math:`10^{-12} I` is
 #: singular here, though perfectly conditioned.
 ALGEBRAIC_LOOP_RTOL = 1e-10
+#: The floor of a sampled PID's tuned filter time constant, in sample periods: at
+#: :math:`\tau = T/2` the Tustin filter's pole :math:`z_F = (2\tau - T)/(2\tau + T)` is at 0
+#: and the filtered derivative is the backward difference :math:`k_d (y_k - y_{k-1})/T`;
+#: below, :math:`z_F < 0` (a mode that alternates in sign every sample, ringing at Nyquist),
+#: and as :math:`\tau \to 0`, :math:`z_F \to -1` while the mapped loop's feedthrough
+#: :math:`k_p + k_d/\tau` grows without bound (where a tuned :math:`\log\tau` reached
+#: ill-posed loops and underflowed).
+TUSTIN_TAU_FLOOR = 0.5
+#: Standard deviation of the random starts' :math:`\varphi` of a :class:`FlooredPid` about
+#: the given one (:math:`\tau - \tau_{\min}` varies by :math:`e^{\pm 2}` at one deviation):
+#: the gains' scale, which the engine passes, says nothing about a time constant.
+FILTER_START_SPREAD = 2.0
 
 
 def _relative_sigma_min(matrix: np.ndarray) -> float:
@@ -74,8 +95,10 @@ class AlgebraicFeedthrough(LoopFeedthrough):
     times :math:`\\max(1, \\|I - \\Omega D\\|)`). For the mapped sampled
     loop that is where the discrete closed loop has no pole at :math:`z = -1`
     (:math:`s = \\infty`): every stable one is well-posed, and a θ where it is not raises
-    :class:`numpy.linalg.LinAlgError` (a ValueError), a point the engine cannot evaluate
-    (it does not step around one: a start whose line search lands there fails).
+    :class:`numpy.linalg.LinAlgError` (a ValueError): a point where the closed loop does not
+    exist, which the engine reads as infeasible
+    (:meth:`~hinfblocks.synthesis.structured.objective.StructuredLoop.defined_at`; its line
+    search backs off from it, a start there is not stabilized).
 
     Parameters
     ----------
@@ -261,3 +284,104 @@ class Repeated(ControllerStructure):
 
     def random_theta(self, rng: np.random.Generator, scale: float) -> np.ndarray:
         return self.structure.random_theta(rng, scale)
+
+
+@dataclass(frozen=True)
+class FlooredPid(Pid):
+    r"""A :class:`~hinfblocks.synthesis.structured.structures.Pid` whose filter time
+    constants are tuned above a floor :math:`\tau_{\min,i}` (s).
+
+    θ is :math:`(k_p, k_i, k_d)` per channel, then :math:`\varphi` per channel with
+
+    .. math::
+
+        \tau_i = \tau_{\min,i}\,(1 + e^{\varphi_i}) > \tau_{\min,i}, \qquad
+        \frac{\partial\Omega}{\partial\varphi_i} = \frac{\tau_i - \tau_{\min,i}}{\tau_i}
+        \,\frac{\partial\Omega}{\partial\log\tau_i}
+
+    (:math:`\varphi = 0`: :math:`\tau = 2\tau_{\min}`): every θ is a PID with its filter
+    above the floor, so the engine needs no bound, and :math:`\tau` neither underflows nor
+    reaches the floor. Everything else (Ω, the realization, ``gains``) is the Pid's.
+
+    Parameters
+    ----------
+    channels : int
+    tau_floor : float or sequence of float
+        :math:`\tau_{\min}` in s (> 0), one or one per channel (keyword).
+
+    Examples
+    --------
+    >>> pid = FlooredPid(1, tau_floor=0.005)
+    >>> float(pid.gains([1.0, 2.0, 0.1, 0.0])[3][0])   # φ = 0: τ = 2 τ_min
+    0.01
+    >>> pid.theta_of_gains(1.0, 2.0, 0.1, 0.015).round(12).tolist()   # φ = log 2
+    [1.0, 2.0, 0.1, 0.69314718056]
+    """
+
+    tau_floor: tuple[float, ...] = field(kw_only=True)
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.tau is not None:
+            raise ValueError(f"a FlooredPid tunes its filter time constants (tau=None); got "
+                             f"tau={self.tau}")
+        try:
+            floor = np.broadcast_to(np.asarray(self.tau_floor, float), (self.channels,))
+        except ValueError:
+            raise ValueError(f"tau_floor must be 1 value or {self.channels} (one per channel) "
+                             f"in s; got {self.tau_floor!r}") from None
+        if not np.all(np.isfinite(floor) & (floor > 0)):
+            raise ValueError(f"tau_floor must be positive finite time constants in s; got "
+                             f"{self.tau_floor!r}")
+        object.__setattr__(self, "tau_floor", tuple(floor.tolist()))
+
+    def gains(self, theta) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(kp, ki, kd, tau)`` per channel at θ, with
+        :math:`\\tau = \\tau_{\\min}(1 + e^{\\varphi})`."""
+        theta = self.check_theta(theta)
+        q = self.channels
+        with np.errstate(over="ignore"):  # e^φ = inf: τ = inf, no derivative action
+            tau = np.asarray(self.tau_floor) * (1.0 + np.exp(theta[3 * q:]))
+        return theta[:q], theta[q:2 * q], theta[2 * q:3 * q], tau
+
+    def omega_derivatives(self, theta) -> np.ndarray:
+        derivatives = super().omega_derivatives(theta)  # the last rows: ∂/∂(log τ)
+        tau = self.gains(theta)[3]
+        q = self.channels
+        with np.errstate(invalid="ignore"):
+            share = np.where(np.isfinite(tau), 1.0 - np.asarray(self.tau_floor) / tau, 1.0)
+        derivatives[3 * q:] *= share[:, None, None]
+        return derivatives
+
+    def theta_of_gains(self, kp, ki, kd, tau=None) -> np.ndarray:
+        """θ for given gains and filter time constants (s), each above its floor."""
+        if tau is None:
+            raise ValueError("this PID tunes tau: give tau")
+        tau = np.broadcast_to(np.asarray(tau, float), (self.channels,))
+        floor = np.asarray(self.tau_floor)
+        if not np.all(tau > floor):
+            raise ValueError(f"tau must be above the floor {list(self.tau_floor)} s; got "
+                             f"{tau.tolist()}")
+        parts = [np.broadcast_to(np.asarray(v, float), (self.channels,)) for v in (kp, ki, kd)]
+        return np.concatenate(parts + [np.log(tau / floor - 1.0)])
+
+    def random_theta(self, rng: np.random.Generator, scale: float) -> np.ndarray:
+        """Gains of the given scale and :math:`\\varphi` of spread :data:`FILTER_START_SPREAD`."""
+        q = self.channels
+        return np.concatenate([scale * rng.standard_normal(3 * q),
+                               FILTER_START_SPREAD * rng.standard_normal(q)])
+
+
+def sampled_pid(structure: Pid, period: float) -> Pid:
+    """The PID a block sampled every ``period`` s runs for ``structure``: a Pid whose τ is
+    tuned becomes the :class:`FlooredPid` with the floor :data:`TUSTIN_TAU_FLOOR` ``·
+    period``; a Pid with fixed τ, or already floored, is itself.
+
+    Examples
+    --------
+    >>> sampled_pid(Pid(2), 0.01).tau_floor
+    (0.005, 0.005)
+    """
+    if isinstance(structure, FlooredPid) or structure.tau is not None:
+        return structure
+    return FlooredPid(structure.channels, tau_floor=TUSTIN_TAU_FLOOR * checked_period(period))

@@ -78,7 +78,7 @@ from .lti import StateSpace, bilinear_equivalent, zoh_discretization
 from .plant import GeneralizedPlant
 
 __all__ = ["NYQUIST_MODE_RTOL", "bilinear_plant", "checked_period", "disk_decay_abscissa",
-           "tustin_discretization", "warped_band", "zoh_bilinear_plant"]
+           "tustin_discretization", "warped_band", "zoh_bilinear_plant", "zoh_delayed_plant"]
 
 #: :math:`\sigma_{\min}(A_d + I)` below this fraction of :math:`\max(1, \|A_d + I\|)` is
 #: a mode at :math:`z = -1` (the Nyquist frequency): :math:`M = (A_d + I)^{-1}` would then
@@ -125,14 +125,20 @@ def bilinear_plant(plant: GeneralizedPlant, period: float) -> GeneralizedPlant:
     return GeneralizedPlant(mapped, plant.inputs, plant.outputs, plant.state_names)
 
 
-def zoh_bilinear_plant(plant: GeneralizedPlant, period: float) -> GeneralizedPlant:
+def zoh_bilinear_plant(plant: GeneralizedPlant, period: float, *,
+                       delayed: tuple[str, str] | None = None) -> GeneralizedPlant:
     """The scaled bilinear equivalent of the continuous ``plant`` behind a zero-order hold of
     ``period`` s on every input: the continuous plant a static gain sampled every ``period``
     s sees, in the warped frequency :math:`\\nu = (2/T) \\tan(\\omega T / 2)` (module
-    docstring).
+    docstring). With ``delayed = (measured, control)`` the held model is
+    :func:`zoh_delayed_plant`'s (the measurement reads the control held over the previous
+    period, as sampled blocks that update together do); without it, or for a plant without
+    that feedthrough, the plain zero-order-hold model.
 
     Raises
     ------
+    TypeError
+        ``delayed`` that is not a pair.
     ValueError
         A mode of ``plant`` at the Nyquist frequency of the rate (:math:`e^{\\lambda T}
         \\approx -1`, e.g. an undamped 1 rad/s mode sampled every π s), named.
@@ -156,10 +162,14 @@ def zoh_bilinear_plant(plant: GeneralizedPlant, period: float) -> GeneralizedPla
     True
     """
     period = checked_period(period)
+    if delayed is not None and not (isinstance(delayed, tuple | list) and len(delayed) == 2):
+        raise TypeError(f"delayed must be a (measured, control) pair of signal names or None; "
+                        f"got {delayed!r}")
+    held = GeneralizedPlant(zoh_discretization(plant.system, period), plant.inputs,
+                            plant.outputs, plant.state_names) if delayed is None else \
+        zoh_delayed_plant(plant, period, *delayed)
     try:
-        return bilinear_plant(GeneralizedPlant(zoh_discretization(plant.system, period),
-                                               plant.inputs, plant.outputs,
-                                               plant.state_names), period)
+        return bilinear_plant(held, period)
     except ValueError as error:
         if "mode at z = -1" not in str(error):
             raise
@@ -170,6 +180,79 @@ def zoh_bilinear_plant(plant: GeneralizedPlant, period: float) -> GeneralizedPla
                          f"(eigenvalues {np.round(near, 6).tolist()}: e^(lambda T) = -1, "
                          "the discrete loop cannot tell it from its alias and the bilinear "
                          "map has no image of it); sample at another rate") from None
+
+
+def zoh_delayed_plant(plant: GeneralizedPlant, period: float, measured: str = "y",
+                      control: str = "u") -> GeneralizedPlant:
+    r"""The zero-order-hold model of the continuous ``plant`` as a sampled controller reads
+    it when its update at :math:`t_k` sees the control held *before* it: a discrete plant
+    (``dt = period``) without feedthrough from ``control`` to ``measured``.
+
+    Drake's periodic updates at :math:`t_k = kT` all read their inputs in the context before
+    any of them is applied: the held control there is still :math:`u_{k-1}`, so the plant's
+    direct feedthrough :math:`D_{yu}` (or another sampled block's output, a sampled cascade,
+    which is a feedthrough of the cut plant) gives the measurement
+
+    .. math::
+
+        y_k = y(t_k) = C_y x_k + D_{yw} w_k + D_{yu} u_{k-1},
+
+    one sample late, while the other outputs keep reading the held value from :math:`t_k` on,
+    :math:`z_k = C_z x_k + D_{zw} w_k + D_{zu} u_k` (what :func:`zoh_plant
+    <hinfblocks.synthesis.sof.sampled.zoh_plant>` gives every output). With the delay states
+    :math:`\xi_k = E u_{k-1}`, :math:`E` the rows of the identity for the columns :math:`J`
+    of :math:`D_{yu}` that are not zero (only those are delayed),
+
+    .. math::
+
+        \begin{bmatrix} x_{k+1} \\ \xi_{k+1} \end{bmatrix} =
+        \begin{bmatrix} A_d & 0 \\ 0 & 0 \end{bmatrix}
+        \begin{bmatrix} x_k \\ \xi_k \end{bmatrix} +
+        \begin{bmatrix} B_{d,w} & B_{d,u} \\ 0 & E \end{bmatrix}
+        \begin{bmatrix} w_k \\ u_k \end{bmatrix}, \qquad
+        \begin{bmatrix} z_k \\ y_k \end{bmatrix} =
+        \begin{bmatrix} C_z & 0 \\ C_y & D_{yu} E^T \end{bmatrix}
+        \begin{bmatrix} x_k \\ \xi_k \end{bmatrix} +
+        \begin{bmatrix} D_{zw} & D_{zu} \\ D_{yw} & 0 \end{bmatrix}
+        \begin{bmatrix} w_k \\ u_k \end{bmatrix}
+
+    (:math:`A_d, B_d` of :func:`~hinfblocks.synthesis.systems.lti.zoh_discretization`; state
+    ``[x; ξ]``, :math:`\xi_0` the held value at :math:`t = 0`). Every input is held, as in
+    :func:`zoh_plant <hinfblocks.synthesis.sof.sampled.zoh_plant>`; a plant with
+    :math:`D_{yu} = 0` gets that model itself, the same arrays. A sampled loop closed on it
+    is always well posed (:math:`u_k` depends on :math:`y_k` only).
+
+    Examples
+    --------
+    A lag :math:`\dot x = -x + u`, :math:`y = x + 0.5 u` sampled every 0.1 s: one delay state,
+    and :math:`y_k = x_k + 0.5\, u_{k-1}`:
+
+    >>> from hinfblocks.synthesis.systems.lti import StateSpace
+    >>> lag = GeneralizedPlant.from_system(StateSpace([[-1.0]], [[1.0]], [[1.0]], [[0.5]]),
+    ...                                    inputs=[("u", 1)], outputs=[("y", 1)])
+    >>> held = zoh_delayed_plant(lag, 0.1)
+    >>> held.n_states, held.C("y").tolist(), held.D("y", "u").tolist()
+    (2, [[1.0, 0.5]], [[0.0]])
+    """
+    period = checked_period(period)
+    system = zoh_discretization(plant.system, period)
+    rows, columns = plant.output_slice(measured), plant.input_slice(control)
+    late = np.flatnonzero(np.any(system.D[rows, columns] != 0.0, axis=0))
+    if not late.size:
+        return GeneralizedPlant(system, plant.inputs, plant.outputs, plant.state_names)
+    n, q = system.n_states, late.size
+    A = np.zeros((n + q, n + q))
+    A[:n, :n] = system.A
+    B = np.vstack([system.B, np.zeros((q, system.n_inputs))])
+    B[n + np.arange(q), columns.start + late] = 1.0
+    C = np.hstack([system.C, np.zeros((system.n_outputs, q))])
+    C[rows, n:] = system.D[rows, columns][:, late]
+    D = system.D.copy()
+    D[rows, columns] = 0.0
+    names = None if plant.state_names is None else plant.state_names + tuple(
+        f"{control}[{j}] held before t_k" for j in late)
+    return GeneralizedPlant(StateSpace(A, B, C, D, dt=period), plant.inputs, plant.outputs,
+                            names)
 
 
 def warped_band(band: tuple[float, float], period: float) -> tuple[float, float]:

@@ -143,18 +143,173 @@ def test_a_sampled_pid_runs_the_tustin_pid():
             kp + ki / s + kd * s / (1 + tau * s), rel=1e-12)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(structure_tau=None), r"a sampled PID needs fixed filter time constants"),
-    (dict(limit=2.0), r"a sampled PID with a limit \(anti-windup\) is not available yet; got "
-                      r"period=0\.1 s and limit=2\.0"),
-])
-def test_a_sampled_pid_with_a_tuned_filter_or_a_limit_is_refused(kwargs, match):
+def test_a_sampled_pid_with_tau_tuned_runs_the_floored_tustin_pid():
+    # Pid(1) with τ tuned, sampled every T: the block's structure is FlooredPid with the floor
+    # T/2 (τ = (T/2)(1 + e^φ)), and its update is the Tustin PID at those gains, read from the
+    # block's own AutoDiff Jacobian (block_discrete_law) and compared on the unit circle with
+    # K_c(s) = k_p + k_i/s + k_d s/(1 + τ s) at s = (2/T)(z - 1)/(z + 1)
+    from hinfblocks.blocks import TunableController
+    from hinfblocks.diagrams.tuning.sampled import block_discrete_law
+    from hinfblocks.synthesis.structured import Pid
+    from hinfblocks.synthesis.structured.sampled import TUSTIN_TAU_FLOOR, FlooredPid
+
+    block = TunableController(Pid(1), "e", "u", period=PERIOD)
+    assert isinstance(block.structure, FlooredPid)
+    assert block.structure.tau_floor == (TUSTIN_TAU_FLOOR * PERIOD,) == (0.05,)
+    assert block.ToAutoDiffXd().structure == block.structure  # not floored twice
+    kp, ki, kd, tau = 1.5, 4.0, 0.3, 0.12
+    context = block.CreateDefaultContext()
+    block.set_theta(context, block.structure.theta_of_gains(kp, ki, kd, tau))
+    law = block_discrete_law(block, context)
+    for omega in (0.5, 7.0, 30.0):
+        z = np.exp(1j * omega * PERIOD)
+        s = 2 / PERIOD * (z - 1) / (z + 1)
+        assert complex(law.evaluate(z)[0, 0]) == pytest.approx(
+            kp + ki / s + kd * s / (1 + tau * s), rel=1e-12)
+    # a fixed τ (even below the floor) is the user's: kept as given
+    assert TunableController(Pid(1, tau=0.01), "e", "u", period=PERIOD).structure.tau == \
+        (0.01,)
+
+
+def test_a_sampled_tracking_time_below_the_period_is_refused():
     from hinfblocks.blocks import TunableController
     from hinfblocks.synthesis.structured import Pid
 
-    structure = Pid(1, tau=kwargs.pop("structure_tau", 0.01))
-    with pytest.raises(ValueError, match=match):
-        TunableController(structure, "e", "u", period=PERIOD, **kwargs)
+    with pytest.raises(ValueError, match=r"tracking_time must be at least the period 0\.1 s "
+                                         r"for a sampled PID .* got \[0\.05\]"):
+        TunableController(Pid(1, tau=0.05), "e", "u", limit=1.0, tracking_time=0.05,
+                          period=PERIOD)
+
+
+def test_the_sampled_tracking_time_rule_is_floored_at_the_period():
+    # T_t = sqrt(|k_d / k_i|) = 0.01 s < T: the discrete rule takes T; T_t = |k_p / k_i| = 2 s
+    # above T stays as the continuous rule gives it
+    from hinfblocks.blocks import TunableController
+    from hinfblocks.synthesis.structured import Pid
+
+    fast = TunableController(Pid(1, tau=0.05), "e", "u", initial=[1.0, 4.0, 4e-4], limit=1.0,
+                             period=PERIOD)
+    assert fast.tracking_times(fast.CreateDefaultContext()).tolist() == [PERIOD]
+    slow = TunableController(Pid(1, tau=0.05), "e", "u", initial=[8.0, 4.0, 0.0], limit=1.0,
+                             period=PERIOD)
+    assert slow.tracking_times(slow.CreateDefaultContext()).tolist() == [2.0]
+
+
+def _sampled_pid_output(limit, values, source, tracking_time=None):
+    """The held outputs at (k + 1/2) T, k < 12, of a sampled PID (τ = 0.05 s) driven by
+    ``source``."""
+    from hinfblocks.blocks import TunableController
+    from hinfblocks.synthesis.structured import Pid
+
+    builder = DiagramBuilder()
+    source = builder.AddNamedSystem("source", source)
+    block = builder.AddNamedSystem("pid", TunableController(
+        Pid(1, tau=0.05), "e", "u", initial=values, limit=limit, tracking_time=tracking_time,
+        period=PERIOD))
+    builder.Connect(source.get_output_port(0), block.GetInputPort("e"))
+    simulator = Simulator(builder.Build())
+    out = []
+    for k in range(12):
+        simulator.AdvanceTo((k + 0.5) * PERIOD)
+        out.append(block.GetOutputPort("u").Eval(block.GetMyContextFromRoot(
+            simulator.get_context()))[0])
+    return np.array(out)
+
+
+def test_inside_its_limit_a_sampled_pid_is_exactly_its_plain_law():
+    # |w_k| < L at every sample: sat(w) = w, and the back-calculation adds T g (w - w) = 0
+    values = [1.5, 4.0, 0.3]
+    plain = _sampled_pid_output(None, values, Sine(1.0, 3.0, 0.0, 1))
+    limited = _sampled_pid_output(50.0, values, Sine(1.0, 3.0, 0.0, 1))
+    assert np.abs(plain).max() < 50.0 and np.abs(plain).max() > 1.0
+    np.testing.assert_array_equal(limited, plain)
+
+
+def _step_loop(limit, tracking_time):
+    """e = 1 - x into a sampled PID (T = 0.1 s, τ = 0.05 s) whose held output drives an
+    integrator ẋ = u (exact for a held input, whatever the integrator's step)."""
+    from pydrake.systems.primitives import Adder, ConstantVectorSource, Gain, Integrator
+
+    from hinfblocks.blocks import TunableController
+    from hinfblocks.synthesis.structured import Pid
+
+    builder = DiagramBuilder()
+    reference = builder.AddNamedSystem("reference", ConstantVectorSource([1.0]))
+    negate = builder.AddNamedSystem("negate", Gain(-1.0, 1))
+    error = builder.AddNamedSystem("error", Adder(2, 1))
+    plant = builder.AddNamedSystem("plant", Integrator(1))
+    pid = builder.AddNamedSystem("pid", TunableController(
+        Pid(1, tau=STEP_GAINS[3]), "e", "u", initial=STEP_GAINS[:3], limit=limit,
+        tracking_time=tracking_time, period=PERIOD))
+    builder.Connect(reference.get_output_port(), error.get_input_port(0))
+    builder.Connect(plant.get_output_port(), negate.get_input_port())
+    builder.Connect(negate.get_output_port(), error.get_input_port(1))
+    builder.Connect(error.get_output_port(), pid.GetInputPort("e"))
+    builder.Connect(pid.GetOutputPort("u"), plant.get_input_port())
+    return builder.Build(), pid, plant
+
+
+#: k_p, k_i, k_d, τ of the step test: w_0 = k_p + k_i T/2 + 2 k_d/(T + 2τ) = 3.15, far beyond
+#: the limit 0.5.
+STEP_GAINS = (2.0, 3.0, 0.1, 0.05)
+STEP_LIMIT = 0.5
+
+
+def _step_recursion(tracking_time, samples):
+    """``(u_k, x_k, w_k)`` of the step loop from the equations of the class docstring written
+    out: x_{k+1} = x_k + T u_k (the held integrator), e_k = 1 - x_k,
+    (1 + 2τ/T) D_k = (2τ/T - 1) D_(k-1) + (2 k_d/T)(e_k - e_(k-1)),
+    w_k = k_p e_k + k_i (ξ_k + (T/2) e_k) + D_k, u_k = sat(w_k),
+    ξ_(k+1) = ξ_k + T e_k + T (u_k - w_k)/(k_i T_t)."""
+    kp, ki, kd, tau = STEP_GAINS
+    T = PERIOD
+    x = xi = derivative = previous = 0.0
+    out = []
+    for _ in range(samples):
+        e = 1.0 - x
+        derivative = ((2 * tau / T - 1) * derivative + 2 * kd / T * (e - previous)) \
+            / (1 + 2 * tau / T)
+        w = kp * e + ki * (xi + T / 2 * e) + derivative
+        u = min(max(w, -STEP_LIMIT), STEP_LIMIT)
+        out.append((u, x, w))
+        xi += T * e + T * (u - w) / (ki * tracking_time)
+        x += T * u
+        previous = e
+    return np.array(out)
+
+
+@pytest.mark.parametrize("tracking_time", [0.3, 1e9])
+def test_a_saturated_sampled_pid_holds_the_limit_and_unwinds_by_back_calculation(
+        tracking_time):
+    # the step drives w_k beyond L: the held output is exactly L while saturated; Drake's
+    # hybrid loop equals the recursion of the documented equations to 1e-12 (T_t = 0.3 s, and
+    # T_t = 1e9 s: practically no anti-windup, g ≈ 0)
+    diagram, pid, plant = _step_loop(STEP_LIMIT, tracking_time)
+    expected = _step_recursion(tracking_time, 60)
+    simulator = Simulator(diagram)
+    for k, (u, x, w) in enumerate(expected):
+        simulator.AdvanceTo((k + 0.5) * PERIOD)
+        context = simulator.get_context()
+        held = pid.GetOutputPort("u").Eval(pid.GetMyContextFromRoot(context))[0]
+        assert held == pytest.approx(u, abs=1e-12)
+        if abs(w) > STEP_LIMIT:
+            assert held == STEP_LIMIT * np.sign(w)
+        position = plant.get_output_port().Eval(plant.GetMyContextFromRoot(context))[0]
+        assert position == pytest.approx(x + 0.5 * PERIOD * u, abs=1e-12)
+
+
+def test_the_sampled_anti_windup_leaves_saturation_sooner_and_overshoots_less():
+    # the same step with T_t = 0.3 s against practically none (T_t = 1e9 s): the integrator
+    # that is not corrected winds up, the loop stays saturated longer and overshoots more
+    corrected, wound = _step_recursion(0.3, 120), _step_recursion(1e9, 120)
+
+    def leaves(run):  # the first sample after the initial saturation inside the limit
+        return int(np.argmax(np.abs(run[:, 2]) < STEP_LIMIT))
+
+    assert np.abs(corrected[0, 2]) > STEP_LIMIT and np.abs(wound[0, 2]) > STEP_LIMIT
+    assert leaves(corrected) < leaves(wound)
+    assert corrected[:, 1].max() < wound[:, 1].max()
+    assert corrected[:, 1].max() < 1.1 < wound[:, 1].max()
 
 
 def test_the_discrete_law_read_from_the_blocks_update_is_their_structures():

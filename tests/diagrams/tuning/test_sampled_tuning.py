@@ -17,7 +17,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from hinfblocks.blocks import AnalysisPoint, TunableController, TunableGain
 from hinfblocks.blocks.tunable import TunableGain_
-from hinfblocks.diagrams.tuning import DampingGoal, DecayGoal, GainGoal, tune
+from hinfblocks.diagrams.tuning import DecayGoal, GainGoal, tune
 from hinfblocks.diagrams.tuning import tuner as tuner_module
 from hinfblocks.diagrams.tuning.sampled import continuous_input_response
 from hinfblocks.synthesis.errors import VerificationError
@@ -262,12 +262,6 @@ def test_mixed_rates_are_refused(second, listed):
         tune(diagram, ["k", "k2"], [GainGoal("d", "z")])
 
 
-def test_sampled_requests_not_yet_supported_are_named():
-    diagram = _loop(*LAG, SLOW)
-    with pytest.raises(ValueError, match=r"not yet \['damping 0\.5'\]"):
-        tune(diagram, ["k"], [GainGoal("d", "z"), DampingGoal(0.5)])
-
-
 def test_the_goal_curve_of_a_sampled_check_is_on_the_unit_circle(slow_lag):
     # the lag's deadbeat loop: |T(e^{jωT})| = sqrt(b² + ρ²a²) at every ω up to Nyquist (the
     # continuous-time curve of the same matrices would not be flat)
@@ -430,39 +424,22 @@ def test_the_sea_without_retries_says_they_ran_out(monkeypatch):
         tune(diagram, ["controller"], goals)
 
 
-def test_a_sampled_cascade_is_refused():
-    # the outer gain's held output is the inner one's input: a feedthrough u -> y between them
+@pytest.mark.parametrize("period", [None, SLOW])
+def test_a_goal_from_a_point_that_drives_nothing_is_named(period):
+    # the analysis point "loop" reads the plant's output but its own output drives nothing:
+    # a signal injected there reaches no target, whatever the gain (a zero channel, which
+    # the engine could only "verify" at a level of rounding)
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", LinearSystem([[-1.0]], [[1.0]], [[1.0]], [[0.0]]))
-    outer = builder.AddNamedSystem("outer", TunableGain("y", "r", period=SLOW))
-    inner = builder.AddNamedSystem("inner", TunableGain("r", "u", period=SLOW))
-    builder.Connect(plant.get_output_port(), outer.GetInputPort("y"))
-    builder.Connect(outer.GetOutputPort("r"), inner.GetInputPort("r"))
-    builder.Connect(inner.GetOutputPort("u"), plant.get_input_port())
-    builder.ExportOutput(plant.get_output_port(), "x")
-    point = builder.AddNamedSystem("loop", AnalysisPoint(1))
-    builder.Connect(plant.get_output_port(), point.signal_input)
-    with pytest.raises(ValueError, match=r"the sampled block 'outer''s output 'r'\[0\] reaches "
-                                         r"the sampled block 'inner''s input 'r'\[0\] without "
-                                         r"dynamics \(D = 1 .* a sampled cascade\): not yet "
-                                         r"supported"):
-        tune(builder.Build(), ["outer", "inner"], [GainGoal("loop", "x")])
-
-
-def test_a_sampled_block_behind_a_plant_feedthrough_is_refused_with_the_cause():
-    # one block, and the plant passes u straight to y (D = 0.5): not a cascade, a delay
-    builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", LinearSystem([[-1.0]], [[1.0]], [[1.0]], [[0.5]]))
-    gain = builder.AddNamedSystem("k", TunableGain("y", "u", period=SLOW))
+    gain = builder.AddNamedSystem("k", TunableGain("y", "u", period=period))
     builder.Connect(plant.get_output_port(), gain.GetInputPort("y"))
     builder.Connect(gain.GetOutputPort("u"), plant.get_input_port())
     builder.ExportOutput(plant.get_output_port(), "x")
     point = builder.AddNamedSystem("loop", AnalysisPoint(1))
     builder.Connect(plant.get_output_port(), point.signal_input)
-    with pytest.raises(ValueError, match=r"passes the sampled block 'k''s output 'u'\[0\] "
-                                         r"straight to its input 'y'\[0\] \(direct "
-                                         r"feedthrough D = 0\.5 at operating point 0\): .* "
-                                         r"previous held output"):
+    with pytest.raises(ValueError, match=r"the goal 'loop -> x' asks for a channel the diagram "
+                                         r"does not have: nothing injected at 'loop' reaches "
+                                         r"'x'"):
         tune(builder.Build(), ["k"], [GainGoal("loop", "x")])
 
 
