@@ -31,7 +31,7 @@ from pydrake import math as drake_math
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ..synthesis.structured.sampled import sampled_pid
+from ..synthesis.structured.sampled import per_channel, sampled_pid
 from ..synthesis.structured.structures import AffineGain, ControllerStructure, Pid, static_gain
 from ..synthesis.systems.bilinear import tustin_discretization
 from .controllers import _check_port_names, _port_group
@@ -497,13 +497,10 @@ def _per_channel(value, channels: int, what: str, unit: str) -> np.ndarray:
     except (TypeError, ValueError):
         raise ValueError(f"{what} must be a number in {unit} or one per channel; got "
                          f"{value!r}") from None
-    if values.size not in (1, channels):
-        raise ValueError(f"{what} must be 1 value or {channels} (one per channel); got "
-                         f"{values.size}: {values.tolist()}")
     if not np.all(np.isfinite(values) & (values > 0)):
         raise ValueError(f"{what} must be positive and finite (in {unit}); got "
                          f"{values.tolist()}")
-    return np.broadcast_to(values, (channels,)).copy()
+    return per_channel(values, channels, what)
 
 
 def _saturation(structure, limit, tracking_time, period=None):

@@ -7,11 +7,11 @@ signals the goals name (:mod:`.points`), states :class:`GainGoal` and :class:`De
 tunable blocks cut out (:mod:`.linearize`), runs the structured H∞ engine, writes the tuned
 values into the operating points' contexts and checks every goal on the re-linearized tuned
 diagram; :func:`plot_goals` (:mod:`.report`) draws a panel per goal. Blocks sampled with a
-zero-order hold (``TunableGain(..., period=T)``, a ``TunableController``, a PID with fixed
-τ as its Tustin discretization) are tuned on the exact ZOH model of the diagram's continuous
-part with every input held (the goals' sources too), through the scaled bilinear map, and
-checked in discrete time with the law the blocks run, the continuous-input peak reported
-beside the held one (:mod:`.sampled`).
+zero-order hold (``TunableGain(..., period=T)``, a ``TunableController``, a PID as its Tustin
+discretization, its τ fixed or tuned above T/2) are tuned on the exact ZOH model of the
+diagram's continuous part with every input held (the goals' sources too), through the
+scaled bilinear map, and checked in discrete time with the law the blocks run, the
+continuous-input peak reported beside the held one (:mod:`.sampled`).
 """
 
 from .goals import (

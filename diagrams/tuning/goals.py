@@ -416,8 +416,10 @@ class MarginGoal(GainGoal):
     (:func:`~hinfblocks.diagrams.tuning.sampled.opened_at_point`), on the unit circle
     (frequencies in rad/s up to Nyquist): a gain :math:`k` or a phase :math:`e^{-j\\varphi}`
     inserted at the samples. Exact for a point on a sampled block's input (the block reads
-    only its samples) or output (the signal there is held already); elsewhere it is the
-    held-injection model of the hybrid loop. As :math:`T \\to 0` they tend to the continuous
+    only its samples) or output (the signal there is held already) when no tuned block's
+    output reaches a tuned block's input directly (with such a feedthrough, a one-sample
+    delay, margin goals are refused on sampled loops); elsewhere it is the held-injection
+    model of the hybrid loop. As :math:`T \\to 0` they tend to the continuous
     margins, the phase margin short of it by about the hold's half-sample lag
     :math:`\\omega_c T/2` rad (:math:`\\omega_c` the gain crossover)."""
 

@@ -77,7 +77,9 @@ the held model's 0.0185. The goals are mapped by
   injection held, and its margins are those of the discrete loop opened at the point
   (:func:`opened_at_point` with the opened signal held, every other input as before),
   computed on the unit circle. Both are exact for a point on a sampled block's input (only
-  its samples are read) or output (the signal there is held already); elsewhere they are the
+  its samples are read) or output (the signal there is held already) without a feedthrough
+  :math:`D_{yu}` (with one, margin goals are refused: the loop opened on that delayed path
+  is not modelled yet); elsewhere they are the
   held-injection model of a hybrid loop, whose true gain and phase margins (the continuous
   signal scaled or delayed between samples) the discrete loop does not define;
 - the feedthrough :math:`P_c` gains from ``u`` to ``y`` (:math:`P_d(-1)`) is tuned through

@@ -21,37 +21,26 @@ from pydrake.systems.framework import Context, Diagram
 from ...blocks.tunable import discrete_controller
 from ...synthesis.errors import SynthesisError, VerificationError
 from ...synthesis.results import jsonable
-from ...synthesis.sof.problem import DecayMargin, GainBound, SofProblem
 from ...synthesis.sof.verify import DECAY_SLACK
 from ...synthesis.structured import (
-    BlockDiagonal,
-    LoopFeedthrough,
-    Pid,
-    static_gain,
     structured_synthesis,
 )
 from ...synthesis.structured.design import DAMPING_ATOL, StructuredDesign, single_threaded_blas
-from ...synthesis.structured.sampled import AlgebraicFeedthrough, BilinearController, Repeated
 from ...synthesis.systems.bilinear import (
     disk_decay_abscissa,
-    warped_band,
-    zoh_bilinear_plant,
     zoh_delayed_plant,
 )
 from ...synthesis.systems.fixed_modes import movable_part
-from ...synthesis.systems.frequency_range import FrequencyRange
-from ...synthesis.systems.lti import StateSpace, balanced_coordinates, series
+from ...synthesis.systems.lti import StateSpace, series
 from ...synthesis.systems.norms import peak_gain
-from ...synthesis.systems.plant import GeneralizedPlant, terminate_port
+from ...synthesis.systems.plant import GeneralizedPlant
 from ..sea_loop import uncontrollable_poles
 from .goals import (
     DampingGoal,
     DecayGoal,
     GainGoal,
     Goal,
-    MarginGoal,
     PassivityGoal,
-    band_range,
     scattering,
 )
 from .linearize import (
@@ -61,22 +50,27 @@ from .linearize import (
     block_io,
     injection_name,
     linearize_between,
-    loop_at,
     measurement_name,
     operating_context,
 )
-from .points import is_gain, resolve_point, resolve_tunable, system_at
+from .margins import check_sampled_margins, margins_at_point, margins_met, sampled_margins
+from .points import resolve_point, resolve_tunable, system_at
+from .problems import (
+    design_problems,
+    goal_output,
+    goal_plant,
+    mapped_plants,
+    mapped_structure,
+    sampled_problem,
+)
 from .sampled import (
     DISK_RETRIES,
     block_discrete_law,
     continuous_input_peak,
-    copy_name,
-    opened_at_point,
     sample_period,
     sampled_closed_loop,
     sampled_damping,
     sampled_decay_rate,
-    stacked_plant,
     tightened_abscissa,
     tightened_damping,
 )
@@ -91,11 +85,6 @@ AGREEMENT_RTOL = 1e-6
 BOUND_RTOL = 1e-7
 #: A tuned block's state must reproduce its operating output to this (relative) accuracy.
 SETTLE_RTOL = 1e-9
-#: Margins computed on the opened loop may fall short of those asked by this much (relative;
-#: the crossing frequencies are roots of the loop's polynomials, accurate to about 1e-9 for
-#: the loops here, and the upward gain margin and the phase margin follow from the verified
-#: sensitivity bound).
-MARGIN_RTOL = 1e-6
 #: A saturating block's operating output within this fraction of its limit is at the limit:
 #: the saturation is a tie of min/max there, and rounding decides which side evaluates.
 LIMIT_RTOL = 1e-9
@@ -302,208 +291,6 @@ def _check_goals(goals) -> tuple[list[GainGoal], list[Goal]]:
     return gains, [g for g in goals if isinstance(g, DecayGoal | DampingGoal | PassivityGoal)]
 
 
-def _goal_output(k: int) -> str:
-    return f"goal_{k}"
-
-
-def _target_weight(goal: GainGoal, size: int) -> StateSpace:
-    """The goal's weight, or the identity on its target's ``size`` signals."""
-    if goal.weight is None:
-        return StateSpace(np.zeros((0, 0)), np.zeros((0, size)), np.zeros((size, 0)),
-                          np.eye(size))
-    if goal.weight.n_inputs != size:
-        raise ValueError(f"goal {goal.name!r}: the weight has {goal.weight.n_inputs} inputs; "
-                         f"the target {goal.target!r} carries {size} signals")
-    return goal.weight
-
-
-def _goal_plant(plant: GeneralizedPlant, goals) -> GeneralizedPlant:
-    """``plant`` with one output ``goal_k`` per gain goal, its target through its weight.
-
-    A weight :math:`W = (A_W, B_W, C_W, D_W)` on the target :math:`z = C_t x + D_t [w; u]`
-    adds the states :math:`\\dot x_W = A_W x_W + B_W z` and the output
-    :math:`C_W x_W + D_W z`.
-    """
-    n, names = plant.n_states, [name for name, _ in plant.inputs]
-    weights = [(_target_weight(g, plant.size(measurement_name(g.target))),
-                plant.C(measurement_name(g.target)), plant.D(measurement_name(g.target), names))
-               for g in goals]
-    N = n + sum(W.n_states for W, _, _ in weights)
-    A = np.zeros((N, N))
-    A[:n, :n] = plant.A
-    B = np.zeros((N, plant.system.n_inputs))
-    B[:n] = np.hstack([plant.B(name) for name in names])
-    rows_C, rows_D, start = [], [], n
-    for W, C_t, D_t in weights:
-        s = slice(start, start + W.n_states)
-        A[s, :n], A[s, s], B[s] = W.B @ C_t, W.A, W.B @ D_t
-        C = np.zeros((W.n_outputs, N))
-        C[:, :n], C[:, s] = W.D @ C_t, W.C
-        rows_C.append(C)
-        rows_D.append(W.D @ D_t)
-        start += W.n_states
-    C_y = np.hstack([plant.C(MEASUREMENT), np.zeros((plant.size(MEASUREMENT), N - n))])
-    system = StateSpace(A, B, np.vstack(rows_C + [C_y]),
-                        np.vstack(rows_D + [plant.D(MEASUREMENT, names)]))
-    outputs = [(_goal_output(k), W.n_outputs) for k, (W, _, _) in enumerate(weights)]
-    return GeneralizedPlant(system, plant.inputs, outputs + [(MEASUREMENT, C_y.shape[0])])
-
-
-def well_scaled(plant: GeneralizedPlant) -> GeneralizedPlant:
-    """``plant`` in balanced coordinates where its Gramians are positive definite (stable;
-    a non-minimal plant may pass, with a worse-conditioned transformation), else with
-    :math:`A` balanced by a diagonal scaling (:func:`scipy.linalg.matrix_balance`).
-
-    A static gain does not see the state coordinates, but the synthesis's perturbation margin
-    (relative perturbations of :math:`A`) and its LMIs do: a diagram's realization (companion
-    forms with entries of 1e3) left the SEA's tuned loop a margin of 4e-8 where the balanced
-    plant's is far above the required 1e-6.
-    """
-    try:
-        return plant.similarity(balanced_coordinates(plant.system))
-    except (ValueError, np.linalg.LinAlgError):  # unstable, or not minimal (Cholesky fails)
-        _, (scale, _) = scipy.linalg.matrix_balance(plant.A, permute=False, separate=True)
-        return plant.similarity(np.diag(scale))
-
-
-def _problem(plant: GeneralizedPlant, goals, decay) -> SofProblem:
-    augmented = _goal_plant(well_scaled(plant), goals)
-    bounds = [GainBound(_goal_output(k), injection_name(g.source), g.range, g.bound, g.name)
-              for k, g in enumerate(goals)]
-    rate = max((d.rate for d in decay if isinstance(d, DecayGoal)), default=None)
-    return SofProblem(augmented, bounds[0], tuple(bounds[1:]),
-                      DecayMargin(rate) if rate is not None else DecayMargin(),
-                      MEASUREMENT, CONTROL)
-
-
-def _mapped_plants(plants, goals, period: float, ports=()) -> GeneralizedPlant:
-    r"""The cut plants with the goals' weights behind the hold (every input held; a
-    feedthrough from ``u`` to ``y`` read one sample late, :math:`y_k = C_y x_k + D_{yw} w_k +
-    D_{yu} u_{k-1}`, as the blocks' updates read it:
-    :func:`~hinfblocks.synthesis.systems.bilinear.zoh_delayed_plant`), mapped by
-    :math:`s = (2/T)(z - 1)/(z + 1)`, balanced, and stacked over the operating points
-    (:func:`~.sampled.stacked_plant`): the plant of every design of :func:`tune`'s retries.
-    Each passivity goal of ``ports`` adds one more copy per operating point after them, its
-    port terminated on the map (:func:`_mapped_port`)."""
-    copies = [well_scaled(zoh_bilinear_plant(_goal_plant(p, goals), period,
-                                             delayed=(MEASUREMENT, CONTROL))) for p in plants]
-    copies += [_mapped_port(p, goal, period) for goal in ports for p in plants]
-    return stacked_plant(copies, (CONTROL, MEASUREMENT))
-
-
-def _mapped_port(plant: GeneralizedPlant, goal: PassivityGoal, period: float
-                 ) -> GeneralizedPlant:
-    r"""The cut plant's port plus its shortage (:func:`_port_plant`) behind the hold (the
-    port's source held too), mapped by :math:`s = (2/T)(z - 1)/(z + 1)` and terminated by
-    its reference: the mapped loop on that copy is the scattering of the discrete port,
-    :math:`S_c(s) = S_d(z(s))`, whose peak over the imaginary axis is :math:`S_d`'s over the
-    unit circle (:mod:`~.sampled`). Its ``u -> y`` feedthrough (the loaded loop's
-    :math:`P_d(-1)`) is its own, moved into the structure with the others'."""
-    mapped = zoh_bilinear_plant(_port_plant(plant, goal), period,
-                                delayed=(MEASUREMENT, CONTROL))
-    return well_scaled(terminate_port(mapped, injection_name(goal.source),
-                                      measurement_name(goal.target), goal.reference))
-
-
-def _sampled_problem(mapped: GeneralizedPlant, copies: int, goals, decay, period: float,
-                     structure, abscissa=None):
-    r"""``(problem, structure)`` of a loop sampled every ``period`` s (:mod:`~.sampled`) on
-    ``mapped`` (:func:`_mapped_plants` of ``copies`` operating points, one copy of the gain
-    per point: :class:`~hinfblocks.synthesis.structured.sampled.Repeated`): its feedthrough
-    :math:`P_d(-1)` from ``u`` to ``y`` moved into the structure
-    (:class:`~hinfblocks.synthesis.structured.sampled.AlgebraicFeedthrough`), the bands
-    warped (:math:`\nu = (2/T)\tan(\omega T/2)`) and a decay rate α imposed as
-    :math:`\mathrm{Re}\,s \le -(2/T)\tanh(\alpha T/2)` (or ``-abscissa``, a tighter one
-    after a missed disk: :func:`_tightened`). The passivity goals among ``decay`` bound the
-    scattering on their copies (:func:`_mapped_plants`) by 1, hard."""
-    N = copies
-    ports = [d for d in decay if isinstance(d, PassivityGoal)]
-    total = N * (1 + len(ports))
-    system = mapped.system
-    D = system.D.copy()
-    rows, columns = mapped.output_slice(MEASUREMENT), mapped.input_slice(CONTROL)
-    seen = AlgebraicFeedthrough(Repeated(structure, total) if total > 1 else structure,
-                                D[rows, columns])
-    D[rows, columns] = 0.0
-    stripped = GeneralizedPlant(StateSpace(system.A, system.B, system.C, D), mapped.inputs,
-                                mapped.outputs)
-    bounds = [GainBound(tuple(copy_name(_goal_output(k), i, total) for i in range(N)),
-                        tuple(copy_name(injection_name(g.source), i, total) for i in range(N)),
-                        band_range(warped_band(g.band, period)), g.bound, g.name)
-              for k, g in enumerate(goals)]
-    bounds += [GainBound(tuple(copy_name(measurement_name(g.target), N * (1 + j) + i, total)
-                               for i in range(N)),
-                         tuple(copy_name(injection_name(g.source), N * (1 + j) + i, total)
-                               for i in range(N)), FrequencyRange.full(), 1.0, g.name)
-               for j, g in enumerate(ports)]
-    rate = max((d.rate for d in decay if isinstance(d, DecayGoal)), default=None)
-    if rate is None:
-        margin = DecayMargin()
-    else:
-        margin = DecayMargin(max(disk_decay_abscissa(rate, period), abscissa or 0.0))
-    return SofProblem(stripped, bounds[0], tuple(bounds[1:]), margin, MEASUREMENT,
-                      CONTROL), seen
-
-
-def _block_structure(blocks):
-    """The structure of all tuned blocks side by side: one static gain with each block's ties
-    when every block is a :class:`~hinfblocks.blocks.tunable.TunableGain` (zero offset, a 0/1
-    basis of disjoint entries), else their :class:`BlockDiagonal`."""
-    if not all(is_gain(b) for b in blocks):
-        return BlockDiagonal(tuple(b.structure for b in blocks))
-    n_u, n_y = sum(b.n_u for b in blocks), sum(b.n_y for b in blocks)
-    ties = np.full((n_u, n_y), -1)
-    row = col = offset = 0
-    for b in blocks:
-        local = np.full((b.n_u, b.n_y), -1)
-        for k, E in enumerate(b.structure.basis):
-            local[E != 0] = k + offset
-        ties[row:row + b.n_u, col:col + b.n_y] = local
-        row, col, offset = row + b.n_u, col + b.n_y, offset + b.n_params
-    return static_gain(n_u, n_y, ties=ties)
-
-
-def _mapped_structure(blocks, period: float):
-    """The tuned blocks' structure as the engine sees it on the scaled bilinear map of their
-    loop sampled every ``period`` s: a discrete structure with states through
-    :class:`~hinfblocks.synthesis.structured.sampled.BilinearController`; a static gain as
-    itself; a :class:`~hinfblocks.synthesis.structured.Pid` as itself (the block runs its
-    Tustin discretization, whose image under the map is the continuous PID exactly:
-    :func:`~hinfblocks.blocks.tunable.discrete_controller`)."""
-    if all(is_gain(b) for b in blocks):
-        return _block_structure(blocks)
-    mapped = tuple(b.structure if not b.order or isinstance(b.structure, Pid) else
-                   BilinearController(b.structure, period) for b in blocks)
-    return mapped[0] if len(mapped) == 1 else BlockDiagonal(mapped)
-
-
-def _without_feedthrough(plants, structure):
-    """The plants without their ``u -> y`` feedthrough and the structure seen through it
-    (:class:`~hinfblocks.synthesis.structured.LoopFeedthrough`): a cascade's outer block drives
-    the inner one's input directly."""
-    D22 = plants[0].D(MEASUREMENT, CONTROL)
-    if not any(np.any(p.D(MEASUREMENT, CONTROL)) for p in plants):
-        return plants, structure
-    for k, plant in enumerate(plants[1:], start=1):
-        if not np.allclose(plant.D(MEASUREMENT, CONTROL), D22, rtol=1e-12, atol=1e-12):
-            raise ValueError(f"the tuned blocks' outputs reach their inputs through a "
-                             f"feedthrough that differs between operating points 0 and {k}")
-    try:
-        seen = LoopFeedthrough(structure, D22)
-    except ValueError:
-        raise ValueError("the tuned blocks' outputs feed their own inputs without dynamics "
-                         "between (an algebraic loop through them); the tuner needs each "
-                         "such path to end in another block (a cascade)") from None
-    stripped = []
-    for plant in plants:
-        system = plant.system
-        D = system.D.copy()
-        D[plant.output_slice(MEASUREMENT), plant.input_slice(CONTROL)] = 0.0
-        stripped.append(GeneralizedPlant(StateSpace(system.A, system.B, system.C, D),
-                                         plant.inputs, plant.outputs))
-    return stripped, seen
-
-
 def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, starts: int = 4,
          seed: int = 0, workers: int | None = None, executor=None) -> TuningResult:
     """Tune the blocks ``blocks`` of ``diagram`` for ``goals`` at every operating point.
@@ -547,15 +334,16 @@ def tune(diagram: Diagram, blocks, goals, *, operating_points=None, at=None, sta
     ValueError
         A block or point that is not in the diagram, an operating point where it cannot be
         linearized (not an equilibrium, a saturated block, ``at`` failing on a value);
-        sampled blocks with mixed rates, a band reaching their Nyquist frequency, or a
-        request not yet supported for them (:mod:`~.sampled`).
+        sampled blocks with mixed rates (or sampled and continuous ones), a band reaching
+        their Nyquist frequency, a margin goal on a sampled loop with a feedthrough into a
+        sampled block (:mod:`~.sampled`); a goal whose channel is zero for every gain.
     SynthesisError
         No gain meets the hard goals (the message names them and the best values found).
     VerificationError
         The re-linearized tuned diagram misses a goal or disagrees with the design (sampled
         blocks: verified with the discrete law the blocks themselves run; a missed decay
-        disk says why the retries stopped: no half-plane reaches the pole, no tighter one,
-        or :data:`~.sampled.DISK_RETRIES` used up).
+        disk or damping cone says why the retries stopped: no half-plane or cone reaches the
+        pole, no tighter one, or :data:`~.sampled.DISK_RETRIES` used up).
     """
     with single_threaded_blas():  # the linearizations, the design and every check
         return _tune(diagram, blocks, goals, operating_points, at,
@@ -588,7 +376,7 @@ def _tune(diagram, blocks, goals, operating_points, at, options: dict) -> Tuning
                               for _, b in resolved])
     blocks = [b for _, b in resolved]
     if period is None:
-        problems, constraints, structure = _design_problems(plants, blocks, gain_goals,
+        problems, constraints, structure = design_problems(plants, blocks, gain_goals,
                                                             decay_goals)
         design = _synthesize(problems, structure, constraints, initial, options, paths,
                              gain_goals + decay_goals)
@@ -618,12 +406,13 @@ def _tune_sampled(setting, plants, points, gain_goals, decay_goals, period: floa
     contexts, their operating points and the resolved blocks."""
     diagram, ad, contexts, operating, resolved = setting
     blocks, paths = [b for _, b in resolved], [path for path, _ in resolved]
-    structure = _mapped_structure(blocks, period)
-    mapped = _mapped_plants(plants, gain_goals, period,
+    check_sampled_margins(plants, gain_goals)
+    structure = mapped_structure(blocks, period)
+    mapped = mapped_plants(plants, gain_goals, period,
                             [g for g in decay_goals if isinstance(g, PassivityGoal)])
     abscissa = ratio = None
     for attempt in range(DISK_RETRIES + 1):
-        problem, seen = _sampled_problem(mapped, len(plants), gain_goals, decay_goals, period,
+        problem, seen = sampled_problem(mapped, len(plants), gain_goals, decay_goals, period,
                                          structure, abscissa)
         design = _synthesize([problem], seen, [], initial, options, paths,
                              gain_goals + decay_goals, ratio)
@@ -750,18 +539,6 @@ def _tightened_damping(checks, current: float | None) -> tuple[float | None, str
     return proposal, ""
 
 
-def _design_problems(plants, blocks, gain_goals, decay_goals):
-    """``(problems, constraints, structure)`` the engine tunes for continuous blocks: on the
-    cut plants, a cascade's feedthrough moved into the structure (sampled blocks:
-    :func:`_tune_sampled`)."""
-    structure = _block_structure(blocks)
-    ports = [g for g in decay_goals if isinstance(g, PassivityGoal)]
-    plants, structure = _without_feedthrough(plants, structure)
-    problems = [_problem(p, gain_goals, decay_goals) for p in plants]
-    constraints = [_scattering_problem(p, g) for p in plants for g in ports]
-    return problems, constraints, structure
-
-
 def _operating_contexts(diagram: Diagram, operating_points, at) -> tuple[list, tuple]:
     """The operating points' contexts, and the values ``at`` built them from."""
     if at is None:
@@ -820,7 +597,8 @@ def _check_goal_paths(plants, goals) -> None:
 
 def _zero(plant: GeneralizedPlant, source: str, target: str) -> bool:
     """Whether the transfer function from group ``source`` to ``target`` is identically zero
-    (no feedthrough, no controllable and observable state: :func:`movable_part`)."""
+    (no feedthrough, no controllable and observable state:
+    :func:`~hinfblocks.synthesis.systems.fixed_modes.movable_part`)."""
     A, B, C, D = plant.A, plant.B(source), plant.C(target), plant.D(target, source)
     return not np.any(D) and movable_part(A, B, C)[0].n_states == 0
 
@@ -916,8 +694,8 @@ def _verify(diagram, ad, context, index, sources, targets, gain_goals, decay_goa
             continue
         peak = peak_gain(system, goal.band)
         met = goal.bound is None or peak.upper <= goal.bound * (1 + BOUND_RTOL)
-        margins = _margins(diagram, ad, context, sources, goal)
-        met = met and _margins_met(margins, goal)
+        margins = margins_at_point(diagram, ad, context, sources, goal)
+        met = met and margins_met(margins, goal)
         checks.append(GoalCheck(goal.name, "gain", goal.hard, index, goal.bound, peak.upper,
                                 peak.frequency, met, system, goal.band, margins=margins))
     for goal in decay_goals:
@@ -947,26 +725,26 @@ def _verify_sampled(diagram, ad, context, index, points, resolved, gain_goals, d
     (:func:`~hinfblocks.synthesis.systems.norms.peak_gain` of the ``dt = T`` channel, after
     the spectral radius is below :math:`1 - 10^{-9}`), and the sample-instant peak for a
     continuous source beside it (:func:`~.sampled.continuous_input_peak`), a margin goal's
-    margins of the discrete loop opened at its point (:func:`_sampled_margins`); decay,
+    margins of the discrete loop opened at its point (:func:`~.margins.sampled_margins`); decay,
     damping and passivity goals: :func:`_sampled_pole_check`."""
     sources, targets = points
     paths = [path for path, _ in resolved]
     cut = linearize_between(diagram, context, sources, targets, paths, ad)
     gain = _side_by_side([block_discrete_law(b, context) for _, b in resolved], period)
-    weighted = _goal_plant(cut, gain_goals)
+    weighted = goal_plant(cut, gain_goals)
     closed = sampled_closed_loop(weighted, gain, period, MEASUREMENT, CONTROL)
     stable = closed.system.is_stable()
     checks = []
     for k, goal in enumerate(gain_goals):
-        system = closed.subsystem([_goal_output(k)], [injection_name(goal.source)])
+        system = closed.subsystem([goal_output(k)], [injection_name(goal.source)])
         peak = peak_gain(system, goal.band) if stable else None
         achieved = np.inf if peak is None else peak.upper
         met = stable and (goal.bound is None or achieved <= goal.bound * (1 + BOUND_RTOL))
-        margins = _sampled_margins(cut, gain, period, sources, goal) if stable else None
-        met = met and _margins_met(margins, goal)
+        margins = sampled_margins(cut, gain, period, sources, goal) if stable else None
+        met = met and margins_met(margins, goal)
         continuous = continuous_input_peak(
             weighted, gain, period, MEASUREMENT, CONTROL, injection_name(goal.source),
-            _goal_output(k), goal.band, also=(peak.frequency,)) if stable else (np.inf, np.nan)
+            goal_output(k), goal.band, also=(peak.frequency,)) if stable else (np.inf, np.nan)
         checks.append(GoalCheck(goal.name, "gain", goal.hard, index, goal.bound, achieved,
                                 np.nan if peak is None else peak.frequency, met, system,
                                 goal.band, margins=margins, sample_time=period,
@@ -1007,79 +785,6 @@ def _side_by_side(controllers, period: float) -> StateSpace:
     return StateSpace(diagonal("A"), diagonal("B"), diagonal("C"), diagonal("D"), dt=period)
 
 
-def _margins(diagram, ad, context, sources, goal) -> dict | None:
-    """The classical margins (:func:`_loop_margins`) of the loop opened at a margin goal's
-    single-channel analysis point (:func:`~.linearize.loop_at`), or None for other goals."""
-    point = _margin_point(sources, goal)
-    return None if point is None else _loop_margins(loop_at(diagram, context, point, ad))
-
-
-def _sampled_margins(cut: GeneralizedPlant, gain: StateSpace, period: float, sources,
-                     goal) -> dict | None:
-    r"""The classical margins (:func:`_loop_margins`, on the unit circle) of the discrete loop
-    opened at a margin goal's single-channel analysis point, or None for other goals: the
-    cut plant opened there (:func:`~.sampled.opened_at_point`) behind the hold, the opened
-    signal :math:`\xi` held like every input, closed with the blocks' discrete law ``gain``:
-    :math:`L_r(z)` from :math:`\xi_k` to the returning signal's samples. Exact for a point
-    on a sampled block's input or output; elsewhere the held-injection model
-    (:mod:`~.sampled`)."""
-    point = _margin_point(sources, goal)
-    if point is None:
-        return None
-    w, z = injection_name(point.name), measurement_name(point.name)
-    opened = sampled_closed_loop(opened_at_point(cut, w, z), gain, period, MEASUREMENT,
-                                 CONTROL)
-    return _loop_margins(opened.subsystem([z], [w]))
-
-
-def _margin_point(sources, goal):
-    """A margin goal's analysis point when it has one channel (the margins are SISO), else
-    None (and for other goals)."""
-    if not isinstance(goal, MarginGoal):
-        return None
-    point = next(p for p in sources if p.name == goal.source)
-    return point if point.kind == "analysis" and point.size == 1 else None
-
-
-def _margins_met(margins: dict | None, goal) -> bool:
-    """Whether the opened loop's margins are at least the goal's (True without margins)."""
-    return margins is None or (
-        margins["gain_margin_db"] >= goal.gain_margin_db * (1 - MARGIN_RTOL)
-        and margins["phase_margin_deg"] >= goal.phase_margin_deg * (1 - MARGIN_RTOL))
-
-
-def _loop_margins(opened: StateSpace) -> dict:
-    """The classical margins of an opened loop :math:`L_r` (the returning signal per unit of
-    the opened one; continuous, or discrete with ``dt``: then on the unit circle, frequencies
-    in rad/s up to Nyquist), from python-control's ``stability_margins`` (an independent
-    computation: the crossings of the opened loop's frequency response) of :math:`L = -L_r`.
-
-    ``gain_margin_db``: the smallest gain increase (> 1) that destabilizes the loop, in dB (inf
-    if none); ``gain_reduction_db``: the smallest decrease (< 1), as a positive number of dB (inf
-    if none: a conditionally stable loop, a PID on a double integrator, has one);
-    ``phase_margin_deg``: the smallest phase margin over the gain crossovers, as the distance
-    of the crossover's phase from -180 deg either way (python-control's signed value, in
-    (-180, 180], is negative at a crossover with phase lead, e.g. +70 deg: 110 deg of lead
-    reach -180 before 250 of lag; a sampled loop's velocity feedback has one). The sensitivity
-    bound guarantees the increase and the phase margin both ways
-    (:func:`~.goals.sensitivity_bound`: :math:`|1 + L| \\ge 1/M_s`), the ones checked.
-    """
-    import control  # python-control, only where a margin goal asks (its import is slow)
-
-    loop = control.ss(opened.A, -opened.B, opened.C, -opened.D,
-                      0 if opened.dt is None else opened.dt)  # L = -L_r
-    gms, pms, _, wpcs, wgcs, _ = (np.atleast_1d(np.asarray(v, float)) for v in
-                                  control.stability_margins(loop, returnall=True))
-    up, down = gms > 1, (gms > 0) & (gms < 1)
-    pms = np.abs(pms)
-    k_up = int(np.argmin(np.where(up, gms, np.inf))) if up.any() else None
-    return {"gain_margin_db": 20.0 * np.log10(gms[k_up]) if k_up is not None else np.inf,
-            "gain_reduction_db": -20.0 * np.log10(gms[down].max()) if down.any() else np.inf,
-            "phase_margin_deg": float(pms.min()) if pms.size else np.inf,
-            "phase_crossover": float(wpcs[k_up]) if k_up is not None else np.nan,
-            "gain_crossover": float(wgcs[int(np.argmin(pms))]) if pms.size else np.nan}
-
-
 def _fixed_modes(plant: GeneralizedPlant) -> np.ndarray:
     """The cut plant's modes no tuned block moves: uncontrollable from ``u`` or unobservable
     at ``y`` (PBH tests; the goals' weights are not in this plant)."""
@@ -1087,38 +792,6 @@ def _fixed_modes(plant: GeneralizedPlant) -> np.ndarray:
                       np.zeros((plant.size(MEASUREMENT), plant.size(CONTROL))))
     dual = StateSpace(loop.A.T, loop.C.T, loop.B.T, loop.D.T)
     return np.concatenate([uncontrollable_poles(loop), uncontrollable_poles(dual)])
-
-
-def _scattering_problem(plant: GeneralizedPlant, goal: PassivityGoal) -> SofProblem:
-    """The cut plant's port (plus its shortage δ: :math:`D_{zw} + \\delta I`) terminated by its
-    reference (:func:`~hinfblocks.synthesis.systems.plant.terminate_port`), with only the
-    port and the tuned blocks' signals: the closed loop on the port is its scattering
-    (:func:`~.goals.scattering`), at most 1 (hard)."""
-    w, z = injection_name(goal.source), measurement_name(goal.target)
-    terminated = terminate_port(_port_plant(plant, goal), w, z, goal.reference)
-    D_yu = plant.D(MEASUREMENT, CONTROL)
-    if np.any(np.abs(terminated.D(MEASUREMENT, CONTROL) - D_yu) >
-              1e-12 * max(1.0, np.abs(D_yu).max(initial=0.0))):
-        raise ValueError(f"goal {goal.name!r}: terminating the port changes the tuned blocks' "
-                         "own feedthrough (the port reaches their inputs directly and their "
-                         "outputs reach it directly)")
-    return SofProblem(well_scaled(terminated), GainBound(z, w, FrequencyRange.full(), 1.0,
-                                                         goal.name),
-                      decay=DecayMargin(0.0), measured=MEASUREMENT, control=CONTROL)
-
-
-def _port_plant(plant: GeneralizedPlant, goal: PassivityGoal) -> GeneralizedPlant:
-    """The cut plant's port plus its shortage δ (:math:`D_{zw} + \\delta I`), with only the
-    port and the tuned blocks' signals; a ValueError if the port is not square."""
-    w, z = injection_name(goal.source), measurement_name(goal.target)
-    if plant.size(w) != plant.size(z):
-        raise ValueError(f"goal {goal.name!r}: a port is square; {goal.source!r} injects "
-                         f"{plant.size(w)} signals and {goal.target!r} carries {plant.size(z)}")
-    D = np.block([[plant.D(z, w) + goal.shortage * np.eye(plant.size(w)), plant.D(z, CONTROL)],
-                  [plant.D(MEASUREMENT, w), plant.D(MEASUREMENT, CONTROL)]])
-    return GeneralizedPlant(StateSpace(plant.A, plant.B(w, CONTROL), plant.C(z, MEASUREMENT), D),
-                            [(w, plant.size(w)), (CONTROL, plant.size(CONTROL))],
-                            [(z, plant.size(z)), (MEASUREMENT, plant.size(MEASUREMENT))])
 
 
 def _passivity_check(goal: PassivityGoal, index: int, closed: GeneralizedPlant) -> GoalCheck:

@@ -14,7 +14,7 @@ _SOURCES = {
     ".engine": ("StructuredProblem", "local_search"),
     ".objective": ("LoopGoal", "StructuredLoop"),
     ".sampled": ("AlgebraicFeedthrough", "BilinearController", "FlooredPid", "Repeated",
-                 "sampled_pid"),
+                 "per_channel", "sampled_pid"),
     ".structures": ("AffineGain", "BlockDiagonal", "ControllerStructure", "LoopFeedthrough",
                     "Pid", "fixed_order", "proportional_integral", "static_gain"),
 }

@@ -245,14 +245,10 @@ class StructuredLoop:
         with np.errstate(invalid="ignore"):  # a defective eigenvalue's G is not finite
             return derivatives.reshape(len(derivatives), -1) @ G.ravel()
 
-    def goal_matrices(self, Omega: np.ndarray, goal: LoopGoal):
-        """``(A_cl, B_w, C_z, D_zw, D_12, D_21)``: the closed loop of one goal's channel and
-        its plant's control-to-``z`` and ``w``-to-measurement blocks (:math:`L` and :math:`M`
-        of the module docstring come from them)."""
-        return self._goal_parts(self.closed(Omega), goal)
-
     def goal_matrices_at(self, theta, goal: LoopGoal):
-        """:meth:`goal_matrices` at θ (through :meth:`closed_at`)."""
+        """``(A_cl, B_w, C_z, D_zw, D_12, D_21)`` at θ (through :meth:`closed_at`): the closed
+        loop of one goal's channel and its plant's control-to-``z`` and ``w``-to-measurement
+        blocks (:math:`L` and :math:`M` of the module docstring come from them)."""
         return self._goal_parts(self.closed_at(theta)[1], goal)
 
     def _goal_parts(self, closed, goal: LoopGoal):
@@ -261,8 +257,9 @@ class StructuredLoop:
         return (A, B[:, cols], C[rows], D[np.ix_(rows, cols)], self.D12[rows],
                 self.D21[:, cols])
 
-    def goal_system(self, Omega: np.ndarray, goal: LoopGoal) -> StateSpace:
-        return StateSpace(*self.goal_matrices(Omega, goal)[:4])
+    def goal_system(self, theta, goal: LoopGoal) -> StateSpace:
+        """One goal's closed-loop channel at θ."""
+        return StateSpace(*self.goal_matrices_at(theta, goal)[:4])
 
     def goal_value(self, theta, goal: LoopGoal, gradient: bool = True,
                    ceiling: float = np.inf):
@@ -274,7 +271,7 @@ class StructuredLoop:
         above ``ceiling`` turns up first, it is returned without gradient or level-set test
         (``tracked_peak``'s ``ceiling``), and the warm start is kept.
         """
-        system = StateSpace(*self.goal_matrices_at(theta, goal)[:4])
+        system = self.goal_system(theta, goal)
         sigma = self._sigma_of(theta, goal)
         try:
             peak = tracked_peak(system, goal.band, self._frequencies.get(goal.name, ()),
@@ -306,7 +303,7 @@ class StructuredLoop:
         value, frequency, _ = self.goal_value(theta, goal, gradient=False)
         if not np.isfinite(value):
             return []
-        system = StateSpace(*self.goal_matrices_at(theta, goal)[:4])
+        system = self.goal_system(theta, goal)
         found = [(value * goal.scale, frequency)] + self._grid_maxima(
             theta, system, goal, ratio * value * goal.scale)
         pieces = []
@@ -369,7 +366,7 @@ class StructuredLoop:
         one stacked solve (:func:`~hinfblocks.synthesis.systems.norms.sigma_max_on`)."""
         if self.modal_ok(theta):
             return self.modal_sigma(theta, goal, grid)
-        return sigma_max_on(StateSpace(*self.goal_matrices_at(theta, goal)[:4]), grid)
+        return sigma_max_on(self.goal_system(theta, goal), grid)
 
     def modal_sigma(self, theta, goal: LoopGoal, grid: np.ndarray) -> np.ndarray:
         r""":math:`\sigma_{\max}` on the grid from the closed loop's eigendecomposition.

@@ -19,7 +19,8 @@ and one for the PID a sampled block runs with its filter time constants tuned:
 - :class:`FlooredPid`: a :class:`~hinfblocks.synthesis.structured.structures.Pid` whose
   :math:`\\tau_i` stay above a floor, :math:`\\tau_i = \\tau_{\\min,i}(1 + e^{\\varphi_i})`;
   :func:`sampled_pid` gives the one of a period :math:`T`, floor :data:`TUSTIN_TAU_FLOOR`
-  :math:`\\cdot T`.
+  :math:`\\cdot T`; :func:`per_channel` reads its per-channel arguments (one value, or one
+  per channel).
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ from .structures import (
 )
 
 __all__ = ["ALGEBRAIC_LOOP_RTOL", "FILTER_START_SPREAD", "TUSTIN_TAU_FLOOR",
-           "AlgebraicFeedthrough", "BilinearController", "FlooredPid", "Repeated", "sampled_pid"]
+           "AlgebraicFeedthrough", "BilinearController", "FlooredPid", "Repeated", "per_channel",
+           "sampled_pid"]
 
 #: :math:`\sigma_{\min}(I - \Omega D)` below this fraction of
 #: :math:`\max(1, \|I - \Omega D\|)` is an ill-posed loop: :math:`(I - \Omega D)^{-1}`
@@ -295,13 +297,18 @@ class FlooredPid(Pid):
 
     .. math::
 
-        \tau_i = \tau_{\min,i}\,(1 + e^{\varphi_i}) > \tau_{\min,i}, \qquad
+        \tau_i = \tau_{\min,i}\,(1 + e^{\varphi_i}) \ge \tau_{\min,i}, \qquad
         \frac{\partial\Omega}{\partial\varphi_i} = \frac{\tau_i - \tau_{\min,i}}{\tau_i}
         \,\frac{\partial\Omega}{\partial\log\tau_i}
 
     (:math:`\varphi = 0`: :math:`\tau = 2\tau_{\min}`): every θ is a PID with its filter
-    above the floor, so the engine needs no bound, and :math:`\tau` neither underflows nor
-    reaches the floor. Everything else (Ω, the realization, ``gains``) is the Pid's.
+    at or above the floor, so the engine needs no bound, and :math:`\tau` never underflows
+    (a tuned :math:`\log\tau` did). It does reach the floor in floating point: for
+    :math:`\varphi_i \le -53 \ln 2 \approx -36.7` (:math:`e^{\varphi_i} \le 2^{-53}`, lost
+    beside 1) :math:`\tau_i = \tau_{\min,i}` exactly and :math:`\partial\Omega/\partial
+    \varphi_i = 0`, a flat direction the gradient does not leave; :math:`\varphi_i = +\infty`
+    is :math:`\tau_i = \infty`, no derivative action. Everything else (Ω, the realization,
+    ``gains``) is the Pid's.
 
     Parameters
     ----------
@@ -325,11 +332,7 @@ class FlooredPid(Pid):
         if self.tau is not None:
             raise ValueError(f"a FlooredPid tunes its filter time constants (tau=None); got "
                              f"tau={self.tau}")
-        try:
-            floor = np.broadcast_to(np.asarray(self.tau_floor, float), (self.channels,))
-        except ValueError:
-            raise ValueError(f"tau_floor must be 1 value or {self.channels} (one per channel) "
-                             f"in s; got {self.tau_floor!r}") from None
+        floor = per_channel(self.tau_floor, self.channels, "tau_floor")
         if not np.all(np.isfinite(floor) & (floor > 0)):
             raise ValueError(f"tau_floor must be positive finite time constants in s; got "
                              f"{self.tau_floor!r}")
@@ -354,16 +357,22 @@ class FlooredPid(Pid):
         return derivatives
 
     def theta_of_gains(self, kp, ki, kd, tau=None) -> np.ndarray:
-        """θ for given gains and filter time constants (s), each above its floor."""
+        r"""θ for given finite gains and filter time constants (s), each finite and above its
+        floor (:math:`\varphi = \log(\tau/\tau_{\min} - 1)`); each one value or one per
+        channel (:func:`per_channel`)."""
         if tau is None:
             raise ValueError("this PID tunes tau: give tau")
-        tau = np.broadcast_to(np.asarray(tau, float), (self.channels,))
+        q = self.channels
+        gains = np.concatenate([per_channel(v, q, name)
+                                for v, name in ((kp, "kp"), (ki, "ki"), (kd, "kd"))])
+        if not np.all(np.isfinite(gains)):
+            raise ValueError(f"kp, ki, kd must be finite; got {gains.reshape(3, q).tolist()}")
+        tau = per_channel(tau, q, "tau")
         floor = np.asarray(self.tau_floor)
-        if not np.all(tau > floor):
-            raise ValueError(f"tau must be above the floor {list(self.tau_floor)} s; got "
-                             f"{tau.tolist()}")
-        parts = [np.broadcast_to(np.asarray(v, float), (self.channels,)) for v in (kp, ki, kd)]
-        return np.concatenate(parts + [np.log(tau / floor - 1.0)])
+        if not np.all(np.isfinite(tau) & (tau > floor)):
+            raise ValueError(f"tau must be finite and above the floor {list(self.tau_floor)} s; "
+                             f"got {tau.tolist()}")
+        return np.concatenate([gains, np.log(tau / floor - 1.0)])
 
     def random_theta(self, rng: np.random.Generator, scale: float) -> np.ndarray:
         """Gains of the given scale and :math:`\\varphi` of spread :data:`FILTER_START_SPREAD`."""
@@ -372,16 +381,58 @@ class FlooredPid(Pid):
                                FILTER_START_SPREAD * rng.standard_normal(q)])
 
 
+def per_channel(value, channels: int, what: str) -> np.ndarray:
+    """``value``, one number or one per channel, as ``channels`` floats.
+
+    Raises
+    ------
+    TypeError
+        ``value`` is not a number or a sequence of numbers (a string, None, ...).
+    ValueError
+        Neither one value nor ``channels`` of them.
+
+    Examples
+    --------
+    >>> per_channel(0.5, 2, "tau").tolist()
+    [0.5, 0.5]
+    """
+    try:
+        values = np.asarray(value)
+        numbers = values.dtype.kind in "iuf"
+    except ValueError:  # a ragged sequence
+        numbers = False
+    if not numbers:
+        raise TypeError(f"{what} must be a number or a sequence of numbers; got "
+                        f"{type(value).__name__} {value!r}")
+    values = values.astype(float).reshape(-1)
+    if values.size not in (1, channels):
+        expected = "1 value (one channel)" if channels == 1 else \
+            f"1 value or {channels} (one per channel)"
+        raise ValueError(f"{what} must be {expected}; got {values.size}: {values.tolist()}")
+    return np.broadcast_to(values, (channels,)).copy()
+
+
 def sampled_pid(structure: Pid, period: float) -> Pid:
     """The PID a block sampled every ``period`` s runs for ``structure``: a Pid whose τ is
     tuned becomes the :class:`FlooredPid` with the floor :data:`TUSTIN_TAU_FLOOR` ``·
     period``; a Pid with fixed τ, or already floored, is itself.
+
+    Raises
+    ------
+    TypeError
+        ``structure`` is not a :class:`~hinfblocks.synthesis.structured.structures.Pid`, or
+        ``period`` not a number.
+    ValueError
+        ``period`` not positive and finite.
 
     Examples
     --------
     >>> sampled_pid(Pid(2), 0.01).tau_floor
     (0.005, 0.005)
     """
+    if not isinstance(structure, Pid):
+        raise TypeError(f"structure must be a Pid; got {type(structure).__name__}")
+    period = checked_period(period)
     if isinstance(structure, FlooredPid) or structure.tau is not None:
         return structure
-    return FlooredPid(structure.channels, tau_floor=TUSTIN_TAU_FLOOR * checked_period(period))
+    return FlooredPid(structure.channels, tau_floor=TUSTIN_TAU_FLOOR * period)

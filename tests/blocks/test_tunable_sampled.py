@@ -278,38 +278,73 @@ def _step_recursion(tracking_time, samples):
     return np.array(out)
 
 
+#: Samples of the step runs (6 s): the loop without anti-windup peaks at sample 35.
+STEP_SAMPLES = 60
+
+
+def _simulated_step(tracking_time):
+    """Drake's step loop over :data:`STEP_SAMPLES` samples: ``(held, at_sample, midway)``,
+    the block's held output u_k read at (k + 1/2) T and the integrator's position at kT and
+    at (k + 1/2) T."""
+    diagram, pid, plant = _step_loop(STEP_LIMIT, tracking_time)
+    simulator = Simulator(diagram)
+    context = simulator.get_context()
+
+    def position():
+        return plant.get_output_port().Eval(plant.GetMyContextFromRoot(context))[0]
+
+    held, at_sample, midway = [], [], []
+    for k in range(STEP_SAMPLES):
+        simulator.AdvanceTo(k * PERIOD)
+        at_sample.append(position())
+        simulator.AdvanceTo((k + 0.5) * PERIOD)
+        held.append(pid.GetOutputPort("u").Eval(pid.GetMyContextFromRoot(context))[0])
+        midway.append(position())
+    return np.array(held), np.array(at_sample), np.array(midway)
+
+
 @pytest.mark.parametrize("tracking_time", [0.3, 1e9])
 def test_a_saturated_sampled_pid_holds_the_limit_and_unwinds_by_back_calculation(
         tracking_time):
     # the step drives w_k beyond L: the held output is exactly L while saturated; Drake's
     # hybrid loop equals the recursion of the documented equations to 1e-12 (T_t = 0.3 s, and
-    # T_t = 1e9 s: practically no anti-windup, g ≈ 0)
-    diagram, pid, plant = _step_loop(STEP_LIMIT, tracking_time)
-    expected = _step_recursion(tracking_time, 60)
-    simulator = Simulator(diagram)
-    for k, (u, x, w) in enumerate(expected):
-        simulator.AdvanceTo((k + 0.5) * PERIOD)
-        context = simulator.get_context()
-        held = pid.GetOutputPort("u").Eval(pid.GetMyContextFromRoot(context))[0]
-        assert held == pytest.approx(u, abs=1e-12)
-        if abs(w) > STEP_LIMIT:
-            assert held == STEP_LIMIT * np.sign(w)
-        position = plant.get_output_port().Eval(plant.GetMyContextFromRoot(context))[0]
-        assert position == pytest.approx(x + 0.5 * PERIOD * u, abs=1e-12)
+    # T_t = 1e9 s: practically no anti-windup, g ≈ 0), the position x_k at kT and
+    # x_k + u_k T/2 halfway through the sample
+    held, at_sample, midway = _simulated_step(tracking_time)
+    u, x, w = _step_recursion(tracking_time, STEP_SAMPLES).T
+    np.testing.assert_allclose(held, u, rtol=0, atol=1e-12)
+    saturated = np.abs(w) > STEP_LIMIT
+    assert saturated.sum() >= 10
+    np.testing.assert_array_equal(held[saturated], STEP_LIMIT * np.sign(w[saturated]))
+    np.testing.assert_allclose(at_sample, x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(midway, x + 0.5 * PERIOD * u, rtol=0, atol=1e-12)
+
+
+def _leaves_saturation(held):
+    """The first sample k at which the held output is inside the limit, every sample before
+    it held at the limit (the block holds exactly ±L while saturated)."""
+    k = int(np.argmax(np.abs(held) < STEP_LIMIT))
+    assert k > 0 and np.all(np.abs(held[:k]) == STEP_LIMIT)
+    return k
 
 
 def test_the_sampled_anti_windup_leaves_saturation_sooner_and_overshoots_less():
-    # the same step with T_t = 0.3 s against practically none (T_t = 1e9 s): the integrator
-    # that is not corrected winds up, the loop stays saturated longer and overshoots more
-    corrected, wound = _step_recursion(0.3, 120), _step_recursion(1e9, 120)
-
-    def leaves(run):  # the first sample after the initial saturation inside the limit
-        return int(np.argmax(np.abs(run[:, 2]) < STEP_LIMIT))
-
-    assert np.abs(corrected[0, 2]) > STEP_LIMIT and np.abs(wound[0, 2]) > STEP_LIMIT
-    assert leaves(corrected) < leaves(wound)
-    assert corrected[:, 1].max() < wound[:, 1].max()
-    assert corrected[:, 1].max() < 1.1 < wound[:, 1].max()
+    # the step with T_t = 0.3 s against practically none (T_t = 1e9 s), read from Drake's
+    # simulation of the block: the integrator that is not corrected winds up, the loop stays
+    # saturated longer and overshoots more: it leaves saturation at sample 16 (overshoot 8 %)
+    # against 34 (72 %), the numbers the README states; the recursion of the documented
+    # equations gives the same sample and the same peak (to 1e-12). The position is
+    # piecewise linear (a held input into an integrator), so its peak is at a sample instant
+    found = {}
+    for tracking_time in (0.3, 1e9):
+        held, at_sample, _ = _simulated_step(tracking_time)
+        u, x, w = _step_recursion(tracking_time, STEP_SAMPLES).T
+        leaves, overshoot = _leaves_saturation(held), at_sample.max() - 1.0
+        assert leaves == int(np.argmax(np.abs(w) < STEP_LIMIT))
+        assert overshoot == pytest.approx(x.max() - 1.0, abs=1e-12)
+        assert np.argmax(at_sample) < STEP_SAMPLES - 1  # the peak is inside the run
+        found[tracking_time] = leaves, round(100 * overshoot)
+    assert found == {0.3: (16, 8), 1e9: (34, 72)}
 
 
 def test_the_discrete_law_read_from_the_blocks_update_is_their_structures():

@@ -17,6 +17,7 @@ from pydrake.systems.primitives import Adder, Demultiplexer, Gain, LinearSystem,
 
 from hinfblocks.blocks import AnalysisPoint, TunableGain
 from hinfblocks.diagrams.tuning import DampingGoal, GainGoal, PassivityGoal, margin_goal, tune
+from hinfblocks.diagrams.tuning import problems as problems_module
 from hinfblocks.diagrams.tuning import tuner as tuner_module
 from hinfblocks.diagrams.tuning.sampled import (
     mapped_damping,
@@ -75,20 +76,36 @@ def _damping_of_samples(z, period):
 # -- the relations ------------------------------------------------------------------------
 
 
+def _sampled_pole(zeta, wnT):
+    """z = e^{sT} of the continuous pole s = ω_n(-ζ + j sqrt(1 - ζ²)), T = 1."""
+    return np.exp(wnT * (-zeta + 1j * np.sqrt(1 - zeta ** 2)))
+
+
 @pytest.mark.parametrize("zeta", [0.2, 0.5, 0.8])
 @pytest.mark.parametrize("wnT", [0.05, 0.5, 2.0])
 def test_damping_on_log_z_and_the_cone_on_the_bilinear_map(zeta, wnT):
     # a continuous pole of damping ζ sampled: ζ(e^{sT}) = ζ; the cone through the goal's
-    # boundary at its angle is its own mapped damping, at least ζ (the first cone, ζ itself,
-    # is necessary), ζ(1 + (1 - ζ²)(ω_n T)²/6) to fourth order
-    s = wnT * (-zeta + 1j * np.sqrt(1 - zeta ** 2))
-    z = np.exp(s)
+    # boundary at its angle is its own mapped damping, and at least ζ (the first cone, ζ
+    # itself, is necessary); exact relations, so also at ω_n T = 2, far from continuous
+    z = _sampled_pole(zeta, wnT)
     assert sampled_damping([z])[0] == pytest.approx(zeta, rel=1e-12)
     mapped = 2.0 * (z - 1) / (z + 1)  # T = 1
     assert mapped_damping([z])[0] == pytest.approx(-mapped.real / abs(mapped), rel=1e-12)
     sharper = tightened_damping(z, zeta)
     assert sharper == pytest.approx(mapped_damping([z])[0], rel=1e-12) and sharper >= zeta
-    assert abs(sharper - zeta * (1 + (1 - zeta ** 2) * wnT ** 2 / 6)) <= wnT ** 4
+
+
+@pytest.mark.parametrize("zeta", [0.2, 0.5, 0.8])
+@pytest.mark.parametrize("wnT", [0.05, 0.2, 0.5, 1.0])
+def test_the_cone_is_the_damping_plus_its_second_order_term(zeta, wnT):
+    # the cone's damping is ζ(1 + (1 - ζ²)(ω_n T)²/6) up to a fourth-order remainder whose
+    # coefficient is at most 0.0049 (ω_n T)⁴ for these ζ and ω_n T <= 2 (measured): bounded
+    # by 0.01 (ω_n T)⁴, below the second-order term it checks, ζ(1 - ζ²)/6 = 0.032..0.0625
+    # times (ω_n T)², wherever ω_n T <= 1 (a coefficient 1/5 for 1/6 fails at ω_n T = 0.5).
+    # Not at ω_n T = 2: the series is no longer a small correction there (the bound, 0.16,
+    # would be a sixth of ζ's whole range)
+    sharper = tightened_damping(_sampled_pole(zeta, wnT), zeta)
+    assert abs(sharper - zeta * (1 + (1 - zeta ** 2) * wnT ** 2 / 6)) <= 0.01 * wnT ** 4
 
 
 def test_the_goal_region_lies_inside_the_first_cone_and_the_negative_axis_has_no_cone():
@@ -141,7 +158,7 @@ def test_the_mapped_ports_scattering_is_the_discrete_ones_on_the_circle():
                                         np.zeros((3, 2))),
                              [("w_force", 1), (CONTROL, 1)], [("z_speed", 1), (MEASUREMENT, 2)])
     goal = PassivityGoal("force", "speed", reference=rho, shortage=delta)
-    mapped = tuner_module._mapped_port(plant, goal, period)
+    mapped = problems_module.mapped_port(plant, goal, period)
     Ad, Bd = _zoh(A, B, period)
     for omega in (0.1, 3.0, 15.0):
         z = np.exp(1j * omega * period)
@@ -210,7 +227,21 @@ def test_sampled_margins_are_python_controls_on_the_discrete_loop():
     gm, pm, _, _, wgc, _ = control.stability_margins(L)
     assert check.margins["phase_margin_deg"] == pytest.approx(pm, rel=1e-6)
     assert check.margins["gain_crossover"] == pytest.approx(wgc, rel=1e-6)
-    assert np.isinf(gm) and np.isinf(check.margins["gain_margin_db"])
+    # the gain margin: python-control reports none (its crossing search skips z = -1), the
+    # check adds L(-1) < 0; independently, the loop gain k at which a pole of A_d + k B_d K
+    # leaves the unit disk, by bisection on the spectral radius (a pole leaves through -1)
+    K = result.gains["k"]
+
+    def radius(k):
+        return np.abs(np.linalg.eigvals(Ad + k * Bd @ K)).max()
+
+    lo, hi = 1.0, 100.0
+    assert radius(lo) < 1.0 < radius(hi)
+    for _ in range(200):
+        lo, hi = (lo, (lo + hi) / 2) if radius((lo + hi) / 2) > 1.0 else ((lo + hi) / 2, hi)
+    assert np.isinf(gm) or gm == pytest.approx(hi, rel=1e-6)
+    assert check.margins["gain_margin_db"] == pytest.approx(20 * np.log10(hi), rel=1e-6)
+    assert check.margins["phase_crossover"] == pytest.approx(np.pi / period)
     assert check.margins["phase_margin_deg"] >= 45.0
     z = np.exp(1j * np.linspace(0.0, np.pi, 20001))
     X = np.linalg.solve(z[:, None, None] * np.eye(2) - Ad, np.broadcast_to(Bd, (z.size, 2, 1)))

@@ -19,7 +19,11 @@ from hinfblocks.synthesis.structured import Pid, static_gain
 from hinfblocks.synthesis.structured.bfgs import weak_wolfe_search
 from hinfblocks.synthesis.structured.engine import StructuredProblem, local_search
 from hinfblocks.synthesis.structured.objective import LoopGoal, StructuredLoop
-from hinfblocks.synthesis.structured.sampled import AlgebraicFeedthrough, FlooredPid
+from hinfblocks.synthesis.structured.sampled import (
+    AlgebraicFeedthrough,
+    FlooredPid,
+    sampled_pid,
+)
 
 #: The oscillator 1/(s² + 0.2 s + 1), its position measured with noise.
 OSCILLATOR = np.array([[0.0, 1.0], [-1.0, -0.2]])
@@ -187,17 +191,62 @@ def test_a_floored_pid_is_the_pid_above_its_floor_with_its_derivatives():
     (dict(tau=0.1, tau_floor=0.05), r"a FlooredPid tunes its filter time constants "
                                     r"\(tau=None\); got tau=\(0\.1,\)"),
     (dict(tau_floor=0.0), r"tau_floor must be positive finite time constants in s; got 0\.0"),
-    (dict(tau_floor=[0.1, 0.2, 0.3]), r"tau_floor must be 1 value or 1 \(one per channel\)"),
+    (dict(tau_floor=[0.1, 0.2, 0.3]), r"tau_floor must be 1 value \(one channel\); got 3: "
+                                      r"\[0\.1, 0\.2, 0\.3\]"),
+    (dict(tau_floor=np.inf), r"tau_floor must be positive finite time constants in s; got inf"),
 ])
 def test_a_bad_floor_is_named(kwargs, match):
     with pytest.raises(ValueError, match=match):
         FlooredPid(1, **kwargs)
 
 
-def test_gains_below_the_floor_are_refused():
-    with pytest.raises(ValueError, match=r"tau must be above the floor \[0\.05\] s; got "
-                                         r"\[0\.05\]"):
-        FlooredPid(1, tau_floor=0.05).theta_of_gains(1.0, 1.0, 1.0, 0.05)
+def test_a_floor_that_is_not_numbers_is_a_type_error():
+    with pytest.raises(TypeError, match=r"tau_floor must be a number or a sequence of numbers; "
+                                        r"got str 'fast'"):
+        FlooredPid(1, tau_floor="fast")
+    with pytest.raises(ValueError, match=r"tau_floor must be 1 value or 2 \(one per channel\); "
+                                         r"got 3"):
+        FlooredPid(2, tau_floor=[0.1, 0.2, 0.3])
+
+
+@pytest.mark.parametrize("gains, error, match", [
+    ((1.0, 1.0, 1.0, 0.05), ValueError,
+     r"tau must be finite and above the floor \[0\.05\] s; got \[0\.05\]"),
+    ((1.0, 1.0, 1.0, np.inf), ValueError,
+     r"tau must be finite and above the floor \[0\.05\] s; got \[inf\]"),
+    ((1.0, 1.0, 1.0, np.nan), ValueError, r"tau must be finite .* got \[nan\]"),
+    (([1.0, 2.0], 1.0, 1.0, 0.1), ValueError, r"kp must be 1 value \(one channel\); got 2: "
+                                               r"\[1\.0, 2\.0\]"),
+    ((1.0, 1.0, 1.0, [0.1, 0.2]), ValueError, r"tau must be 1 value \(one channel\); got 2"),
+    ((1.0, np.nan, 1.0, 0.1), ValueError,
+     r"kp, ki, kd must be finite; got \[\[1\.0\], \[nan\], \[1\.0\]\]"),
+    ((1.0, 1.0, "big", 0.1), TypeError,
+     r"kd must be a number or a sequence of numbers; got str 'big'"),
+    ((1.0, 1.0, 1.0, None), ValueError, r"this PID tunes tau: give tau"),
+])
+def test_bad_gains_for_theta_are_named(gains, error, match):
+    # below or at the floor (φ = -inf), τ = inf (φ = inf), the wrong count, a non-number:
+    # each refused at the call with what was expected and what came
+    with pytest.raises(error, match=match):
+        FlooredPid(1, tau_floor=0.05).theta_of_gains(*gains)
+
+
+@pytest.mark.parametrize("structure, period, error, match", [
+    ("x", 0.1, TypeError, r"structure must be a Pid; got str"),
+    (static_gain(1, 1), 0.1, TypeError, r"structure must be a Pid; got AffineGain"),
+    (Pid(1), 0.0, ValueError, r"period must be a positive finite number of seconds; got 0\.0"),
+    (Pid(1, tau=0.1), "0.1", TypeError, r"period must be a number of seconds; got str"),
+])
+def test_a_bad_structure_or_period_for_sampled_pid_is_named(structure, period, error, match):
+    with pytest.raises(error, match=match):
+        sampled_pid(structure, period)
+
+
+def test_sampled_pid_floors_a_tuned_tau_and_keeps_the_rest():
+    # τ tuned: the floor T/2 per channel; a fixed τ and an already floored PID: themselves
+    assert sampled_pid(Pid(2), 0.1) == FlooredPid(2, tau_floor=0.05)
+    fixed, floored = Pid(1, tau=0.01), FlooredPid(1, tau_floor=0.3)
+    assert sampled_pid(fixed, 0.1) is fixed and sampled_pid(floored, 0.1) is floored
 
 
 @pytest.mark.slow  # two tunings (about 0.35 s)

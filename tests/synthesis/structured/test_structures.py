@@ -61,7 +61,7 @@ def test_gradients_match_central_differences(seed):
         _, grad_alpha = loop.spectral_abscissa(theta)
 
         def sigma(t, loop=loop, structure=structure, goal=goal, omega=omega):
-            system = loop.goal_system(structure.omega(t), goal)
+            system = loop.goal_system(t, goal)
             return float(np.linalg.norm(system.evaluate(1j * omega), 2))
 
         step = 1e-5
@@ -110,7 +110,7 @@ def test_gain_on_the_augmented_plant_is_the_dynamic_controller(seed):
     for structure in (fixed_order(3, 2, 2), Pid(2, tau=0.05)):
         theta = _theta(structure, rng)
         loop = StructuredLoop(m, structure, [LoopGoal(np.arange(3), np.arange(2))])
-        mine = loop.goal_system(structure.omega(theta), loop.goals[0])
+        mine = loop.goal_system(theta, loop.goals[0])
         plant = GeneralizedPlant.from_blocks(
             m["A"], B={"w": m["B1"], "u": m["B2"]}, C={"z": m["C1"], "y": m["C2"]},
             D={("z", "w"): m["D11"], ("z", "u"): m["D12"], ("y", "w"): m["D21"]},
