@@ -31,8 +31,14 @@ from pydrake import math as drake_math
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ..synthesis.structured.sampled import per_channel, sampled_pid
-from ..synthesis.structured.structures import AffineGain, ControllerStructure, Pid, static_gain
+from ..synthesis.structured.sampled import sampled_pid
+from ..synthesis.structured.structures import (
+    AffineGain,
+    ControllerStructure,
+    Pid,
+    per_channel,
+    static_gain,
+)
 from ..synthesis.systems.bilinear import tustin_discretization
 from .controllers import _check_port_names, _port_group
 

@@ -14,9 +14,10 @@ _SOURCES = {
     ".engine": ("StructuredProblem", "local_search"),
     ".objective": ("LoopGoal", "StructuredLoop"),
     ".sampled": ("AlgebraicFeedthrough", "BilinearController", "FlooredPid", "Repeated",
-                 "per_channel", "sampled_pid"),
+                 "sampled_pid"),
     ".structures": ("AffineGain", "BlockDiagonal", "ControllerStructure", "LoopFeedthrough",
-                    "Pid", "fixed_order", "proportional_integral", "static_gain"),
+                    "Pid", "fixed_order", "per_channel", "proportional_integral",
+                    "static_gain"),
 }
 
 #: Every name of ``_SOURCES`` (a submodule listed with ``""`` exports itself).

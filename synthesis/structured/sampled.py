@@ -19,8 +19,8 @@ and one for the PID a sampled block runs with its filter time constants tuned:
 - :class:`FlooredPid`: a :class:`~hinfblocks.synthesis.structured.structures.Pid` whose
   :math:`\\tau_i` stay above a floor, :math:`\\tau_i = \\tau_{\\min,i}(1 + e^{\\varphi_i})`;
   :func:`sampled_pid` gives the one of a period :math:`T`, floor :data:`TUSTIN_TAU_FLOOR`
-  :math:`\\cdot T`; :func:`per_channel` reads its per-channel arguments (one value, or one
-  per channel).
+  :math:`\\cdot T`; :func:`~.structures.per_channel` reads its per-channel arguments (one
+  value, or one per channel).
 """
 
 from __future__ import annotations
@@ -37,10 +37,11 @@ from .structures import (
     Pid,
     adopt_sizes,
     checked_structure,
+    per_channel,
 )
 
 __all__ = ["ALGEBRAIC_LOOP_RTOL", "FILTER_START_SPREAD", "TUSTIN_TAU_FLOOR",
-           "AlgebraicFeedthrough", "BilinearController", "FlooredPid", "Repeated", "per_channel",
+           "AlgebraicFeedthrough", "BilinearController", "FlooredPid", "Repeated",
            "sampled_pid"]
 
 #: :math:`\sigma_{\min}(I - \Omega D)` below this fraction of
@@ -359,7 +360,7 @@ class FlooredPid(Pid):
     def theta_of_gains(self, kp, ki, kd, tau=None) -> np.ndarray:
         r"""θ for given finite gains and filter time constants (s), each finite and above its
         floor (:math:`\varphi = \log(\tau/\tau_{\min} - 1)`); each one value or one per
-        channel (:func:`per_channel`)."""
+        channel (:func:`~.structures.per_channel`)."""
         if tau is None:
             raise ValueError("this PID tunes tau: give tau")
         q = self.channels
@@ -379,37 +380,6 @@ class FlooredPid(Pid):
         q = self.channels
         return np.concatenate([scale * rng.standard_normal(3 * q),
                                FILTER_START_SPREAD * rng.standard_normal(q)])
-
-
-def per_channel(value, channels: int, what: str) -> np.ndarray:
-    """``value``, one number or one per channel, as ``channels`` floats.
-
-    Raises
-    ------
-    TypeError
-        ``value`` is not a number or a sequence of numbers (a string, None, ...).
-    ValueError
-        Neither one value nor ``channels`` of them.
-
-    Examples
-    --------
-    >>> per_channel(0.5, 2, "tau").tolist()
-    [0.5, 0.5]
-    """
-    try:
-        values = np.asarray(value)
-        numbers = values.dtype.kind in "iuf"
-    except ValueError:  # a ragged sequence
-        numbers = False
-    if not numbers:
-        raise TypeError(f"{what} must be a number or a sequence of numbers; got "
-                        f"{type(value).__name__} {value!r}")
-    values = values.astype(float).reshape(-1)
-    if values.size not in (1, channels):
-        expected = "1 value (one channel)" if channels == 1 else \
-            f"1 value or {channels} (one per channel)"
-        raise ValueError(f"{what} must be {expected}; got {values.size}: {values.tolist()}")
-    return np.broadcast_to(values, (channels,)).copy()
 
 
 def sampled_pid(structure: Pid, period: float) -> Pid:

@@ -38,6 +38,7 @@ __all__ = [
     "Pid",
     "augment",
     "fixed_order",
+    "per_channel",
     "proportional_integral",
     "static_gain",
 ]
@@ -286,13 +287,52 @@ class Pid(ControllerStructure):
         return D
 
     def theta_of_gains(self, kp, ki, kd, tau=None) -> np.ndarray:
-        """θ for given gains (and τ when it is tuned)."""
-        parts = [np.broadcast_to(np.asarray(v, float), (self.channels,)) for v in (kp, ki, kd)]
+        """θ for given gains (and τ when it is tuned): each one value or one per channel,
+        finite, τ > 0 (a ValueError or TypeError naming the one that is not)."""
+        parts = [per_channel(v, self.channels, name) for v, name in
+                 ((kp, "kp"), (ki, "ki"), (kd, "kd"))]
+        for part, name in zip(parts, ("kp", "ki", "kd"), strict=True):
+            if not np.all(np.isfinite(part)):
+                raise ValueError(f"{name} must be finite; got {part.tolist()}")
         if self.tau is None:
             if tau is None:
                 raise ValueError("this PID tunes tau: give tau")
-            parts.append(np.log(np.broadcast_to(np.asarray(tau, float), (self.channels,))))
+            taus = per_channel(tau, self.channels, "tau")
+            if not np.all(np.isfinite(taus) & (taus > 0)):
+                raise ValueError(f"tau must be positive and finite (s); got {taus.tolist()}")
+            parts.append(np.log(taus))
         return np.concatenate(parts)
+
+
+def per_channel(value, channels: int, what: str) -> np.ndarray:
+    """``value``, one number or one per channel, as ``channels`` floats.
+
+    Raises
+    ------
+    TypeError
+        ``value`` is not a number or a sequence of numbers (a string, None, ...).
+    ValueError
+        Neither one value nor ``channels`` of them.
+
+    Examples
+    --------
+    >>> per_channel(0.5, 2, "tau").tolist()
+    [0.5, 0.5]
+    """
+    try:
+        values = np.asarray(value)
+        numbers = values.dtype.kind in "iuf"
+    except ValueError:  # a ragged sequence
+        numbers = False
+    if not numbers:
+        raise TypeError(f"{what} must be a number or a sequence of numbers; got "
+                        f"{type(value).__name__} {value!r}")
+    values = values.astype(float).reshape(-1)
+    if values.size not in (1, channels):
+        expected = "1 value (one channel)" if channels == 1 else \
+            f"1 value or {channels} (one per channel)"
+        raise ValueError(f"{what} must be {expected}; got {values.size}: {values.tolist()}")
+    return np.broadcast_to(values, (channels,)).copy()
 
 
 @dataclass(frozen=True)

@@ -181,3 +181,27 @@ def test_a_cascade_seen_through_its_feedthrough():
         LoopFeedthrough(static_gain(1, 1), [[1.0]])
     with pytest.raises(TypeError, match="structure must be a ControllerStructure; got str"):
         LoopFeedthrough("gain", [[0.0]])
+
+
+@pytest.mark.parametrize(("gains", "error", "message"), [
+    (dict(kp=[1.0, 2.0, 3.0], ki=0.0, kd=0.0, tau=0.1), ValueError,
+     r"kp must be 1 value or 2 \(one per channel\); got 3"),
+    (dict(kp="big", ki=0.0, kd=0.0, tau=0.1), TypeError, r"kp must be a number or a sequence"),
+    (dict(kp=1.0, ki=np.inf, kd=0.0, tau=0.1), ValueError, r"ki must be finite; got \[inf, inf\]"),
+    (dict(kp=1.0, ki=0.0, kd=0.0, tau=[0.1, np.inf]), ValueError,
+     r"tau must be positive and finite \(s\); got \[0\.1, inf\]"),
+    (dict(kp=1.0, ki=0.0, kd=0.0, tau=0.0), ValueError, r"tau must be positive and finite"),
+])
+def test_bad_pid_gains_for_theta_are_named(gains, error, message):
+    with pytest.raises(error, match=message):
+        Pid(2).theta_of_gains(**gains)
+
+
+def test_pid_theta_of_gains_round_trips_through_omega():
+    # θ = [kp, ki, kd, log τ] per channel: Ω's D_K = kp + kd/τ, the closed form of the
+    # realization k_p + k_i/s + k_d s/(τ s + 1) at s = ∞
+    structure = Pid(2)
+    theta = structure.theta_of_gains([1.0, 2.0], 0.5, [0.3, 0.0], [0.1, 0.2])
+    np.testing.assert_allclose(np.exp(theta[-2:]), [0.1, 0.2])
+    D = structure.omega(theta)[:2, :2]
+    np.testing.assert_allclose(np.diag(D), [1.0 + 0.3 / 0.1, 2.0], rtol=1e-12)
