@@ -426,8 +426,9 @@ def _tune_sampled(setting, plants, points, gain_goals, decay_goals, period: floa
         note = "; ".join(text for text in (note, why) if text)
         if proposal is None and sharper is None:
             break
-        if attempt == DISK_RETRIES:
-            note = _retries_used_up(abscissa, proposal, ratio, sharper)
+        if attempt == DISK_RETRIES:  # and why the other one stopped, if it did
+            note = "; ".join(text for text in (
+                _retries_used_up(abscissa, proposal, ratio, sharper), note) if text)
             break
         abscissa = abscissa if proposal is None else proposal
         ratio = ratio if sharper is None else sharper
