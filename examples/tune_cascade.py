@@ -50,17 +50,18 @@ TORQUE_LIMIT = 0.1
 ACCURACY = 1e-8
 
 
-def cascade() -> tuple:
-    """The loop: SEA, motor, PI speed loop (AnalysisPoint on the speed), torque loop."""
+def cascade(torque_controller=None, speed_controller=None):
+    """The loop: SEA, motor, PI speed loop (AnalysisPoint on the speed), torque loop; other
+    tunable blocks with the same ports may take the controllers' places (e.g. sampled ones)."""
     params = SeaParameters()
     b = DiagramBuilder()
     sea = b.AddNamedSystem("sea", CableSEA(params))
     motor = b.AddNamedSystem("motor", MotorInertia(1e-5, 1e-4))
     stiffness = b.AddNamedSystem("desired_stiffness",
                                  DesiredStiffness(0.6 * params.spring_stiffness))
-    outer = b.AddNamedSystem("torque_controller", TunableGain(
+    outer = b.AddNamedSystem("torque_controller", torque_controller or TunableGain(
         ["interaction_torque", "torque_error"], "commanded_speed"))
-    inner = b.AddNamedSystem("speed_controller", TunableController(
+    inner = b.AddNamedSystem("speed_controller", speed_controller or TunableController(
         proportional_integral(1), "speed_error", "motor_torque"))
     error, negate = b.AddNamedSystem("speed_error", Adder(2, 1)), b.AddNamedSystem(
         "negate", Gain(-1.0, 1))

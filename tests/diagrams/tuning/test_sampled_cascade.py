@@ -8,6 +8,9 @@ tunings are slow (0.3-6 s each); the default suite checks the model with given g
 
 from __future__ import annotations
 
+import runpy
+from pathlib import Path
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -29,6 +32,9 @@ from hinfblocks.synthesis.sof.sampled import zoh_plant
 from hinfblocks.synthesis.systems.bilinear import zoh_bilinear_plant, zoh_delayed_plant
 from hinfblocks.synthesis.systems.lti import StateSpace
 from hinfblocks.synthesis.systems.plant import GeneralizedPlant, lft_lower
+
+#: The continuous cascade example, whose loop the sampled SEA test reuses with sampled blocks.
+EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "tune_cascade.py"
 
 #: The effort weight ρ of z = [x; ρ u] in both loops.
 RHO = 0.5
@@ -426,37 +432,11 @@ def _sampled_sea_cascade(period: float):
     motor speed, a sampled proportional speed gain on the speed error drives the motor
     torque (its held output is the outer one's input through the error sum: a cascade);
     started from the continuous example's tuned torque gain."""
-    from hinfblocks.blocks import CableSEA, DesiredStiffness, MotorInertia
-    from hinfblocks.synthesis.models.sea.model import SeaParameters
-
-    params = SeaParameters()
-    b = DiagramBuilder()
-    sea = b.AddNamedSystem("sea", CableSEA(params))
-    motor = b.AddNamedSystem("motor", MotorInertia(1e-5, 1e-4))
-    stiffness = b.AddNamedSystem("desired_stiffness",
-                                 DesiredStiffness(0.6 * params.spring_stiffness))
-    outer = b.AddNamedSystem("torque_controller", TunableGain(
-        ["interaction_torque", "torque_error"], "commanded_speed", initial=[[2.55, 1679.4]],
-        period=period))
-    inner = b.AddNamedSystem("speed_controller", TunableGain(
-        "speed_error", "motor_torque", initial=[[0.00257]], period=period))
-    error, negate = b.AddNamedSystem("speed_error", Adder(2, 1)), b.AddNamedSystem(
-        "negate", Gain(-1.0, 1))
-    b.Connect(outer.commanded_speed_output, error.get_input_port(0))
-    b.Connect(motor.motor_speed_output, negate.get_input_port())
-    b.Connect(negate.get_output_port(), error.get_input_port(1))
-    b.Connect(error.get_output_port(), inner.speed_error_input)
-    b.Connect(inner.motor_torque_output, motor.motor_torque_input)
-    b.Connect(sea.interaction_torque_output, motor.load_torque_input)
-    b.Connect(motor.motor_speed_output, sea.motor_speed_input)
-    for port in (stiffness.interaction_torque_input, outer.interaction_torque_input):
-        b.Connect(sea.interaction_torque_output, port)
-    b.Connect(stiffness.torque_error_output, outer.torque_error_input)
-    b.ExportInput(sea.GetInputPort("handle_angle"), "handle_angle")
-    b.ConnectInput("handle_angle", stiffness.handle_angle_input)
-    b.ExportOutput(stiffness.torque_error_output, "torque_error")
-    b.ExportOutput(inner.motor_torque_output, "motor_torque")
-    return b.Build()
+    cascade = runpy.run_path(str(EXAMPLE))["cascade"]
+    return cascade(
+        TunableGain(["interaction_torque", "torque_error"], "commanded_speed",
+                    initial=[[2.55, 1679.4]], period=period),
+        TunableGain("speed_error", "motor_torque", initial=[[0.00257]], period=period))
 
 
 #: The sampled SEA cascade at 1 kHz: the tuned band peak of the weighted torque error
