@@ -31,6 +31,7 @@ from pydrake import math as drake_math
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from ..synthesis.inputs import is_integer, is_real_number
 from ..synthesis.structured.sampled import sampled_pid
 from ..synthesis.structured.structures import (
     AffineGain,
@@ -475,8 +476,7 @@ def _period(period) -> float | None:
     """A sample period in s (positive, finite), or ``None`` (continuous)."""
     if period is None:
         return None
-    if isinstance(period, bool) or not isinstance(period, (int, float, np.integer,
-                                                           np.floating)):
+    if not is_real_number(period):
         raise TypeError(f"period must be a number of seconds or None; got "
                         f"{type(period).__name__}")
     value = float(period)
@@ -722,7 +722,7 @@ def AnalysisPoint_(T):
 
         def _construct(self, size: int = 1, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
+            if not is_integer(size) or size < 1:
                 raise ValueError(f"size must be a positive integer; got {size!r}")
             self.size = int(size)
             self._hooks_index = self.DeclareNumericParameter(

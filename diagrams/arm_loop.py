@@ -37,6 +37,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from ..blocks.arm import TwoLinkDirectDriveArm
 from ..blocks.lft_controller import LftScheduledController
+from ..synthesis.inputs import is_real_number
 from ..synthesis.lpv.scheduled import ScheduledController
 from ..synthesis.models.arm.model import ArmParameters
 from ..synthesis.systems.lti import StateSpace
@@ -159,7 +160,7 @@ class ArmManoeuvre:
                 f"f1 {self.joint1_frequency_hz} Hz, f2 {self.joint2_frequency_hz} Hz")
         half = 0.5 / self.joint1_frequency_hz
         move = self.joint1_move_time
-        if isinstance(move, bool) or not isinstance(move, (int, float, np.floating)):
+        if not is_real_number(move):
             raise TypeError(f"manoeuvre {self.name!r}: joint1_move_time must be a number of "
                             f"seconds; got {move!r}")
         if not (np.isfinite(move) and 0 <= move <= half * (1 + MOVE_TIME_RTOL)):

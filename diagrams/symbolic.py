@@ -44,6 +44,7 @@ import pydrake.symbolic as sym
 from pydrake.multibody.plant import MultibodyPlant_
 from pydrake.systems.framework import PortDataType, System_
 
+from ..synthesis.inputs import is_real_number
 from ..synthesis.lpv import SymbolicModel
 from ..synthesis.systems.scheduling import as_parameters
 
@@ -250,7 +251,7 @@ def _build_formula(frame: _Node) -> ca.SX:
 
 
 def _real(value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not is_real_number(value):
         raise TypeError("to_casadi translates Drake Expressions, Formulas, Variables and real "
                         f"numbers; got {type(value).__name__}")
     return float(value)

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from .inputs import is_integer
 from .lmi.sdp import SolverStats
 from .systems.lti import StateSpace
 
@@ -43,7 +44,7 @@ def jsonable(value: Any) -> Any:
     """
     if value is None or isinstance(value, (bool, str)):
         return value
-    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+    if is_integer(value):
         return int(value)
     if isinstance(value, (float, np.floating)):
         return float(value) if math.isfinite(value) else None

@@ -53,16 +53,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import block_diag
 
+from ..inputs import is_integer, is_real_number
 from ..systems.lti import StateSpace
 from ..systems.plant import GeneralizedPlant
 from .lft import ParameterLFT
 from .scheduled import ScheduledController
 
 __all__ = ["TrackingWeights", "tracking_plant", "with_integral_action"]
-
-
-def _is_real(value) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
 
 def _positive_vector(value, name: str, size: int, allow_zero: bool = False) -> np.ndarray:
@@ -123,17 +120,17 @@ class TrackingWeights:
     def __post_init__(self):
         for name in ("integral", "error", "effort", "disturbance", "noise", "integral_noise"):
             value = np.asarray(getattr(self, name), dtype=object)
-            if not all(_is_real(v) for v in value.ravel()) or value.size == 0:
+            if not all(is_real_number(v) for v in value.ravel()) or value.size == 0:
                 raise TypeError(f"the {name} weight must be a number or a sequence of numbers; "
                                 f"got {getattr(self, name)!r}")
         frequency = self.roll_off_frequency
-        if frequency is not None and not _is_real(frequency):
+        if frequency is not None and not is_real_number(frequency):
             raise TypeError(f"roll_off_frequency must be a number (rad/s) or None; got "
                             f"{frequency!r}")
         if frequency is not None and not (np.isfinite(frequency) and frequency > 0):
             raise ValueError(f"roll_off_frequency must be a positive frequency in rad/s or "
                              f"None; got {frequency}")
-        if not _is_real(self.roll_off_ratio):
+        if not is_real_number(self.roll_off_ratio):
             raise TypeError(f"roll_off_ratio must be a number; got {self.roll_off_ratio!r}")
         if not (np.isfinite(self.roll_off_ratio) and self.roll_off_ratio > 1):
             raise ValueError(f"roll_off_ratio must be > 1; got {self.roll_off_ratio}")
@@ -154,7 +151,7 @@ def _effort_weight(weights: TrackingWeights, n_u: int) -> StateSpace:
 
 def _tracked_rows(tracked, n_outputs: int) -> np.ndarray:
     entries = np.asarray(tracked, dtype=object).ravel()
-    if not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in entries):
+    if not all(is_integer(v) for v in entries):
         raise TypeError(f"tracked must be integer indices of the model's outputs; got "
                         f"{np.asarray(tracked).tolist()}")
     rows = entries.astype(int)
@@ -177,7 +174,7 @@ def _state_weight(weights: TrackingWeights, n: int) -> np.ndarray:
 
 def _check_state_count(n_states, lft: ParameterLFT) -> None:
     """``0 < n_states`` and rows and columns left for the outputs and inputs."""
-    if isinstance(n_states, bool) or not isinstance(n_states, (int, np.integer)):
+    if not is_integer(n_states):
         raise TypeError(f"n_states must be an integer; got {n_states!r}")
     rows, columns = lft.S22.shape
     if not 0 < n_states < min(rows, columns):
@@ -314,7 +311,7 @@ def with_integral_action(controller, n_integrated: int):
     ScheduledController or StateSpace
         The same kind, measurement ``e``; state ``[x_K, η]``.
     """
-    if isinstance(n_integrated, bool) or not isinstance(n_integrated, (int, np.integer)):
+    if not is_integer(n_integrated):
         raise TypeError(f"n_integrated must be an integer; got {n_integrated!r}")
     m = int(n_integrated)
     if isinstance(controller, ScheduledController):

@@ -227,22 +227,32 @@ class _Round:
             return np.array(values), None
         return np.array(values), np.array(grads).reshape(len(values), -1)
 
-    def solve(self, t0: float, radius: float | None, max_iterations: int = SLSQP_ITERATIONS
-              ) -> tuple[np.ndarray, int]:
+    def solve(self, t0: float, radius: float | None, max_iterations: int = SLSQP_ITERATIONS,
+              boxed: bool = False) -> tuple[np.ndarray, int]:
         """SLSQP on the round's sampled problem from φ = 0 (the peaks over ``t0``, so that
-        its tolerance is relative); the φ it ends at and its iterations."""
+        its tolerance is relative); the φ it ends at and its iterations. ``boxed`` (with a
+        ``radius``): in units of the box, :math:`\\varphi = r\\psi`, :math:`\\lVert\\psi
+        \\rVert_\\infty \\le 1`, so that SLSQP's first Hessian (the identity) has the
+        box's scale (see :func:`exchange_polish`)."""
         r = self.W.shape[1]
+        scale = radius if boxed and radius is not None else 1.0
+
+        def phi(x):
+            return scale * x[:-1]
+
         constraints = [{"type": "ineq",
-                        "fun": lambda x: x[-1] - self.evaluate(x[:-1], False)[0] / t0,
-                        "jac": lambda x: np.hstack([-self.evaluate(x[:-1])[1] / t0,
-                                                    np.ones((len(self.evaluate(x[:-1])[0]), 1))])}]
+                        "fun": lambda x: x[-1] - self.evaluate(phi(x), False)[0] / t0,
+                        "jac": lambda x: np.hstack([-scale * self.evaluate(phi(x))[1] / t0,
+                                                    np.ones((len(self.evaluate(phi(x))[0]), 1))])}]
         for values, jac in ((2, 3), (4, 5)):
             if len(self.evaluate(np.zeros(r), False)[values]):
                 constraints.append({
-                    "type": "ineq", "fun": lambda x, v=values: self.evaluate(x[:-1], False)[v],
+                    "type": "ineq", "fun": lambda x, v=values: self.evaluate(phi(x), False)[v],
                     "jac": lambda x, v=values, j=jac: np.hstack(
-                        [self.evaluate(x[:-1])[j], np.zeros((len(self.evaluate(x[:-1])[v]), 1))])})
-        bounds = None if radius is None else [(-radius, radius)] * r + [(None, None)]
+                        [scale * self.evaluate(phi(x))[j],
+                         np.zeros((len(self.evaluate(phi(x))[v]), 1))])})
+        bounds = None if radius is None else [(-radius / scale, radius / scale)] * r + \
+            [(None, None)]
         iterations = [0]
 
         def count(_):
@@ -260,7 +270,7 @@ class _Round:
             # SLSQP stepped where the closed loop's data overflow (its eigensolver fails): a
             # failed attempt, charged the iterations it ran
             return np.full(r, np.nan), max(iterations[0], 1)
-        return found.x[:-1], int(found.nit)
+        return phi(found.x), int(found.nit)
 
 
 def _pole_rows(problem: StructuredProblem) -> list:

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..inputs import is_integer
 from ..systems.bilinear import NYQUIST_MODE_RTOL, checked_period
 from .structures import (
     BlockDiagonal,
@@ -267,7 +268,7 @@ class Repeated(ControllerStructure):
     def __post_init__(self):
         checked_structure(self.structure)
         copies = self.copies
-        if isinstance(copies, bool) or not isinstance(copies, int | np.integer):
+        if not is_integer(copies):
             raise TypeError(f"copies must be a positive integer; got "
                             f"{type(copies).__name__} {copies!r}")
         if copies < 1:

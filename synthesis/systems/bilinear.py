@@ -74,6 +74,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..inputs import is_real_number
 from .lti import StateSpace, bilinear_equivalent, zoh_discretization
 from .plant import GeneralizedPlant
 
@@ -88,8 +89,7 @@ NYQUIST_MODE_RTOL = 1e-10
 
 def checked_period(period) -> float:
     """``period`` as a positive finite float (s), or a TypeError / ValueError."""
-    if isinstance(period, bool) or not isinstance(period, int | float | np.integer |
-                                                  np.floating):
+    if not is_real_number(period):
         raise TypeError(f"period must be a number of seconds; got {type(period).__name__}")
     value = float(period)
     if not (np.isfinite(value) and value > 0):

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..inputs import is_integer
 from .lti import StateSpace, as_matrix
 from .plant import GeneralizedPlant
 
@@ -252,7 +253,7 @@ def plant_from_matrices(A, B1=None, B2=None, C1=None, C2=None, D11=None, D12=Non
 
 
 def _count(value, name: str, limit: int, what: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+    if not is_integer(value):
         raise TypeError(f"{name} must be an int (the number of {what}); got "
                         f"{type(value).__name__}")
     if not 0 <= value <= limit:

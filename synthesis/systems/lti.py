@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..inputs import is_real_number
+
 __all__ = [
     "STABILITY_MARGIN", "StateSpace", "as_matrix", "check_sample_time", "common_sample_time",
     "continuous_equivalent", "is_stable", "series", "transfer_function_to_state_space",
@@ -49,7 +51,7 @@ def check_sample_time(dt) -> float | None:
     """``dt`` as ``None`` (continuous time: ``None`` or 0) or a positive float (s); else raise."""
     if dt is None or (not isinstance(dt, bool) and isinstance(dt, (int, float)) and dt == 0):
         return None
-    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating, np.integer)):
+    if not is_real_number(dt):
         raise ValueError(f"dt must be None or 0 (continuous) or a sample time in s; got {dt!r}")
     value = float(dt)
     if not (np.isfinite(value) and value > 0):

@@ -21,6 +21,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ...inputs import is_integer, is_real_number
 from ...lpv.quasi_lpv import (
     OperatingBox,
     SchedulingVariable,
@@ -157,11 +158,11 @@ def velocity_term_study(plant: GeneralizedPlant, controller, manoeuvre,
 
 def _check_box(velocity, torque, samples) -> None:
     for name, value in (("velocity", velocity), ("torque", torque)):
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+        if not is_real_number(value):
             raise TypeError(f"{name} must be a number; got {value!r}")
         if not (np.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a positive bound (rad/s, N·m); got {value}")
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+    if not is_integer(samples) or samples < 1:
         raise ValueError(f"samples must be a positive integer; got {samples!r}")
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...inputs import is_real_number
 from .model import ArmParameters, input_matrix
 from .plant import PAPER_RHO
 
@@ -84,7 +85,7 @@ def minimum_move_time(step: float, torque_limit: float, M0, M1, joint: int = 0,
     (6.1, 0.8098, -1.0)
     """
     for name, value in (("step", step), ("torque_limit", torque_limit)):
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+        if not is_real_number(value):
             raise TypeError(f"{name} must be a number; got {value!r}")
     if not (np.isfinite(step) and step != 0 and np.isfinite(torque_limit) and torque_limit > 0):
         raise ValueError(f"step must be a nonzero angle (rad) and torque_limit a positive torque "

@@ -33,6 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...inputs import is_real_number
+
 __all__ = [
     "PAPER_A",
     "PAPER_B",
@@ -83,7 +85,7 @@ class ArmParameters:
     def __post_init__(self):
         for name in ("a", "b", "c"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+            if not is_real_number(value):
                 raise TypeError(f"arm parameter {name} must be a real number; got {value!r}")
             if not math.isfinite(value):
                 raise ValueError(f"arm parameter {name} must be finite; got {value}")

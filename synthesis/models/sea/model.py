@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...inputs import is_real_number
 from ...systems.interop import siso_coefficients
 from ...systems.lti import (
     StateSpace,
@@ -88,7 +89,7 @@ def _coefficient_tuple(name: str, value) -> tuple[float, ...]:
 
 
 def _check_positive(name: str, value, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not is_real_number(value):
         raise TypeError(f"{name} must be a number in {unit}; got {type(value).__name__}")
     if not (np.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be a positive finite {unit}; got {value}")

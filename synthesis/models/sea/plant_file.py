@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...inputs import is_real_number
 from .model import SeaParameters, SeaSpecification
 
 __all__ = ["OPTIONAL_KEYS", "REQUIRED_KEYS", "TRANSFER_FUNCTION_KEYS", "SeaSetup", "read_json_file",
@@ -87,7 +88,7 @@ class SeaSetup:
 def _number(key: str, value, allow_none: bool = False):
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if not is_real_number(value):
         expected = "a number or null" if allow_none else "a number"
         raise ValueError(f"{key!r} must be {expected}; got {json.dumps(value)}")
     if not np.isfinite(value):

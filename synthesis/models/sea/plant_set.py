@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...inputs import is_real_number
 from .model import SeaParameters
 
 __all__ = ["PAIR_RTOL", "RECORD_FORMS", "Perturbation", "SeaPlantSet", "check_tolerance",
@@ -72,7 +73,7 @@ RECORD_FORMS = (("spring_factor",), ("spring_stiffness", "g1_numerator", "g1_den
 
 
 def _record_number(index: int, key: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if not is_real_number(value):
         raise ValueError(f"plant {index}: {key!r} must be a number; got {value!r}")
     if not np.isfinite(value):
         raise ValueError(f"plant {index}: {key!r} must be finite; got {value!r}")

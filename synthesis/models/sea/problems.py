@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...inputs import is_real_number
 from ...lmi.gkyp import FrequencyRange
 from ...sof.problem import DecayMargin, GainBound, PassivityBound, SofProblem
 from .model import (
@@ -102,7 +103,7 @@ def sea_problem(stiffness_ratio: float | None, *, band_hz: float = BAND_HZ,
     >>> problem.objective.name, round(problem.objective.range.omega1, 4)
     ('gamma_e', 50.2655)
     """
-    if isinstance(band_hz, bool) or not isinstance(band_hz, (int, float, np.number)):
+    if not is_real_number(band_hz):
         raise TypeError(f"band_hz must be a number of Hz; got {type(band_hz).__name__}")
     if not (np.isfinite(band_hz) and band_hz > 0):
         raise ValueError(f"band_hz must be a positive finite frequency in Hz; got {band_hz}")
