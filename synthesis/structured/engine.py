@@ -240,9 +240,9 @@ def local_search(problem: StructuredProblem, theta0, index: int = 0,
     """
     start = time.perf_counter()
     problem = problem.fresh()
-    # the engine's own copies: an array a transport unpickled (a Dask worker's) can sit in
-    # memory BLAS treats differently (alignment), which changes its rounding and, on a flat
-    # optimum, the path
+    # the engine's own C-contiguous copies: an array a transport unpickled (a Dask worker's)
+    # can be read-only, or unaligned, where BLAS may take another code path and round
+    # differently (suspected in one run where a Dask-run design moved 1e-3 on a flat optimum)
     theta0 = np.array(theta0, float, order="C", copy=True)
     hessian = None if hessian is None else np.array(hessian, float, order="C", copy=True)
     theta, iterations, evaluations, reason = _stabilize(problem, theta0)

@@ -398,10 +398,11 @@ def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_RO
         return ExchangeResult(theta, f, 0, 1, "infeasible start")
     evaluations, radius, reason, rounds = 1, None, "round limit", 0
     budget = [POLISH_ITERATIONS]
+    boxed = False  # whether this round solves in units of its box (after a stalled round)
     while rounds < max_rounds:
         rounds += 1
         try:
-            step = _trusted_round(problem, theta, f, radius, budget)
+            step = _trusted_round(problem, theta, f, radius, budget, boxed)
         except (np.linalg.LinAlgError, RuntimeError, ArithmeticError, ValueError) as error:
             if isinstance(error, ValueError) and not _overflowed(error):
                 raise
@@ -417,23 +418,27 @@ def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_RO
         theta_new, f_new, radius = step[:3]
         gained = f - f_new
         theta, f = theta_new, f_new
-        if gained <= EXCHANGE_RTOL * max(abs(f), 1e-300):
+        stalled = gained <= EXCHANGE_RTOL * max(abs(f), 1e-300)
+        if stalled and boxed:
             reason = "converged"
             break
+        boxed = stalled
     return ExchangeResult(theta, f, rounds, evaluations, reason)
 
 
-def _trusted_round(problem: StructuredProblem, theta, f: float, radius, budget: list):
+def _trusted_round(problem: StructuredProblem, theta, f: float, radius, budget: list,
+                   boxed: bool = False):
     """``(θ, f, next radius, evaluations)`` of a round that lowers ``f``, or ``(None, ...)``.
 
-    ``budget``: ``[SLSQP iterations left]`` of the polish, spent here."""
+    ``budget``: ``[SLSQP iterations left]`` of the polish, spent here; ``boxed``: SLSQP in
+    units of the box (:meth:`_Round.solve`)."""
     rnd = _Round(problem, theta)
     attempts = 0
     for attempt in range(TRUST_RETRIES + 1):
         if budget[0] <= 0:
             break
         attempts = attempt + 1
-        phi, used = rnd.solve(f, radius, min(SLSQP_ITERATIONS, budget[0]))
+        phi, used = rnd.solve(f, radius, min(SLSQP_ITERATIONS, budget[0]), boxed)
         budget[0] -= used
         trial = rnd.theta(phi)
         value = _trial_value(problem, trial)
