@@ -24,7 +24,9 @@ lower it (or breaks a constraint, or whose SLSQP fails in the eigensolver) is re
 box :math:`\\|\\varphi\\|_\\infty \\le r` shrinking by :data:`TRUST_SHRINK` (a trust region;
 the first box at most that factor times the controller's own size in these coordinates: an
 unbounded round's step can be 10⁵ times it, COMPleib REA1), and the rounds stop when one gains
-less than :data:`EXCHANGE_RTOL` (or after :data:`POLISH_ITERATIONS` SLSQP iterations in all).
+less than :data:`EXCHANGE_RTOL` and so does the next, solved in units of its box (a flat valley
+stalls SLSQP's first, unscaled solve: :func:`exchange_polish`), or after
+:data:`POLISH_ITERATIONS` SLSQP iterations in all.
 This is the exchange scheme of :mod:`hinfblocks.synthesis.sof.refine` with a handful of
 samples per peak instead of a grid over the band, so that a round costs little more than the
 peaks it samples.
@@ -84,6 +86,16 @@ POLISH_ITERATIONS = 2400
 #: coordinates) ends the round: the sampled problem is solved to rounding at θ, and retries in
 #: smaller boxes (each up to :data:`SLSQP_ITERATIONS`) would only spend the budget.
 NEGLIGIBLE_STEP = 1e-9
+#: A round that gains less than :data:`EXCHANGE_RTOL` with its first SLSQP step below this
+#: fraction of its box stalled on SLSQP's tolerance (:func:`exchange_polish`), and the next
+#: round is solved in units of the box; otherwise it converged (COMPleib NN4 and REA1 stall at
+#: 3e-8 to 3e-6 of their boxes).
+STALLED_STEP = 1e-3
+#: SLSQP iterations of a round solved in units of its box: on NN4 and REA1 such a round fills
+#: the box in 30-300 iterations and gains 2e-6 to 4e-4 (a plain round's steps stay 1e-6 of
+#: it); 40 keep 0.9 of the gain (NN4 1.35932 → 1.35871 instead of 1.35865, REA1 0.86638 →
+#: 0.86554 instead of 0.86552) at a fifth of its cost (the two 0.45 s slower, not 2.2 s).
+BOXED_ITERATIONS = 40
 #: Singular values of the θ-to-closed-loop map below this fraction of the largest are
 #: directions the loops do not see.
 WHITENING_RTOL = 1e-9
@@ -391,7 +403,22 @@ def _responses(loop, goal, omegas: np.ndarray, theta, closed_only: bool = False,
 
 def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_ROUNDS
                     ) -> ExchangeResult:
-    """Exchange rounds from a feasible ``theta0`` until the exact objective stops falling."""
+    """Exchange rounds from a feasible ``theta0`` until the exact objective stops falling.
+
+    A round that lowers it by less than :data:`EXCHANGE_RTOL` has *stalled*, which is not
+    yet convergence: SLSQP starts from the identity Hessian in the whitened coordinates, and
+    along a flat valley (a peak that a large change of the controller barely moves: COMPleib
+    NN4 and REA1, whose γ keeps falling as the gain and the poles grow) its first steps are
+    the size of the gradient (1e-5 on NN4), so that after a few iterations a change of
+    :math:`t` below ``SLSQP_FTOL`` ends it with a step 1e-6 of the box it would fill. The
+    round after one that stalled so (its first step below :data:`STALLED_STEP` of its box) is
+    therefore solved in units of its box (:math:`\\varphi = r\\psi`, :meth:`_Round.solve`,
+    whose steps then fill it; at most :data:`BOXED_ITERATIONS` iterations), and the polish
+    converges when that round stalls too, or when a round stalls at a step its box or the
+    exact check cut short (HE3's); a boxed round that gains is followed by plain rounds
+    again. (Boxed rounds throughout reach NN4's and REA1's γ too, but change the paths
+    elsewhere: HE3's γ 1e-3 and TF1's 1e-4 higher, the 27 problems 4 s slower.)
+    """
     theta = np.asarray(theta0, float).copy()
     f = exact_value(problem, theta)
     if not np.isfinite(f):
@@ -415,37 +442,47 @@ def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_RO
             reason = "no round lowered the objective" if budget[0] > 0 else \
                 "iteration budget spent"
             break
-        theta_new, f_new, radius = step[:3]
+        offered, (theta_new, f_new, radius) = radius, step[:3]
         gained = f - f_new
         theta, f = theta_new, f_new
-        stalled = gained <= EXCHANGE_RTOL * max(abs(f), 1e-300)
-        if stalled and boxed:
+        if gained > EXCHANGE_RTOL * max(abs(f), 1e-300):
+            boxed = False
+            continue
+        if boxed or not step[4] <= STALLED_STEP:
             reason = "converged"
             break
-        boxed = stalled
+        # SLSQP stalled far inside the box: the next round is solved in units of it, the box
+        # it offered (its retries shrank only because SLSQP stalled in them too)
+        boxed, radius = True, max(radius, offered)
     return ExchangeResult(theta, f, rounds, evaluations, reason)
 
 
 def _trusted_round(problem: StructuredProblem, theta, f: float, radius, budget: list,
                    boxed: bool = False):
-    """``(θ, f, next radius, evaluations)`` of a round that lowers ``f``, or ``(None, ...)``.
+    """``(θ, f, next radius, evaluations, first step)`` of a round that lowers ``f``, or
+    ``(None, ...)``; the first step: its first attempt's :math:`\\lVert\\varphi
+    \\rVert_\\infty` over the box ``radius`` (``inf`` without one).
 
     ``budget``: ``[SLSQP iterations left]`` of the polish, spent here; ``boxed``: SLSQP in
     units of the box (:meth:`_Round.solve`)."""
     rnd = _Round(problem, theta)
-    attempts = 0
+    attempts, first = 0, np.inf
     for attempt in range(TRUST_RETRIES + 1):
         if budget[0] <= 0:
             break
         attempts = attempt + 1
-        phi, used = rnd.solve(f, radius, min(SLSQP_ITERATIONS, budget[0]), boxed)
+        limit = BOXED_ITERATIONS if boxed else SLSQP_ITERATIONS
+        phi, used = rnd.solve(f, radius, min(limit, budget[0]), boxed)
         budget[0] -= used
+        finite = bool(np.all(np.isfinite(phi)))
+        size = float(np.abs(phi).max(initial=0.0)) if finite else TRUST_RADIUS_AFTER_DIVERGENCE
+        if attempt == 0 and radius is not None and finite:
+            first = size / radius
         trial = rnd.theta(phi)
         value = _trial_value(problem, trial)
         if value < f and problem.robust_enough(trial):
-            return trial, value, None if radius is None else TRUST_GROWTH * radius, attempts
-        size = float(np.abs(phi).max(initial=0.0)) if np.all(np.isfinite(phi)) else \
-            TRUST_RADIUS_AFTER_DIVERGENCE
+            return (trial, value, None if radius is None else TRUST_GROWTH * radius, attempts,
+                    first)
         if size <= NEGLIGIBLE_STEP * rnd.own:
             break  # the sampled problem has nothing left to give at this θ
         # a first step far beyond the controller's own size (a sampled problem unbounded
@@ -454,7 +491,7 @@ def _trusted_round(problem: StructuredProblem, theta, f: float, radius, budget: 
         radius = TRUST_SHRINK * min(size, cap if radius is None else radius)
         if radius <= 1e-14:
             break
-    return None, f, radius, attempts
+    return None, f, radius, attempts, first
 
 
 def _overflowed(error: Exception) -> bool:

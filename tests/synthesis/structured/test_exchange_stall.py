@@ -1,0 +1,114 @@
+"""The exchange polish's stalled rounds: a round that gains nothing with SLSQP's first step far
+inside its box is solved again in units of the box, and the boxed solve is the same problem."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import hinfblocks.synthesis.structured.exchange as exchange
+from hinfblocks.synthesis.structured import static_gain, structured_synthesis
+from hinfblocks.synthesis.structured.design import _structured_problem
+from hinfblocks.synthesis.structured.exchange import (
+    BOXED_ITERATIONS,
+    EXCHANGE_RTOL,
+    STALLED_STEP,
+    exact_value,
+    exchange_polish,
+)
+
+from .test_structured_synthesis import COMPLEIB, _control_norm, _scalar_problem
+
+
+def _scalar_round(theta):
+    problem = _structured_problem((_scalar_problem(),), static_gain(1, 1))
+    theta = np.array([theta])
+    return problem, exchange._Round(problem, theta), exact_value(problem, theta)
+
+
+@pytest.mark.parametrize("radius", [0.05, 0.5])
+def test_a_boxed_solve_reaches_the_plain_solves_sampled_minimum_inside_the_box(radius):
+    """In units of the box (φ = rψ, |ψ| ≤ 1) SLSQP solves the same sampled problem: from
+    k = -4 both solves end inside |φ| ≤ r at the same sampled peak, below the start's (the
+    small box binds, the large one does not)."""
+    _, rnd, f = _scalar_round(-4.0)
+    peaks = {}
+    for boxed in (False, True):
+        phi, used = rnd.solve(f, radius, boxed=boxed)
+        assert 0 < used <= exchange.SLSQP_ITERATIONS
+        assert np.abs(phi).max() <= radius * (1 + 1e-9)
+        peaks[boxed] = float(rnd.evaluate(phi, False)[0].max())
+    start = float(rnd.evaluate(np.zeros(1), False)[0].max())
+    assert peaks[True] == pytest.approx(peaks[False], rel=1e-7)
+    assert peaks[True] < start * (1 - 1e-3)
+
+
+def test_a_stall_far_inside_the_box_is_solved_again_in_units_of_the_box(monkeypatch):
+    """Scripted rounds (the exchange's decisions alone): a round gaining less than
+    EXCHANGE_RTOL whose first step is below STALLED_STEP of its box makes the next round
+    boxed, with the box it offered if its retries shrank it; a boxed round that gains is
+    followed by a plain one; a stall with a step above STALLED_STEP, or of a boxed round,
+    converges."""
+    problem, _, f0 = _scalar_round(-4.0)
+    theta = np.array([-4.0])
+    tiny = 0.1 * EXCHANGE_RTOL * f0
+    script = [  # (gain, next radius, first step over the box)
+        (1e-2, 8.0, 1.0),            # a plain round that gains: the box grows
+        (tiny, 1e-3, 0.5 * STALLED_STEP),  # stalls far inside its box 8, retries shrank it
+        (1e-3, 16.0, 1.0),           # the boxed round gains
+        (tiny, 32.0, 2 * STALLED_STEP),  # stalls nearer its box: converged
+    ]
+    calls = []
+
+    def scripted(problem, theta, f, radius, budget, boxed=False):
+        gain, radius_next, first = script[len(calls)]
+        calls.append((radius, boxed))
+        return theta, f - gain, radius_next, 1, first
+
+    monkeypatch.setattr(exchange, "_trusted_round", scripted)
+    result = exchange_polish(problem, theta)
+    assert calls == [(None, False), (8.0, False), (8.0, True), (16.0, False)]
+    assert result.reason == "converged" and result.rounds == 4
+    assert result.f == pytest.approx(f0 - 1e-2 - 1e-3 - 2 * tiny, rel=1e-14)
+
+    calls.clear()
+    script[2] = (tiny, 16.0, 1.0)  # now the boxed round stalls too: converged there
+    result = exchange_polish(problem, theta)
+    assert calls == [(None, False), (8.0, False), (8.0, True)]
+    assert result.reason == "converged" and result.rounds == 3
+
+
+def test_a_boxed_round_is_capped_at_its_own_iterations(monkeypatch):
+    """The boxed round's SLSQP gets BOXED_ITERATIONS (a plain one SLSQP_ITERATIONS)."""
+    limits = []
+    solve = exchange._Round.solve
+
+    def recording(self, t0, radius, max_iterations=exchange.SLSQP_ITERATIONS, boxed=False):
+        limits.append((boxed, max_iterations))
+        return solve(self, t0, radius, max_iterations, boxed)
+
+    monkeypatch.setattr(exchange._Round, "solve", recording)
+    problem, _, f = _scalar_round(-4.0)
+    exchange._trusted_round(problem, np.array([-4.0]), f, 0.5, [10_000], boxed=True)
+    exchange._trusted_round(problem, np.array([-4.0]), f, 0.5, [10_000], boxed=False)
+    assert limits[0] == (True, BOXED_ITERATIONS)
+    assert limits[-1] == (False, exchange.SLSQP_ITERATIONS)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not COMPLEIB.is_file(), reason="COMPleib data lives in ../shared "
+                    "beside the repository")
+def test_the_nn4_polish_walks_on_past_its_stall():
+    """COMPleib NN4 (static 2 × 3 gain): the polish stalled at γ 1.35932 (a round gaining 7e-8
+    in 5 SLSQP iterations, a step 3e-6 of its box) and now goes on below 1.3588; python-control
+    agrees with the verified γ, and the poles stay under the cap."""
+    from hinfblocks.synthesis.models.compleib import compleib_problem, load_compleib
+
+    problem = compleib_problem(load_compleib(COMPLEIB)["problems"]["NN4"])
+    design = structured_synthesis(problem, starts=4, seed=0)
+    assert design.certified and design.stable
+    assert design.verified_value < 1.3588
+    assert _control_norm(problem.plant, design.controller) == pytest.approx(
+        design.verified_value, rel=1e-6)
+    speed = problem.natural_frequency()
+    assert np.abs(design.poles).max() <= 1e4 * speed
