@@ -336,6 +336,8 @@ def TunableController_(T):
 
         Raises
         ------
+        TypeError
+            A ``limit`` or ``tracking_time`` that is not numbers.
         ValueError
             A ``limit`` on a structure other than a Pid, a ``tracking_time`` without a
             ``limit``, values not positive and finite or not one per channel; a sampled
@@ -497,12 +499,13 @@ def _saturate(w, limit):
 
 
 def _per_channel(value, channels: int, what: str, unit: str) -> np.ndarray:
-    """A positive finite ``value`` (one, or one per channel) as ``channels`` floats."""
+    """A positive finite ``value`` (one, or one per channel) as ``channels`` floats (a
+    TypeError for something that is not numbers, a ValueError for other values)."""
     try:
         values = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
-        raise ValueError(f"{what} must be a number in {unit} or one per channel; got "
-                         f"{value!r}") from None
+        raise TypeError(f"{what} must be a number in {unit} or one per channel; got "
+                        f"{value!r}") from None
     if not np.all(np.isfinite(values) & (values > 0)):
         raise ValueError(f"{what} must be positive and finite (in {unit}); got "
                          f"{values.tolist()}")

@@ -352,7 +352,7 @@ def test_anti_windup_bounds_the_integrator_and_the_overshoot_in_a_drake_simulati
     (dict(limit=[1.0, -1.0]), ValueError, r"limit must be positive and finite"),
     (dict(limit=np.inf), ValueError, r"limit must be positive and finite"),
     (dict(limit=np.nan), ValueError, r"limit must be positive and finite"),
-    (dict(limit="big"), ValueError, r"limit must be a number .* got 'big'"),
+    (dict(limit="big"), TypeError, r"limit must be a number .* got 'big'"),
     (dict(limit=1.0, tracking_time=0.0), ValueError,
      r"tracking_time must be positive and finite \(in s\); got \[0.0\]"),
     (dict(limit=1.0, tracking_time=[0.1, 0.2, 0.3]), ValueError,
