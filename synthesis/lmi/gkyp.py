@@ -509,10 +509,8 @@ def _lossless_at_infinity(system: StateSpace, supply: np.ndarray) -> bool:
 
 
 def _solve(system: StateSpace, rng: FrequencyRange, supply: np.ndarray | None, bound,
-           stats: SolverStats | None, fallback: bool = True
-           ) -> tuple[str, GkypCertificate | None]:
-    """One GKYP feasibility SDP in balanced coordinates, re-checked in NumPy (``fallback``:
-    SCS after a failed Clarabel solve, :func:`~.sdp.solve`)."""
+           stats: SolverStats | None) -> tuple[str, GkypCertificate | None]:
+    """One GKYP feasibility SDP in balanced coordinates, re-checked in NumPy."""
     balanced, T = well_conditioned(system)
     rho = supply if supply is not None else gain_supply(bound, system.n_outputs, system.n_inputs)
     if (supply is not None and rng.kind == "full" and not rng.discrete
@@ -526,28 +524,14 @@ def _solve(system: StateSpace, rng: FrequencyRange, supply: np.ndarray | None, b
     what = (f"the GKYP LMI for the gain bound {bound:.9g}" if supply is None
             else "the GKYP LMI for a supply rate") + f" on the {rng.describe()}"
     reused = problem.problem.status is not None  # compiled earlier and solved: warm data
-    if reused:
-        # a problem re-solved with its data updated in place can fail, or miss a borderline
-        # certificate, where a fresh solve succeeds (seen at 1.0001 times a peak): the warm
-        # Clarabel solve alone first, then a cold one (with SCS after it if ``fallback``)
-        status = _attempt(problem.problem, stats, what, False)
+    status = solve(problem.problem, stats, what=what)
+    certificate = _checked(problem, status, balanced, rng, bound, T, supply)
+    if certificate is None and reused:
+        # a problem re-solved with its data updated in place can miss a borderline
+        # certificate that a fresh solve finds (seen at 1.0001 times a peak): once more, cold
+        status = solve(problem.problem, stats, what=what, cold=True)
         certificate = _checked(problem, status, balanced, rng, bound, T, supply)
-        if certificate is not None:
-            return status, certificate
-    status = _attempt(problem.problem, stats, what, fallback, cold=reused)
-    return status, _checked(problem, status, balanced, rng, bound, T, supply)
-
-
-def _attempt(problem, stats: SolverStats | None, what: str, fallback: bool,
-             cold: bool = False) -> str:
-    """:func:`~.sdp.solve`; without ``fallback`` a :class:`~.sdp.SolverFault` is
-    :data:`FAILED` (the caller goes on to another formulation, or to SCS)."""
-    if fallback:
-        return solve(problem, stats, what=what, cold=cold)
-    try:
-        return solve(problem, stats, fallback=False, what=what, cold=cold)
-    except SolverFault:
-        return FAILED
+    return status, certificate
 
 
 def _checked(problem, status: str, balanced, rng, bound, T, supply):
@@ -568,13 +552,12 @@ def band_time_scale(rng: FrequencyRange) -> float | None:
     return rng.omega1
 
 
-def _solve_scaled(system, rng, supply, bound, stats, time_scale, fallback: bool = True):
+def _solve_scaled(system, rng, supply, bound, stats, time_scale):
     """:func:`_solve` in the time unit ``1/time_scale`` (None: as given)."""
     if time_scale is None:
-        return _solve(system, rng, supply, bound, stats, fallback)
+        return _solve(system, rng, supply, bound, stats)
     scaled = StateSpace(system.A / time_scale, system.B / time_scale, system.C, system.D)
-    status, certificate = _solve(scaled, rng.time_scaled(time_scale), supply, bound, stats,
-                                 fallback)
+    status, certificate = _solve(scaled, rng.time_scaled(time_scale), supply, bound, stats)
     if certificate is not None:
         certificate = dataclasses.replace(certificate, range=rng, time_scale=time_scale)
     return status, certificate
@@ -587,27 +570,21 @@ def _solve_with_retry(system, rng, supply, bound, stats):
     a wide band (:math:`\\omega_l^2 Q` dwarfs the rest while the strict
     :math:`Q > 0` margin is absolute; seen when the peak sits at DC, where
     the optimal Q tends to 0), fixed by :func:`band_time_scale`; and modes far
-    faster than the band, fixed by :func:`reciprocal_system`. Each is tried with Clarabel
-    alone, and only when all fail is the first solved again with the SCS fall-back (on
-    COMPleib REA3 a 0.3–0.8 s SCS run failed where the rescaled Clarabel solve succeeds).
+    faster than the band, fixed by :func:`reciprocal_system`.
     """
-    if rng.discrete:
-        return _solve(system, rng, supply, bound, stats)
-    status, certificate = _solve(system, rng, supply, bound, stats, fallback=False)
-    if certificate is not None:
+    status, certificate = _solve(system, rng, supply, bound, stats)
+    if certificate is not None or rng.discrete:
         return status, certificate
     w0 = band_time_scale(rng)
     if w0 is not None and w0 != 1.0:
-        status, certificate = _solve_scaled(system, rng, supply, bound, stats, w0, False)
+        status, certificate = _solve_scaled(system, rng, supply, bound, stats, w0)
     if certificate is None and system.is_stable():
         c = reciprocal_scale(system, rng)
         mapped, mapped_range = reciprocal_system(system, c), rng.reciprocal(c)
         status, certificate = _solve_scaled(mapped, mapped_range, supply, bound, stats,
-                                            band_time_scale(mapped_range), False)
+                                            band_time_scale(mapped_range))
         if certificate is not None:
             certificate = dataclasses.replace(certificate, range=rng, frequency_map=c)
-    if certificate is None:
-        status, certificate = _solve(system, rng, supply, bound, stats)
     return status, certificate
 
 

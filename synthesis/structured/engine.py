@@ -121,10 +121,11 @@ class StructuredProblem:
         The largest of the decay loops' :math:`\\alpha + \\sigma`, the full loops'
         :math:`\\alpha + \\text{floor}`, the decay loops' :math:`\\rho - \\text{cap}` and,
         with a ``damping``, their :meth:`StructuredLoop.sector`; ``(inf, None)`` where a
-        closed loop does not exist (:meth:`StructuredLoop.defined_at` of the full loops,
-        whose Ω every decay loop shares), which every phase then treats as infeasible.
+        closed loop does not exist (:meth:`StructuredLoop.defined_at` of every loop: a decay
+        loop with its own plant can overflow where the full loop does not), which every phase
+        then treats as infeasible.
         """
-        if not all(loop.defined_at(theta) for loop in self.loops):
+        if not all(loop.defined_at(theta) for loop in self.loops + self.decay_loops):
             return np.inf, None
         best, grad = -np.inf, None
         for loop, shift in [(d, self.sigma) for d in self.decay_loops] + \

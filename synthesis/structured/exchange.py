@@ -149,8 +149,7 @@ class _Round:
         # every pole of every loop: with only the slowest ones a round's SLSQP walks along a
         # flat valley until a pole it does not see crosses, and the exact check rejects it
         self.poles = _pole_rows(p)
-        self._cache = (None, None)
-        self._responses = {}
+        self._cache = (None, None, {})
 
     def _samples(self, hard: bool):
         """``[(loop, goal, frequencies)]`` of the soft or hard goals."""
@@ -177,30 +176,35 @@ class _Round:
         at φ, the Jacobians ``None`` without ``gradient`` (cached for the last φ: SLSQP asks
         the values and then, at about half of its points, the Jacobians)."""
         key = np.asarray(phi).tobytes()
-        cached_key, cached = self._cache
+        cached_key, cached, cached_responses = self._cache
         if cached_key != key or (gradient and cached[1] is None):
-            # the responses of a value call at this φ, which its gradient call reuses
-            known = self._responses if cached_key == key else {}
+            # the responses of a value call at this φ, which its gradient call reuses (kept
+            # with the cache entry they belong to, so that no other φ's can be read)
+            known = cached_responses if cached_key == key else {}
+            responses: dict = {}
             theta = self.theta(phi)
             n = theta.size
-            soft, soft_j = _stack([self._sampled(k, row, theta, gradient, known)
+            soft, soft_j = _stack([self._sampled(k, row, theta, gradient, known, responses)
                                    for k, row in enumerate(self.soft)], n, gradient)
-            hard, hard_j = _stack([self._sampled(-1 - k, row, theta, gradient, known)
+            hard, hard_j = _stack([self._sampled(-1 - k, row, theta, gradient, known,
+                                                 responses)
                                    for k, row in enumerate(self.hard)], n, gradient)
             poles, poles_j = self._pole_values(theta, gradient)
             values = (soft, HARD_LEVEL - SAMPLE_BACKOFF - hard, poles)
             jacobians = (soft_j @ self.W, -hard_j @ self.W, poles_j.reshape(-1, n) @ self.W) \
                 if gradient else (None, None, None)
             self._cache = (key, (values[0], jacobians[0], values[1], jacobians[1], values[2],
-                                 jacobians[2]))
+                                 jacobians[2]), responses)
         return self._cache[1]
 
-    def _sampled(self, index: int, row, theta, gradient: bool, known: dict):
-        """:func:`_sampled` of one ``(loop, goal, frequencies)`` row, its responses kept
-        under ``index`` for a gradient call at the same θ (``known``: a value call's)."""
+    @staticmethod
+    def _sampled(index: int, row, theta, gradient: bool, known: dict, responses: dict):
+        """:func:`_sampled` of one ``(loop, goal, frequencies)`` row, its responses stored
+        under ``index`` in ``responses`` for a gradient call at the same θ (``known``: a value
+        call's)."""
         loop, goal, omegas = row
-        values, grads, self._responses[index] = _sampled(loop, goal, omegas, theta, gradient,
-                                                         known.get(index))
+        values, grads, responses[index] = _sampled(loop, goal, omegas, theta, gradient,
+                                                   known.get(index))
         return values, grads
 
     def _pole_values(self, theta, gradient: bool = True):
