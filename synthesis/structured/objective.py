@@ -258,7 +258,8 @@ class StructuredLoop:
                 self.D21[:, cols])
 
     def goal_system(self, theta, goal: LoopGoal) -> StateSpace:
-        """One goal's closed-loop channel at θ."""
+        """One goal's closed-loop channel at θ (the structure's parameters; before
+        2026-12-16 this took Ω itself)."""
         return StateSpace(*self.goal_matrices_at(theta, goal)[:4])
 
     def goal_value(self, theta, goal: LoopGoal, gradient: bool = True,

@@ -102,3 +102,33 @@ def test_a_round_whose_solver_fails_in_the_eigensolver_is_retried_not_fatal(monk
     start = local_search(problem, np.array([-4.0]))
     with pytest.raises(ValueError, match="could not be broadcast"):  # nor by a start's polish
         polish_start(problem, start)
+
+
+def test_a_decay_loop_that_is_a_goal_loop_gets_one_pole_row_with_the_larger_shift():
+    # the scalar problem's decay loop is its goal loop (the same object): one row set, with
+    # max(σ, floor); the rows a separate decay loop would add are the same eigenvalues
+    from hinfblocks.synthesis.structured.exchange import _pole_rows
+
+    problem = _structured_problem((_scalar_problem(),), static_gain(1, 1))
+    assert problem.decay_loops[0] is problem.loops[0]
+    rows = _pole_rows(problem)
+    assert len(rows) == 1 and rows[0][0] is problem.loops[0]
+    assert rows[0][1] == max(problem.sigma, problem.floor)
+    twin = problem.fresh()  # the copy keeps the sharing
+    assert twin.decay_loops[0] is twin.loops[0] and len(_pole_rows(twin)) == 1
+
+
+def test_the_per_theta_caches_hold_the_values_of_their_theta_and_are_cleared():
+    # closed_at and modal_parts answer for the θ asked, not the last one, and clear_caches
+    # (which fresh() calls) empties them
+    problem = _structured_problem((_problem_2x2(),), static_gain(2, 2))
+    loop = problem.loops[0]
+    a, b = np.full(4, -0.5), np.full(4, -1.0)
+    for theta in (a, b, a):
+        Omega, (A_cl, *_) = loop.closed_at(theta)
+        np.testing.assert_array_equal(Omega, loop.structure.omega(theta))
+        np.testing.assert_array_equal(A_cl, loop.closed(Omega)[0])
+        w, left, right, _ = loop.modal_parts(theta)
+        np.testing.assert_allclose(left @ A_cl @ right, np.diag(w), atol=1e-9 * abs(w).max())
+    loop.clear_caches()
+    assert loop._closed_cache == (None, None) and loop._modal_cache == (None, None)
