@@ -29,8 +29,8 @@ import dataclasses
 import numpy as np
 
 from ..lmi.gkyp import range_peak
-from ..systems.lti import zoh_discretization
-from ..systems.plant import GeneralizedPlant, lft_lower
+from ..systems.bilinear import zoh_plant
+from ..systems.plant import lft_lower
 from .problem import GainBound, SofProblem
 from .verify import channel_system
 
@@ -48,19 +48,6 @@ def check_rate(rate_hz: float, band_hz: float | None = None) -> float:
             f"(Nyquist): got rate / band = {rate / float(band_hz):.3g}"
         )
     return rate
-
-
-def zoh_plant(plant: GeneralizedPlant, period: float) -> GeneralizedPlant:
-    """The generalized plant with every input behind a zero-order hold of ``period`` s.
-
-    Every output at :math:`t_k` reads the inputs held from :math:`t_k` on (:math:`C x_k + D
-    [w_k; u_k]`): the measurement of a controller that samples after its own update. Drake's
-    sampled blocks read it before (:math:`y_k` with :math:`u_{k-1}` where :math:`D_{yu} \\ne
-    0`): :func:`~hinfblocks.synthesis.systems.bilinear.zoh_delayed_plant`, the same model
-    when :math:`D_{yu} = 0` (the SEA's plant (8), whose ``y`` has no feedthrough from ``u``).
-    """
-    return GeneralizedPlant(zoh_discretization(plant.system, period), plant.inputs,
-                            plant.outputs, plant.state_names)
 
 
 def sampled_problem(problem: SofProblem, rate_hz: float) -> SofProblem:

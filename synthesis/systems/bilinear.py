@@ -79,7 +79,8 @@ from .lti import StateSpace, bilinear_equivalent, zoh_discretization
 from .plant import GeneralizedPlant
 
 __all__ = ["NYQUIST_MODE_RTOL", "bilinear_plant", "checked_period", "disk_decay_abscissa",
-           "tustin_discretization", "warped_band", "zoh_bilinear_plant", "zoh_delayed_plant"]
+           "tustin_discretization", "warped_band", "zoh_bilinear_plant", "zoh_delayed_plant",
+           "zoh_plant"]
 
 #: :math:`\sigma_{\min}(A_d + I)` below this fraction of :math:`\max(1, \|A_d + I\|)` is
 #: a mode at :math:`z = -1` (the Nyquist frequency): :math:`M = (A_d + I)^{-1}` would then
@@ -96,6 +97,19 @@ def checked_period(period) -> float:
         raise ValueError(f"period must be a positive finite number of seconds; got "
                          f"{period!r}")
     return value
+
+
+def zoh_plant(plant: GeneralizedPlant, period: float) -> GeneralizedPlant:
+    """The generalized plant with every input behind a zero-order hold of ``period`` s.
+
+    Every output at :math:`t_k` reads the inputs held from :math:`t_k` on (:math:`C x_k + D
+    [w_k; u_k]`): the measurement of a controller that samples after its own update. Drake's
+    sampled blocks read it before (:math:`y_k` with :math:`u_{k-1}` where :math:`D_{yu} \\ne
+    0`): :func:`zoh_delayed_plant`, the same model
+    when :math:`D_{yu} = 0` (the SEA's plant (8), whose ``y`` has no feedthrough from ``u``).
+    """
+    return GeneralizedPlant(zoh_discretization(plant.system, period), plant.inputs,
+                            plant.outputs, plant.state_names)
 
 
 def bilinear_plant(plant: GeneralizedPlant, period: float) -> GeneralizedPlant:
@@ -165,8 +179,7 @@ def zoh_bilinear_plant(plant: GeneralizedPlant, period: float, *,
     if delayed is not None and not (isinstance(delayed, tuple | list) and len(delayed) == 2):
         raise TypeError(f"delayed must be a (measured, control) pair of signal names or None; "
                         f"got {delayed!r}")
-    held = GeneralizedPlant(zoh_discretization(plant.system, period), plant.inputs,
-                            plant.outputs, plant.state_names) if delayed is None else \
+    held = zoh_plant(plant, period) if delayed is None else \
         zoh_delayed_plant(plant, period, *delayed)
     try:
         return bilinear_plant(held, period)
@@ -235,11 +248,12 @@ def zoh_delayed_plant(plant: GeneralizedPlant, period: float, measured: str = "y
     (2, [[1.0, 0.5]], [[0.0]])
     """
     period = checked_period(period)
-    system = zoh_discretization(plant.system, period)
+    held = zoh_plant(plant, period)
+    system = held.system
     rows, columns = plant.output_slice(measured), plant.input_slice(control)
     late = np.flatnonzero(np.any(system.D[rows, columns] != 0.0, axis=0))
     if not late.size:
-        return GeneralizedPlant(system, plant.inputs, plant.outputs, plant.state_names)
+        return held
     n, q = system.n_states, late.size
     A = np.zeros((n + q, n + q))
     A[:n, :n] = system.A
