@@ -31,7 +31,7 @@ from pydrake import math as drake_math
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from ..synthesis.inputs import is_integer, is_real_number
+from ..synthesis.inputs import is_integer
 from ..synthesis.structured.sampled import sampled_pid
 from ..synthesis.structured.structures import (
     AffineGain,
@@ -40,7 +40,7 @@ from ..synthesis.structured.structures import (
     per_channel,
     static_gain,
 )
-from ..synthesis.systems.bilinear import tustin_discretization
+from ..synthesis.systems.bilinear import checked_period, tustin_discretization
 from .controllers import _check_port_names, _port_group
 
 __all__ = ["AnalysisPoint", "TunableController", "TunableGain", "discrete_controller"]
@@ -131,7 +131,7 @@ def TunableGain_(T):
         def _construct(self, inputs, outputs, free=None, ties=None, initial=None,
                        period=None, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            self.period = _period(period)
+            self.period = checked_period(period, optional=True)
             self.inputs = _ports(inputs, "input")
             self.outputs = _ports(outputs, "output")
             self.free, self.ties = free, ties
@@ -389,7 +389,7 @@ def TunableController_(T):
             if not isinstance(structure, ControllerStructure):
                 raise TypeError(f"structure must be a ControllerStructure; got "
                                 f"{type(structure).__name__}")
-            self.period = _period(period)
+            self.period = checked_period(period, optional=True)
             if self.period is not None and isinstance(structure, Pid):
                 structure = sampled_pid(structure, self.period)
             self.structure, self.initial = structure, initial
@@ -472,20 +472,6 @@ def TunableController_(T):
                                           self.tracking_time, self.period)[1]
 
     return Impl
-
-
-def _period(period) -> float | None:
-    """A sample period in s (positive, finite), or ``None`` (continuous)."""
-    if period is None:
-        return None
-    if not is_real_number(period):
-        raise TypeError(f"period must be a number of seconds or None; got "
-                        f"{type(period).__name__}")
-    value = float(period)
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"period must be a positive finite number of seconds (or None: "
-                         f"continuous); got {period!r}")
-    return value
 
 
 def _saturate(w, limit):

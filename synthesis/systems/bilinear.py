@@ -88,14 +88,18 @@ __all__ = ["NYQUIST_MODE_RTOL", "bilinear_plant", "checked_period", "disk_decay_
 NYQUIST_MODE_RTOL = 1e-10
 
 
-def checked_period(period) -> float:
-    """``period`` as a positive finite float (s), or a TypeError / ValueError."""
+def checked_period(period, optional: bool = False) -> float | None:
+    """``period`` as a positive finite float (s), or a TypeError / ValueError; with
+    ``optional``, ``None`` (continuous) is accepted too and returned as it is."""
+    if optional and period is None:
+        return None
     if not is_real_number(period):
-        raise TypeError(f"period must be a number of seconds; got {type(period).__name__}")
+        raise TypeError(f"period must be a number of seconds{' or None' if optional else ''}; "
+                        f"got {type(period).__name__}")
     value = float(period)
     if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"period must be a positive finite number of seconds; got "
-                         f"{period!r}")
+        raise ValueError(f"period must be a positive finite number of seconds"
+                         f"{' (or None: continuous)' if optional else ''}; got {period!r}")
     return value
 
 
