@@ -501,14 +501,7 @@ def _tightened(checks, period: float, current: float | None) -> tuple[float | No
                               f"(|arg z| = {abs(np.angle(pole)):.4g} >= pi/2), so the "
                               "retries stopped")
             needed.append(max(sigma, disk_decay_abscissa(c.required, period)))
-    if not needed:
-        return None, ""
-    proposal = max(max(needed), current or 0.0)
-    if current is not None and proposal <= current * (1 + TIGHTENING_RTOL):
-        return None, (f"the half-plane Re s <= -{current:.6g} 1/s already passes through the "
-                      "missed poles' angles and cannot be tightened further, so the retries "
-                      "stopped")
-    return proposal, ""
+    return _tighter(needed, current, lambda: f"the half-plane Re s <= -{current:.6g} 1/s")
 
 
 def _tightened_damping(checks, current: float | None) -> tuple[float | None, str]:
@@ -530,13 +523,21 @@ def _tightened_damping(checks, current: float | None) -> tuple[float | None, str
                               f"{complex(pole):.6g} (on the negative real axis, arg z = pi: "
                               "its image is real, inside every cone), so the retries stopped")
             needed.append(max(sharper, c.required))
+    return _tighter(needed, current,
+                    lambda: f"the cone of damping {current:.6g} on the bilinear map")
+
+
+def _tighter(needed, current: float | None, last) -> tuple[float | None, str]:
+    """``(proposal, note)`` of :func:`_tightened` and :func:`_tightened_damping`: the largest
+    of the levels ``needed`` and the ``current`` one, or ``None`` with the reason when
+    nothing is needed (no reason) or the proposal is no tighter than ``current``
+    (:data:`TIGHTENING_RTOL`; ``last()`` names the current level in that reason)."""
     if not needed:
         return None, ""
     proposal = max(max(needed), current or 0.0)
     if current is not None and proposal <= current * (1 + TIGHTENING_RTOL):
-        return None, (f"the cone of damping {current:.6g} on the bilinear map already passes "
-                      "through the missed poles' angles and cannot be tightened further, so "
-                      "the retries stopped")
+        return None, (f"{last()} already passes through the missed poles' angles and cannot "
+                      "be tightened further, so the retries stopped")
     return proposal, ""
 
 
