@@ -49,8 +49,8 @@ from ..sof.refine import (
 )
 from .engine import HARD_LEVEL, LocalResult, StructuredProblem
 
-__all__ = ["ACTIVE_RATIO", "POLISH_ITERATIONS", "ExchangeResult", "exchange_polish",
-           "polish_start"]
+__all__ = ["ACTIVE_RATIO", "LIMITED_ROUND_UNIT", "POLISH_ITERATIONS", "ExchangeResult",
+           "exchange_polish", "polish_start"]
 
 #: Local maxima within this ratio of a goal's peak are sampled: one 10 % below the peak can
 #: become the peak within a round.
@@ -96,6 +96,17 @@ STALLED_STEP = 1e-3
 #: it); 40 keep 0.9 of the gain (NN4 1.35932 → 1.35871 instead of 1.35865, REA1 0.86638 →
 #: 0.86554 instead of 0.86552) at a fifth of its cost (the two 0.45 s slower, not 2.2 s).
 BOXED_ITERATIONS = 40
+#: A round whose SLSQP ends at its iteration limit has walked a long valley from the identity
+#: Hessian, its steps growing only as fast as SLSQP learns the curvature; the next round is
+#: solved in units of this fraction of the step it took (:math:`\varphi = u\psi`,
+#: :meth:`_Round.solve`), so that its first steps have that scale. On COMPleib DIS4 every
+#: round ended at its limit gaining 1e-3 or less, the steps growing to some 500 units as the
+#: gain grew; in units of 0.3 × the last step the polish reaches γ 0.73158 instead of 0.73278
+#: (AC3 3.39936 instead of 3.39998, DIS3 1.06113 instead of 1.06135, NN4 1.358666 instead of
+#: 1.358709; lower or equal on all 27 problems, 27 → 35 s before the evaluation was made
+#: faster); 0.2 left DIS4 at 0.73244, and 1 (the step itself) overshoots: HE2 3.914 and DIS3
+#: 1.06142 instead of 3.896 and 1.06113.
+LIMITED_ROUND_UNIT = 0.3
 #: Singular values of the θ-to-closed-loop map below this fraction of the largest are
 #: directions the loops do not see.
 WHITENING_RTOL = 1e-9
@@ -244,14 +255,15 @@ class _Round:
         return np.array(values), np.array(grads).reshape(len(values), -1)
 
     def solve(self, t0: float, radius: float | None, max_iterations: int = SLSQP_ITERATIONS,
-              boxed: bool = False) -> tuple[np.ndarray, int]:
+              unit: float = 1.0) -> tuple[np.ndarray, int]:
         """SLSQP on the round's sampled problem from φ = 0 (the peaks over ``t0``, so that
-        its tolerance is relative); the φ it ends at and its iterations. ``boxed`` (with a
-        ``radius``): in units of the box, :math:`\\varphi = r\\psi`, :math:`\\lVert\\psi
-        \\rVert_\\infty \\le 1`, so that SLSQP's first Hessian (the identity) has the
-        box's scale (see :func:`exchange_polish`)."""
+        its tolerance is relative) inside the box ``radius`` (none: ``None``); the φ it ends
+        at and its iterations. SLSQP's variable is φ in units of ``unit``,
+        :math:`\\varphi = u\\psi`, so that its first Hessian (the identity) has that scale:
+        the box's own size for a round after a stalled one, a fraction of the last step
+        after one that ended at its iteration limit (see :func:`exchange_polish`)."""
         r = self.W.shape[1]
-        scale = radius if boxed and radius is not None else 1.0
+        scale = float(unit)
 
         def phi(x):
             return scale * x[:-1]
@@ -421,7 +433,9 @@ def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_RO
     converges when that round stalls too, or when a round stalls at a step its box or the
     exact check cut short (HE3's); a boxed round that gains is followed by plain rounds
     again. (Boxed rounds throughout reach NN4's and REA1's γ too, but change the paths
-    elsewhere: HE3's γ 1e-3 and TF1's 1e-4 higher, the 27 problems 4 s slower.)
+    elsewhere: HE3's γ 1e-3 and TF1's 1e-4 higher, the 27 problems 4 s slower.) The same
+    valleys make a round that gains end at its iteration limit, its steps still growing: the
+    round after it is solved in units of :data:`LIMITED_ROUND_UNIT` times its step.
     """
     theta = np.asarray(theta0, float).copy()
     f = exact_value(problem, theta)
@@ -430,10 +444,11 @@ def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_RO
     evaluations, radius, reason, rounds = 1, None, "round limit", 0
     budget = [POLISH_ITERATIONS]
     boxed = False  # whether this round solves in units of its box (after a stalled round)
+    unit = 1.0  # SLSQP's unit of φ in a plain round (a fraction of a limited round's step)
     while rounds < max_rounds:
         rounds += 1
         try:
-            step = _trusted_round(problem, theta, f, radius, budget, boxed)
+            step = _trusted_round(problem, theta, f, radius, budget, boxed, unit)
         except (np.linalg.LinAlgError, RuntimeError, ArithmeticError, ValueError) as error:
             if isinstance(error, ValueError) and not _overflowed(error):
                 raise
@@ -441,18 +456,19 @@ def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_RO
             # stand
             reason = f"round {rounds} failed ({error})"
             break
-        evaluations += step[3]
-        if step[0] is None:
+        evaluations += step.attempts
+        if step.theta is None:
             reason = "no round lowered the objective" if budget[0] > 0 else \
                 "iteration budget spent"
             break
-        offered, (theta_new, f_new, radius) = radius, step[:3]
-        gained = f - f_new
-        theta, f = theta_new, f_new
+        offered, radius = radius, step.radius
+        gained = f - step.f
+        theta, f = step.theta, step.f
+        unit = LIMITED_ROUND_UNIT * step.size if step.limited and step.size > 0 else 1.0
         if gained > EXCHANGE_RTOL * max(abs(f), 1e-300):
             boxed = False
             continue
-        if boxed or not step[4] <= STALLED_STEP:
+        if boxed or not step.first <= STALLED_STEP:
             reason = "converged"
             break
         # SLSQP stalled far inside the box: the next round is solved in units of it, the box
@@ -461,22 +477,37 @@ def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_RO
     return ExchangeResult(theta, f, rounds, evaluations, reason)
 
 
+@dataclass(frozen=True)
+class _RoundStep:
+    """What one round did: its accepted θ and exact value (θ ``None`` if no attempt lowered
+    the objective), the next round's box, the attempts made, the first attempt's step over
+    its box (``inf`` without a box), the accepted step's :math:`\\lVert\\varphi
+    \\rVert_\\infty` and whether its SLSQP ended at its iteration limit."""
+
+    theta: np.ndarray | None
+    f: float
+    radius: float | None
+    attempts: int
+    first: float
+    size: float = 0.0
+    limited: bool = False
+
+
 def _trusted_round(problem: StructuredProblem, theta, f: float, radius, budget: list,
-                   boxed: bool = False):
-    """``(θ, f, next radius, evaluations, first step)`` of a round that lowers ``f``, or
-    ``(None, ...)``; the first step: its first attempt's :math:`\\lVert\\varphi
-    \\rVert_\\infty` over the box ``radius`` (``inf`` without one).
+                   boxed: bool = False, unit: float = 1.0) -> _RoundStep:
+    """One round from θ, retried in shrinking boxes until an attempt lowers ``f``.
 
     ``budget``: ``[SLSQP iterations left]`` of the polish, spent here; ``boxed``: SLSQP in
-    units of the box (:meth:`_Round.solve`)."""
+    units of the box, else in units of ``unit`` (:meth:`_Round.solve`)."""
     rnd = _Round(problem, theta)
     attempts, first = 0, np.inf
+    limit = BOXED_ITERATIONS if boxed else SLSQP_ITERATIONS
     for attempt in range(TRUST_RETRIES + 1):
         if budget[0] <= 0:
             break
         attempts = attempt + 1
-        limit = BOXED_ITERATIONS if boxed else SLSQP_ITERATIONS
-        phi, used = rnd.solve(f, radius, min(limit, budget[0]), boxed)
+        scale = radius if boxed and radius is not None else unit
+        phi, used = rnd.solve(f, radius, min(limit, budget[0]), scale)
         budget[0] -= used
         finite = bool(np.all(np.isfinite(phi)))
         size = float(np.abs(phi).max(initial=0.0)) if finite else TRUST_RADIUS_AFTER_DIVERGENCE
@@ -485,8 +516,8 @@ def _trusted_round(problem: StructuredProblem, theta, f: float, radius, budget: 
         trial = rnd.theta(phi)
         value = _trial_value(problem, trial)
         if value < f and problem.robust_enough(trial):
-            return (trial, value, None if radius is None else TRUST_GROWTH * radius, attempts,
-                    first)
+            return _RoundStep(trial, value, None if radius is None else TRUST_GROWTH * radius,
+                              attempts, first, size, used >= limit)
         if size <= NEGLIGIBLE_STEP * rnd.own:
             break  # the sampled problem has nothing left to give at this θ
         # a first step far beyond the controller's own size (a sampled problem unbounded
@@ -495,7 +526,7 @@ def _trusted_round(problem: StructuredProblem, theta, f: float, radius, budget: 
         radius = TRUST_SHRINK * min(size, cap if radius is None else radius)
         if radius <= 1e-14:
             break
-    return None, f, radius, attempts, first
+    return _RoundStep(None, f, radius, attempts, first)
 
 
 def _overflowed(error: Exception) -> bool:

@@ -1,5 +1,7 @@
-"""The exchange polish's stalled rounds: a round that gains nothing with SLSQP's first step far
-inside its box is solved again in units of the box, and the boxed solve is the same problem."""
+"""The exchange polish's stalled and limited rounds: a round that gains nothing with SLSQP's
+first step far inside its box is solved again in units of the box, a round that ends at its
+iteration limit is followed by one in units of a fraction of its step, and a solve in other
+units is the same problem."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from hinfblocks.synthesis.structured.design import _structured_problem
 from hinfblocks.synthesis.structured.exchange import (
     BOXED_ITERATIONS,
     EXCHANGE_RTOL,
+    LIMITED_ROUND_UNIT,
     STALLED_STEP,
     exact_value,
     exchange_polish,
@@ -34,7 +37,7 @@ def test_a_boxed_solve_reaches_the_plain_solves_sampled_minimum_inside_the_box(r
     _, rnd, f = _scalar_round(-4.0)
     peaks = {}
     for boxed in (False, True):
-        phi, used = rnd.solve(f, radius, boxed=boxed)
+        phi, used = rnd.solve(f, radius, unit=radius if boxed else 1.0)
         assert 0 < used <= exchange.SLSQP_ITERATIONS
         assert np.abs(phi).max() <= radius * (1 + 1e-9)
         peaks[boxed] = float(rnd.evaluate(phi, False)[0].max())
@@ -60,10 +63,10 @@ def test_a_stall_far_inside_the_box_is_solved_again_in_units_of_the_box(monkeypa
     ]
     calls = []
 
-    def scripted(problem, theta, f, radius, budget, boxed=False):
+    def scripted(problem, theta, f, radius, budget, boxed=False, unit=1.0):
         gain, radius_next, first = script[len(calls)]
         calls.append((radius, boxed))
-        return theta, f - gain, radius_next, 1, first
+        return exchange._RoundStep(theta, f - gain, radius_next, 1, first)
 
     monkeypatch.setattr(exchange, "_trusted_round", scripted)
     result = exchange_polish(problem, theta)
@@ -83,16 +86,52 @@ def test_a_boxed_round_is_capped_at_its_own_iterations(monkeypatch):
     limits = []
     solve = exchange._Round.solve
 
-    def recording(self, t0, radius, max_iterations=exchange.SLSQP_ITERATIONS, boxed=False):
-        limits.append((boxed, max_iterations))
-        return solve(self, t0, radius, max_iterations, boxed)
+    def recording(self, t0, radius, max_iterations=exchange.SLSQP_ITERATIONS, unit=1.0):
+        limits.append((unit, max_iterations))
+        return solve(self, t0, radius, max_iterations, unit)
 
     monkeypatch.setattr(exchange._Round, "solve", recording)
     problem, _, f = _scalar_round(-4.0)
     exchange._trusted_round(problem, np.array([-4.0]), f, 0.5, [10_000], boxed=True)
-    exchange._trusted_round(problem, np.array([-4.0]), f, 0.5, [10_000], boxed=False)
-    assert limits[0] == (True, BOXED_ITERATIONS)
-    assert limits[-1] == (False, exchange.SLSQP_ITERATIONS)
+    exchange._trusted_round(problem, np.array([-4.0]), f, 0.5, [10_000], boxed=False,
+                            unit=0.25)
+    assert limits[0] == (0.5, BOXED_ITERATIONS)  # boxed: in units of the box
+    assert limits[-1] == (0.25, exchange.SLSQP_ITERATIONS)
+
+
+def test_a_round_at_its_iteration_limit_makes_the_next_one_solve_in_units_of_its_step(
+        monkeypatch):
+    """Scripted rounds: after a gaining round whose SLSQP ended at its limit with a step of
+    size s, the next round's unit is LIMITED_ROUND_UNIT·s; after one that converged inside
+    its limit it is 1 again."""
+    problem, _, f0 = _scalar_round(-4.0)
+    script = [(1e-2, 3.0, True), (1e-3, 5.0, False), (1e-4, 7.0, True), (0.0, 0.0, False)]
+    units = []
+
+    def scripted(problem, theta, f, radius, budget, boxed=False, unit=1.0):
+        gain, size, limited = script[len(units)]
+        units.append(unit)
+        if not gain:
+            return exchange._RoundStep(None, f, radius, 1, np.inf)
+        return exchange._RoundStep(theta, f - gain, None, 1, np.inf, size, limited)
+
+    monkeypatch.setattr(exchange, "_trusted_round", scripted)
+    result = exchange_polish(problem, np.array([-4.0]))
+    assert units == [1.0, LIMITED_ROUND_UNIT * 3.0, 1.0, LIMITED_ROUND_UNIT * 7.0]
+    assert result.reason == "no round lowered the objective"
+
+
+def test_a_round_reports_whether_its_slsqp_ended_at_the_limit(monkeypatch):
+    """The scalar plant's first round from k = -4 converges within SLSQP's limit; with a
+    limit of one iteration the same round is reported limited. Its size is the accepted
+    step's |φ| (θ = θ₀ + Wφ)."""
+    problem, rnd, f = _scalar_round(-4.0)
+    free = exchange._trusted_round(problem, np.array([-4.0]), f, None, [10_000])
+    assert free.theta is not None and free.f < f and not free.limited
+    assert free.size == pytest.approx(abs((free.theta[0] + 4.0) / rnd.W[0, 0]), rel=1e-9)
+    monkeypatch.setattr(exchange, "SLSQP_ITERATIONS", 1)
+    one = exchange._trusted_round(problem, np.array([-4.0]), f, None, [10_000])
+    assert one.theta is not None and one.f < f and one.limited
 
 
 @pytest.mark.slow
