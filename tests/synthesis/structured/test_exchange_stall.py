@@ -151,3 +151,22 @@ def test_the_nn4_polish_walks_on_past_its_stall():
         design.verified_value, rel=1e-6)
     speed = problem.natural_frequency()
     assert np.abs(design.poles).max() <= 1e4 * speed
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not COMPLEIB.is_file(), reason="COMPleib data lives in ../shared "
+                    "beside the repository")
+def test_the_dis4_polish_goes_on_where_its_rounds_end_at_their_limit():
+    """COMPleib DIS4 (static 4 × 6 gain): every plain round ended at its 300 SLSQP iterations
+    gaining 1e-3 or less, and the polish stopped at γ 0.73278, above the two-step heuristic
+    refined from its own gain (0.732226); in units of a fraction of the last step it goes on
+    below 0.7320. python-control agrees with the verified γ; the poles stay under the cap."""
+    from hinfblocks.synthesis.models.compleib import compleib_problem, load_compleib
+
+    problem = compleib_problem(load_compleib(COMPLEIB)["problems"]["DIS4"])
+    design = structured_synthesis(problem, starts=4, seed=0)
+    assert design.certified and design.stable
+    assert design.verified_value < 0.7320
+    assert _control_norm(problem.plant, design.controller) == pytest.approx(
+        design.verified_value, rel=1e-6)
+    assert np.abs(design.poles).max() <= 1e4 * problem.natural_frequency()
