@@ -163,7 +163,8 @@ class _Round:
         self._cache = (None, None, {})
 
     def _samples(self, hard: bool):
-        """``[(loop, goal, frequencies)]`` of the soft or hard goals."""
+        """``[(loop, goal, frequencies, axis)]`` of the soft or hard goals (``axis``: the
+        frequencies' :func:`_axis`, formed once for the round's evaluations)."""
         rows = []
         for loop in self.problem.loops:
             for goal in loop.goals:
@@ -176,7 +177,8 @@ class _Round:
                 grid = loop.piece_grid(self.theta0, goal)
                 values = loop.grid_sigma(self.theta0, goal, grid) / goal.scale
                 grid = grid[values >= GRID_RATIO * max(p.value for p in pieces)]
-                rows.append((loop, goal, np.union1d(_around(peaks, goal.band), grid)))
+                omegas = np.union1d(_around(peaks, goal.band), grid)
+                rows.append((loop, goal, omegas, _axis(omegas)))
         return rows
 
     def theta(self, phi) -> np.ndarray:
@@ -210,12 +212,12 @@ class _Round:
 
     @staticmethod
     def _sampled(index: int, row, theta, gradient: bool, known: dict, responses: dict):
-        """:func:`_sampled` of one ``(loop, goal, frequencies)`` row, its responses stored
-        under ``index`` in ``responses`` for a gradient call at the same θ (``known``: a value
-        call's)."""
-        loop, goal, omegas = row
+        """:func:`_sampled` of one ``(loop, goal, frequencies, axis)`` row, its responses
+        stored under ``index`` in ``responses`` for a gradient call at the same θ (``known``: a
+        value call's)."""
+        loop, goal, omegas, axis = row
         values, grads, responses[index] = _sampled(loop, goal, omegas, theta, gradient,
-                                                   known.get(index))
+                                                   known.get(index), axis)
         return values, grads
 
     def _pole_values(self, theta, gradient: bool = True):
@@ -223,36 +225,38 @@ class _Round:
         (``None`` without ``gradient``)."""
         p = self.problem
         slack = POLE_SLACK * (1.0 + p.sigma)
-        values, grads = [], []
+        values, grads = [], []  # arrays of values and of gradient rows, concatenated once
         for loop, shift in self.poles:
             # all n (a pair twice: SLSQP needs a constant count), sorted: row k is the k-th
             # real part, continuous in θ, where LAPACK's order can permute the rows between
             # evaluations
             w = loop._eigen(theta)[0]
             order = np.argsort(w.real, kind="stable")
-            values.extend(-(w.real[order] + shift) - slack)
+            values.append(-(w.real[order] + shift) - slack)
             if gradient:
-                grads.extend(-loop.pole_gradients(theta, order))
+                grads.append(-loop.pole_gradients(theta, order))
         if np.isfinite(p.cap):
             for loop in p.decay_loops:
                 radius, g = loop.spectral_radius(theta, gradient)
-                values.append((p.cap - radius) / p.cap)
+                values.append(np.array([(p.cap - radius) / p.cap]))
                 if gradient:
-                    grads.append(-g / p.cap)
+                    grads.append((-g / p.cap)[None])
         if p.damping > 0:  # every pole in the sector ζ|λ| + Re λ < 0
             for loop in p.decay_loops:
                 w = loop._eigen(theta)[0]
                 modulus = np.abs(w)
                 sector = p.damping * modulus + w.real
                 order = np.argsort(sector, kind="stable")  # sorted, as the poles above
-                values.extend(-sector[order] - slack)
+                values.append(-sector[order] - slack)
                 if gradient:
                     unit = np.divide(w, modulus, out=np.zeros_like(w), where=modulus > 0)
-                    grads.extend(-loop.pole_gradients(theta, order,
+                    grads.append(-loop.pole_gradients(theta, order,
                                                       1.0 + p.damping * unit[order]))
+        values = np.concatenate(values) if values else np.zeros(0)
         if not gradient:
-            return np.array(values), None
-        return np.array(values), np.array(grads).reshape(len(values), -1)
+            return values, None
+        return values, np.concatenate(grads).reshape(len(values), -1) if grads else \
+            np.zeros((0, theta.size))
 
     def solve(self, t0: float, radius: float | None, max_iterations: int = SLSQP_ITERATIONS,
               unit: float = 1.0) -> tuple[np.ndarray, int]:
@@ -268,17 +272,22 @@ class _Round:
         def phi(x):
             return scale * x[:-1]
 
-        constraints = [{"type": "ineq",
-                        "fun": lambda x: x[-1] - self.evaluate(phi(x), False)[0] / t0,
-                        "jac": lambda x: np.hstack([-scale * self.evaluate(phi(x))[1] / t0,
-                                                    np.ones((len(self.evaluate(phi(x))[0]), 1))])}]
-        for values, jac in ((2, 3), (4, 5)):
-            if len(self.evaluate(np.zeros(r), False)[values]):
-                constraints.append({
-                    "type": "ineq", "fun": lambda x, v=values: self.evaluate(phi(x), False)[v],
-                    "jac": lambda x, v=values, j=jac: np.hstack(
-                        [scale * self.evaluate(phi(x))[j],
-                         np.zeros((len(self.evaluate(phi(x))[v]), 1))])})
+        # one constraint function for SLSQP (the soft samples, the hard ones, the poles: the
+        # vector and Jacobian SciPy would stack from three, at one evaluation lookup a call)
+        present = [k for k in (2, 4) if len(self.evaluate(np.zeros(r), False)[k])]
+
+        def values(x):
+            v = self.evaluate(phi(x), False)
+            return np.concatenate([x[-1] - v[0] / t0] + [v[k] for k in present])
+
+        def jacobian(x):
+            v = self.evaluate(phi(x))
+            blocks = [np.hstack([-scale * v[1] / t0, np.ones((len(v[0]), 1))])]
+            blocks += [np.hstack([scale * v[k + 1], np.zeros((len(v[k]), 1))])
+                       for k in present]
+            return np.concatenate(blocks, axis=0)
+
+        constraints = [{"type": "ineq", "fun": values, "jac": jacobian}]
         bounds = None if radius is None else [(-radius / scale, radius / scale)] * r + \
             [(None, None)]
         iterations = [0]
@@ -330,28 +339,32 @@ def _around(peaks: np.ndarray, band) -> np.ndarray:
     return np.unique(near[(near >= lo) & (near <= hi)])
 
 
-def _sampled(loop, goal, omegas: np.ndarray, theta, gradient: bool = True, known=None):
-    """``(σ_max/scale, θ-gradient rows, T)`` of one goal at the sampled frequencies (the
+def _sampled(loop, goal, omegas: np.ndarray, theta, gradient: bool = True, known=None,
+             axis=None):
+    """``(σ_max/scale, θ-gradient rows, parts)`` of one goal at the sampled frequencies (the
     gradient ``None`` without ``gradient``: only :math:`T` is formed, and only its largest
-    singular value); ``known``: :math:`T` at this θ if formed already."""
+    singular value); ``parts``: :math:`T`, its Gram matrix and the modal products of
+    :func:`_responses` at this θ, which a gradient call at the same θ passes back as
+    ``known``; ``axis``: the frequencies' :func:`_axis` if formed already."""
+    parts = {} if known is None else known
     if not gradient:
-        T = _responses(loop, goal, omegas, theta, closed_only=True)[0]
-        return _top_singular(T, vectors=False)[0] / goal.scale, None, T
-    T, L, M = _responses(loop, goal, omegas, theta, known=known)
-    S, u, v = _top_singular(T, vectors=True)
+        T = _responses(loop, goal, omegas, theta, closed_only=True, known=parts, axis=axis)[0]
+        return _top_singular(T, vectors=False, known=parts)[0] / goal.scale, None, parts
+    T, L, M = _responses(loop, goal, omegas, theta, known=parts, axis=axis)
+    S, u, v = _top_singular(T, vectors=True, known=parts)
     a = np.einsum("fp,fpm->fm", u.conj(), L)
     b = np.einsum("fyq,fq->fy", M, v)
     G = np.real(a[:, :, None] * b[:, None, :])
-    grads = np.tensordot(G, loop.structure.omega_derivatives(theta), axes=([1, 2], [1, 2]))
-    return S / goal.scale, grads / goal.scale, T
+    return S / goal.scale, loop.theta_rows(theta, G) / goal.scale, parts
 
 
-def _top_singular(T: np.ndarray, vectors: bool):
+def _top_singular(T: np.ndarray, vectors: bool, known: dict | None = None):
     """``(σ_max, u, v)`` of each matrix of the stack ``T`` (``u``, ``v`` ``None`` without
     ``vectors``), from the Hermitian eigenproblem of the smaller Gram matrix
     :math:`T^H T` or :math:`T T^H` (about half an SVD's time for the stacks of the rounds;
     :math:`\\sigma_{\\max} = \\sqrt{\\lambda_{\\max}}` to relative rounding, and the top
-    pair as well determined as by an SVD), a norm for a row or a column."""
+    pair as well determined as by an SVD), a norm for a row or a column. ``known``: a dict
+    that keeps the Gram matrix of this ``T`` (a value call's, for its gradient call)."""
     f, p, m = T.shape
     if m == 1 or p == 1:
         S = np.linalg.norm(T.reshape(f, -1), axis=1)
@@ -361,7 +374,11 @@ def _top_singular(T: np.ndarray, vectors: bool):
         ones = np.ones((f, 1))
         return (S, unit, ones) if m == 1 else (S, ones, unit.conj())
     left = p < m  # the Gram matrix on the smaller side
-    gram = T @ np.swapaxes(T.conj(), 1, 2) if left else np.swapaxes(T.conj(), 1, 2) @ T
+    known = {} if known is None else known
+    gram = known.get("gram")
+    if gram is None:
+        gram = known["gram"] = T @ np.swapaxes(T.conj(), 1, 2) if left else \
+            np.swapaxes(T.conj(), 1, 2) @ T
     if not vectors:
         return np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[:, -1], 0.0)), None, None
     w, V = np.linalg.eigh(gram)
@@ -372,11 +389,28 @@ def _top_singular(T: np.ndarray, vectors: bool):
     return S, np.einsum("fpm,fm->fp", T, top) / scale, top
 
 
-def _responses(loop, goal, omegas: np.ndarray, theta, closed_only: bool = False, known=None):
+#: The largest order whose stacked products :func:`_rows_times` forms as one product of rows:
+#: up to it each entry is the same dot product as in the stacked product (bitwise, on every
+#: stack shape tried with more than one row per matrix, n ≤ 100); beyond, the BLAS splits the
+#: sum over the order into blocks differently for the two shapes (differences at n = 130).
+FLAT_PRODUCT_MAX_ORDER = 64
+
+
+def _axis(omegas: np.ndarray) -> tuple:
+    """``(finite, every, none, jω)``: which frequencies are finite, whether all or none are,
+    and :math:`j\\omega` of the finite ones as a column (what :func:`_responses` forms of
+    the frequencies at every θ)."""
+    finite = np.isfinite(omegas)
+    return finite, bool(finite.all()), not finite.any(), 1j * omegas[finite, None]
+
+
+def _responses(loop, goal, omegas: np.ndarray, theta, closed_only: bool = False, known=None,
+               axis=None):
     """:math:`T = C_z R B_w + D_{zw}`, :math:`L = C_z R B_2 + D_{12}` and
     :math:`M = C_2 R B_w + D_{21}` at each ω, :math:`R = (j\\omega I - A_{cl})^{-1}`
-    (``L`` and ``M`` ``None`` with ``closed_only``; ``known``: :math:`T` formed already,
-    the same values).
+    (``L`` and ``M`` ``None`` with ``closed_only``; ``known``: a dict of :math:`T` and the
+    modal products of an earlier call at this θ, filled by this one: the same values;
+    ``axis``: :func:`_axis` of the frequencies if formed already).
 
     From the closed loop's eigendecomposition (:math:`R = V (j\\omega - \\Lambda)^{-1}
     V^{-1}`, shared with the pole constraints: O(n) per frequency) unless an eigenvalue's
@@ -384,37 +418,65 @@ def _responses(loop, goal, omegas: np.ndarray, theta, closed_only: bool = False,
     per frequency.
     """
     A, B_w, C_z, D_zw, D12, D21 = loop.goal_matrices_at(theta, goal)
-    finite = np.isfinite(omegas)
-    T = np.empty((omegas.size, *D_zw.shape), complex) if known is None else known
-    T[~finite] = D_zw
+    known = {} if known is None else known
+    finite, every, none, jw = _axis(omegas) if axis is None else axis
+    formed = "T" in known
+    if not formed:
+        known["T"] = np.empty((omegas.size, *D_zw.shape), complex)
+        if not every:
+            known["T"][~finite] = D_zw
+    T = known["T"]
     L = M = None
     if not closed_only:
         L, M = np.empty((omegas.size, *D12.shape), complex), \
             np.empty((omegas.size, *D21.shape), complex)
-        L[~finite], M[~finite] = D12, D21
-    if not finite.any():
+        if not every:
+            L[~finite], M[~finite] = D12, D21
+    if none:
         return T, L, M
     w, left, vr, modal = loop.modal_parts(theta)
     if modal:
-        r = 1.0 / (1j * omegas[finite, None] - w[None, :])
-        CzVr = (C_z @ vr)[None] * r[:, None, :]
-        WBw = left @ B_w
-        if known is None:
-            T[finite] = CzVr @ WBw + D_zw
+        if "modal" not in known:
+            r = 1.0 / (jw - w[None, :])
+            known["modal"] = (r, (C_z @ vr)[None] * r[:, None, :], left @ B_w)
+        r, CzVr, WBw = known["modal"]
+        if not formed:
+            _fill(T, finite, every, _rows_times(CzVr, WBw) + D_zw)
         if not closed_only:
-            L[finite] = CzVr @ (left @ loop.B2) + D12
-            M[finite] = ((loop.C2 @ vr)[None] * r[:, None, :]) @ WBw + D21
+            _fill(L, finite, every, _rows_times(CzVr, left @ loop.B2) + D12)
+            _fill(M, finite, every, _rows_times((loop.C2 @ vr)[None] * r[:, None, :], WBw) + D21)
         return T, L, M
-    pencil = 1j * omegas[finite, None, None] * np.eye(loop.n) - A
+    pencil = jw[:, :, None] * np.eye(loop.n) - A
     rhs = B_w if closed_only else np.concatenate([B_w, loop.B2], axis=1)
-    X = np.linalg.solve(pencil, np.broadcast_to(rhs, (int(finite.sum()), *rhs.shape)))
+    X = np.linalg.solve(pencil, np.broadcast_to(rhs, (jw.shape[0], *rhs.shape)))
     Xw = X[:, :, :B_w.shape[1]]
-    if known is None:
-        T[finite] = C_z @ Xw + D_zw
+    if not formed:
+        _fill(T, finite, every, C_z @ Xw + D_zw)
     if not closed_only:
         Xu = X[:, :, B_w.shape[1]:]
-        L[finite], M[finite] = C_z @ Xu + D12, loop.C2 @ Xw + D21
+        _fill(L, finite, every, C_z @ Xu + D12)
+        _fill(M, finite, every, loop.C2 @ Xw + D21)
     return T, L, M
+
+
+def _rows_times(stack: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """``stack @ matrix`` for a stack ``(f, p, n)`` and one matrix ``(n, m)``: one product of
+    the ``(f p, n)`` rows when ``p > 1`` and ``n <= FLAT_PRODUCT_MAX_ORDER`` (a third of the
+    stacked product's time on the rounds' stacks, one BLAS call instead of f: the same
+    numbers, each entry the same dot product over ``n``), else the stacked product (with one
+    row, numpy's stacked product is a matrix-vector product, whose rounding differs)."""
+    f, p, n = stack.shape
+    if p == 1 or n > FLAT_PRODUCT_MAX_ORDER:
+        return stack @ matrix
+    return (stack.reshape(f * p, n) @ matrix).reshape(f, p, matrix.shape[1])
+
+
+def _fill(stack: np.ndarray, finite: np.ndarray, every: bool, values: np.ndarray) -> None:
+    """``stack[finite] = values``, a plain copy when every frequency is finite."""
+    if every:
+        stack[...] = values
+    else:
+        stack[finite] = values
 
 
 def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_ROUNDS

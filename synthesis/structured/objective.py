@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg import lapack
 from scipy.optimize import minimize_scalar
 
 from ..systems.lti import StateSpace
@@ -120,6 +121,12 @@ class StructuredLoop:
         self._poles_cache = (None, None)
         self._closed_cache = (None, None)
         self._modal_cache = (None, None)
+        # (θ bytes, {id(goal): (goal, goal_matrices_at)}); (θ bytes, the derivative matrix of
+        # theta_rows)
+        self._goal_cache = (None, {})
+        self._derivative_cache = (None, None)
+        # {id(goal): (goal, its np.ix_ block, D_12 rows, D_21 columns)}: no θ in them
+        self._channels = {}
 
     def closed(self, Omega: np.ndarray):
         """``(A_cl, B_cl, C_cl, D_cl)`` for the gain Ω."""
@@ -160,7 +167,7 @@ class StructuredLoop:
         key = np.asarray(theta, float).tobytes()
         if self._eigen_cache[0] != key:
             A_cl = self.closed_at(theta)[1][0]
-            self._eigen_cache = (key, scipy.linalg.eig(A_cl, left=True, right=True))
+            self._eigen_cache = (key, _eig(A_cl, vectors=True))
         return self._eigen_cache[1]
 
     def modal_parts(self, theta):
@@ -171,10 +178,11 @@ class StructuredLoop:
         key = np.asarray(theta, float).tobytes()
         if self._modal_cache[0] != key:
             w, vl, vr = self._eigen(theta)
-            products = np.sum(vl.conj() * vr, axis=0)
-            self._modal_cache = (key, (w, vl.conj().T / products[:, None], vr,
-                                       bool(np.all(np.abs(products) * MODAL_CONDITION_LIMIT
-                                                   > 1.0))))
+            conj = vl.conj()
+            products = (conj * vr).sum(axis=0)  # np.sum's reduction, without its wrapper
+            self._modal_cache = (key, (w, conj.T / products[:, None], vr,
+                                       bool((np.abs(products) * MODAL_CONDITION_LIMIT
+                                             > 1.0).all())))
         return self._modal_cache[1]
 
     def _poles(self, theta) -> np.ndarray:
@@ -184,7 +192,7 @@ class StructuredLoop:
             return self._eigen_cache[1][0]
         if self._poles_cache[0] != key:
             A_cl = self.closed_at(theta)[1][0]
-            self._poles_cache = (key, scipy.linalg.eigvals(A_cl))
+            self._poles_cache = (key, _eig(A_cl, vectors=False))
         return self._poles_cache[1]
 
     def _eigen_gradient(self, theta, k: int, weight: complex) -> np.ndarray:
@@ -238,7 +246,23 @@ class StructuredLoop:
         if weights is not None:
             left = left * np.conj(np.asarray(weights))[:, None]
         G = np.real(left[:, :, None] * (self.C2 @ x).T[:, None, :])
-        return np.tensordot(G, self.structure.omega_derivatives(theta), axes=([1, 2], [1, 2]))
+        return self.theta_rows(theta, G)
+
+    def theta_rows(self, theta, G: np.ndarray) -> np.ndarray:
+        """:math:`\\langle G_k, \\Omega_i\\rangle` for each matrix :math:`G_k` of the stack
+        ``G`` (shape ``(k, n_u, n_y)``) and parameter :math:`i`: the θ-gradient rows of the
+        Ω-gradients ``G``, ``np.tensordot(G, Ω_θ, axes=([1, 2], [1, 2]))`` (its reshapes and
+        its one matrix product, the same numbers) with the reshaped derivatives
+        :math:`\\Omega_\\theta` kept for the last θ (the rounds ask them for every goal and
+        pole set at the same θ)."""
+        key = np.asarray(theta, float).tobytes()
+        if self._derivative_cache[0] != key:
+            derivatives = self.structure.omega_derivatives(theta)
+            k, rows, cols = derivatives.shape
+            self._derivative_cache = (key, derivatives.transpose(1, 2, 0).reshape(rows * cols,
+                                                                                  k))
+        flat = self._derivative_cache[1]
+        return np.dot(G.reshape(G.shape[0], flat.shape[0]), flat)
 
     def _theta_gradient(self, theta, G: np.ndarray) -> np.ndarray:
         derivatives = self.structure.omega_derivatives(theta)
@@ -248,14 +272,27 @@ class StructuredLoop:
     def goal_matrices_at(self, theta, goal: LoopGoal):
         """``(A_cl, B_w, C_z, D_zw, D_12, D_21)`` at θ (through :meth:`closed_at`): the closed
         loop of one goal's channel and its plant's control-to-``z`` and ``w``-to-measurement
-        blocks (:math:`L` and :math:`M` of the module docstring come from them)."""
-        return self._goal_parts(self.closed_at(theta)[1], goal)
+        blocks (:math:`L` and :math:`M` of the module docstring come from them; kept per goal
+        for the last θ: the rounds ask them for each sampled goal at a value call and again at
+        its gradient call)."""
+        closed = self.closed_at(theta)[1]
+        key = self._closed_cache[0]
+        if self._goal_cache[0] != key:
+            self._goal_cache = (key, {})
+        known = self._goal_cache[1].get(id(goal))
+        if known is None or known[0] is not goal:
+            known = self._goal_cache[1][id(goal)] = (goal, self._goal_parts(closed, goal))
+        return known[1]
 
     def _goal_parts(self, closed, goal: LoopGoal):
         A, B, C, D = closed
         rows, cols = goal.outputs, goal.inputs
-        return (A, B[:, cols], C[rows], D[np.ix_(rows, cols)], self.D12[rows],
-                self.D21[:, cols])
+        known = self._channels.get(id(goal))
+        if known is None or known[0] is not goal:  # the θ-independent part, once per goal
+            known = self._channels[id(goal)] = (goal, np.ix_(rows, cols), self.D12[rows],
+                                                self.D21[:, cols])
+        _, block, D12, D21 = known
+        return A, B[:, cols], C[rows], D[block], D12, D21
 
     def goal_system(self, theta, goal: LoopGoal) -> StateSpace:
         """One goal's closed-loop channel at θ (the structure's parameters; before
@@ -403,6 +440,68 @@ class StructuredLoop:
         U, _, Vh = np.linalg.svd(T)
         u, v = U[:, 0], Vh[0].conj()
         return np.real(np.outer(L.T @ u.conj(), M @ v))
+
+
+#: ``scipy.linalg.eig``'s factor of the imaginary parts LAPACK returns
+#: (:math:`\lambda = w_r + j w_i`, the same product and sum).
+_IMAGINARY_UNIT = np.array(1j, dtype="F")
+#: The LAPACK routines ``scipy.linalg.eig`` picks for a float64 matrix.
+_GEEV, _GEEV_LWORK_QUERY = scipy.linalg.get_lapack_funcs(("geev", "geev_lwork"),
+                                                         dtype=np.float64)
+#: ``dgeev``'s optimal workspace per (order, eigenvectors wanted): a function of them alone.
+_GEEV_LWORK: dict = {}
+
+
+def _eig(A: np.ndarray, vectors: bool):
+    """``scipy.linalg.eig(A, left=vectors, right=vectors)`` of a real square matrix (``w``
+    alone without ``vectors``) by the same LAPACK call (``dgeev`` with the same workspace) and
+    the same post-processing, without SciPy's per-call wrappers (its array validation and
+    workspace query): the same numbers and errors, a third of the time on the loops' small
+    matrices. Other dtypes and the empty matrix go to SciPy."""
+    A = np.asarray_chkfinite(A)  # scipy's check: ValueError "... infs or NaNs"
+    if A.dtype != np.float64 or A.ndim != 2 or A.shape[0] != A.shape[1] or not A.size:
+        return scipy.linalg.eig(A, left=vectors, right=vectors)
+    n, flag = A.shape[0], int(vectors)
+    lwork = _GEEV_LWORK.get((n, flag))
+    if lwork is None:
+        lwork = _GEEV_LWORK[n, flag] = lapack._compute_lwork(
+            _GEEV_LWORK_QUERY, n, compute_vl=flag, compute_vr=flag)
+    wr, wi, vl, vr, info = _GEEV(A, lwork=lwork, compute_vl=flag, compute_vr=flag,
+                                        overwrite_a=0)
+    w = wr + _IMAGINARY_UNIT * wi
+    if info < 0:
+        raise ValueError(f"illegal value in argument {-info} of internal eig algorithm (geev)")
+    if info > 0:
+        raise np.linalg.LinAlgError(f"eig algorithm (geev) did not converge (only eigenvalues "
+                                    f"with order >= {info} have converged)")
+    if not vectors:
+        return w
+    if wi.any():  # scipy's test ``not np.all(w.imag == 0.0)``: w.imag is wi
+        pairs = w.imag > 0
+        pairs[:-1] |= w.imag[1:] < 0
+        first = np.flatnonzero(pairs)
+        overlap = bool((pairs[1:] & pairs[:-1]).any())
+        vl, vr = (_complex_eigenvectors(first, vl, overlap),
+                  _complex_eigenvectors(first, vr, overlap))
+    return w, vl, vr
+
+
+def _complex_eigenvectors(first: np.ndarray, real: np.ndarray, overlap: bool) -> np.ndarray:
+    """SciPy's complex eigenvectors from ``dgeev``'s real storage of the conjugate pairs
+    whose first columns are ``first`` (columns :math:`k, k+1` hold :math:`\\mathrm{Re}\\,
+    x_k, \\mathrm{Im}\\,x_k`): all pairs at once unless two ``overlap`` (adjacent first
+    columns), then SciPy's loop (each pair sees the columns the one before wrote: its LAPACK
+    workaround)."""
+    v = np.array(real, dtype=complex)
+    if overlap:
+        for k in first:
+            v.imag[:, k] = real[:, k + 1]
+            np.conj(v[:, k], v[:, k + 1])
+        return v
+    second = first + 1
+    v.imag[:, first] = real[:, second]
+    v[:, second] = v[:, first].conj()
+    return v
 
 
 def _refine_maximum(system: StateSpace, lo: float, hi: float) -> tuple[float, float]:

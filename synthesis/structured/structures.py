@@ -118,7 +118,11 @@ class AffineGain(ControllerStructure):
         object.__setattr__(self, "n_params", basis.shape[0])
 
     def omega(self, theta) -> np.ndarray:
-        return self.offset + np.tensordot(self.check_theta(theta), self.basis, axes=1)
+        # np.tensordot(θ, basis, axes=1)'s own reshapes and one product (the same numbers,
+        # without its Python bookkeeping: the engine forms Ω at every θ it visits)
+        flat = np.dot(self.check_theta(theta).reshape(1, -1),
+                      self.basis.reshape(self.n_params, self.offset.size))
+        return self.offset + flat.reshape(self.offset.shape)
 
     def omega_derivatives(self, theta) -> np.ndarray:
         return self.basis

@@ -263,9 +263,13 @@ def _hamiltonian(system: StateSpace, gamma: float) -> np.ndarray:
     (p, m) = D.shape
     R_inv_Bt = np.linalg.solve(gamma**2 * np.eye(m) - D.T @ D, B.T)
     A_R = A + R_inv_Bt.T @ D.T @ C
-    return np.block([[A_R, gamma * B @ R_inv_Bt],
-                     [-gamma * C.T @ np.linalg.solve(gamma**2 * np.eye(p) - D @ D.T, C),
-                      -A_R.T]])
+    lower = -gamma * C.T @ np.linalg.solve(gamma**2 * np.eye(p) - D @ D.T, C)
+    upper = gamma * B @ R_inv_Bt
+    # the blocks written into one array (np.block's values, without its nesting checks)
+    n = A_R.shape[0]
+    H = np.empty((2 * n, 2 * n), np.result_type(A_R, upper, lower))
+    H[:n, :n], H[:n, n:], H[n:, :n], H[n:, n:] = A_R, upper, lower, -A_R.T
+    return H
 
 
 def _check_band(system: StateSpace, band, poles=None) -> tuple[float, float]:
