@@ -98,14 +98,14 @@ STALLED_STEP = 1e-3
 BOXED_ITERATIONS = 40
 #: A round whose SLSQP ends at its iteration limit has walked a long valley from the identity
 #: Hessian, its steps growing only as fast as SLSQP learns the curvature; the next round is
-#: solved in units of this fraction of the step it took (:math:`\varphi = u\psi`,
+#: solved in units of this fraction of the step it took (:math:`\\varphi = u\\psi`,
 #: :meth:`_Round.solve`), so that its first steps have that scale. On COMPleib DIS4 every
 #: round ended at its limit gaining 1e-3 or less, the steps growing to some 500 units as the
 #: gain grew; in units of 0.3 × the last step the polish reaches γ 0.73158 instead of 0.73278
 #: (AC3 3.39936 instead of 3.39998, DIS3 1.06113 instead of 1.06135, NN4 1.358666 instead of
-#: 1.358709; lower or equal on all 27 problems, 27 → 35 s before the evaluation was made
-#: faster); 0.2 left DIS4 at 0.73244, and 1 (the step itself) overshoots: HE2 3.914 and DIS3
-#: 1.06142 instead of 3.896 and 1.06113.
+#: 1.358709; lower or equal on all 27 problems, 27 → 34 s before the evaluation was made
+#: faster). The fraction is a measured choice, and DIS4's γ is sensitive to it: 0.2 and 0.5
+#: lower the same problems but leave DIS4 at 0.73244 (the two-step heuristic refined: 0.73223).
 LIMITED_ROUND_UNIT = 0.3
 #: Singular values of the θ-to-closed-loop map below this fraction of the largest are
 #: directions the loops do not see.
