@@ -77,6 +77,8 @@ EXCHANGE_RTOL = 1e-6
 #: 20 at 0.37846 (0.6 s more); the iteration budget bounds the others.
 MAX_ROUNDS = 20
 SLSQP_ITERATIONS = 300
+#: SciPy's SLSQP status for "Iteration limit reached".
+SLSQP_ITERATION_LIMIT = 9
 TRUST_RETRIES = 6
 #: SLSQP iterations of a whole polish (its rounds and retries): on the 27 small COMPleib
 #: problems every polish but HE3's used at most 2037; HE3's took 3940 (10 s) for γ 0.80538,
@@ -106,6 +108,8 @@ BOXED_ITERATIONS = 40
 #: 1.358709; lower or equal on all 27 problems, 27 → 34 s before the evaluation was made
 #: faster). The fraction is a measured choice, and DIS4's γ is sensitive to it: 0.2 and 0.5
 #: lower the same problems but leave DIS4 at 0.73244 (the two-step heuristic refined: 0.73223).
+#: A boxed round (after a stall) that gains at its :data:`BOXED_ITERATIONS` limit counts too:
+#: its step then sets the unit of the plain round after it (as measured above).
 LIMITED_ROUND_UNIT = 0.3
 #: Singular values of the θ-to-closed-loop map below this fraction of the largest are
 #: directions the loops do not see.
@@ -259,10 +263,12 @@ class _Round:
             np.zeros((0, theta.size))
 
     def solve(self, t0: float, radius: float | None, max_iterations: int = SLSQP_ITERATIONS,
-              unit: float = 1.0) -> tuple[np.ndarray, int]:
+              unit: float = 1.0) -> tuple[np.ndarray, int, bool]:
         """SLSQP on the round's sampled problem from φ = 0 (the peaks over ``t0``, so that
         its tolerance is relative) inside the box ``radius`` (none: ``None``); the φ it ends
-        at and its iterations. SLSQP's variable is φ in units of ``unit``,
+        at, its iterations and whether it stopped at ``max_iterations`` (SLSQP's status 9, not
+        a count: SLSQP can converge on its last allowed iteration). SLSQP's variable is φ in
+        units of ``unit``,
         :math:`\\varphi = u\\psi`, so that its first Hessian (the identity) has that scale:
         the box's own size for a round after a stalled one, a fraction of the last step
         after one that ended at its iteration limit (see :func:`exchange_polish`)."""
@@ -306,8 +312,8 @@ class _Round:
                 raise
             # SLSQP stepped where the closed loop's data overflow (its eigensolver fails): a
             # failed attempt, charged the iterations it ran
-            return np.full(r, np.nan), max(iterations[0], 1)
-        return phi(found.x), int(found.nit)
+            return np.full(r, np.nan), max(iterations[0], 1), False
+        return phi(found.x), int(found.nit), found.status == SLSQP_ITERATION_LIMIT
 
 
 def _pole_rows(problem: StructuredProblem) -> list:
@@ -390,9 +396,11 @@ def _top_singular(T: np.ndarray, vectors: bool, known: dict | None = None):
 
 
 #: The largest order whose stacked products :func:`_rows_times` forms as one product of rows:
-#: up to it each entry is the same dot product as in the stacked product (bitwise, on every
-#: stack shape tried with more than one row per matrix, n ≤ 100); beyond, the BLAS splits the
-#: sum over the order into blocks differently for the two shapes (differences at n = 130).
+#: up to it each entry was the same dot product as in the stacked product (bitwise, on every
+#: stack shape tried with more than one row per matrix, n ≤ 100, with this machine's OpenBLAS
+#: kernel); beyond, that BLAS split the sum over the order into blocks differently for the two
+#: shapes (differences at n = 130). Another BLAS or CPU kernel may round the two differently:
+#: the same product to rounding, not necessarily bit for bit.
 FLAT_PRODUCT_MAX_ORDER = 64
 
 
@@ -526,7 +534,8 @@ def exchange_polish(problem: StructuredProblem, theta0, max_rounds: int = MAX_RO
         offered, radius = radius, step.radius
         gained = f - step.f
         theta, f = step.theta, step.f
-        unit = LIMITED_ROUND_UNIT * step.size if step.limited and step.size > 0 else 1.0
+        unit = LIMITED_ROUND_UNIT * step.size if step.limited else 1.0
+        unit = unit if np.isfinite(unit) and unit > 0 else 1.0
         if gained > EXCHANGE_RTOL * max(abs(f), 1e-300):
             boxed = False
             continue
@@ -569,7 +578,7 @@ def _trusted_round(problem: StructuredProblem, theta, f: float, radius, budget: 
             break
         attempts = attempt + 1
         scale = radius if boxed and radius is not None else unit
-        phi, used = rnd.solve(f, radius, min(limit, budget[0]), scale)
+        phi, used, limited = rnd.solve(f, radius, min(limit, budget[0]), scale)
         budget[0] -= used
         finite = bool(np.all(np.isfinite(phi)))
         size = float(np.abs(phi).max(initial=0.0)) if finite else TRUST_RADIUS_AFTER_DIVERGENCE
@@ -579,7 +588,7 @@ def _trusted_round(problem: StructuredProblem, theta, f: float, radius, budget: 
         value = _trial_value(problem, trial)
         if value < f and problem.robust_enough(trial):
             return _RoundStep(trial, value, None if radius is None else TRUST_GROWTH * radius,
-                              attempts, first, size, used >= limit)
+                              attempts, first, size, limited)
         if size <= NEGLIGIBLE_STEP * rnd.own:
             break  # the sampled problem has nothing left to give at this θ
         # a first step far beyond the controller's own size (a sampled problem unbounded

@@ -289,10 +289,12 @@ class StructuredLoop:
         rows, cols = goal.outputs, goal.inputs
         known = self._channels.get(id(goal))
         if known is None or known[0] is not goal:  # the θ-independent part, once per goal
-            known = self._channels[id(goal)] = (goal, np.ix_(rows, cols), self.D12[rows],
-                                                self.D21[:, cols])
+            known = self._channels[id(goal)] = (goal, np.ix_(rows, cols),
+                                                _read_only(self.D12[rows]),
+                                                _read_only(self.D21[:, cols]))
         _, block, D12, D21 = known
-        return A, B[:, cols], C[rows], D[block], D12, D21
+        # read-only: goal_matrices_at hands the same arrays to every caller at this θ
+        return A, _read_only(B[:, cols]), _read_only(C[rows]), _read_only(D[block]), D12, D21
 
     def goal_system(self, theta, goal: LoopGoal) -> StateSpace:
         """One goal's closed-loop channel at θ (the structure's parameters; before
@@ -450,6 +452,11 @@ _GEEV, _GEEV_LWORK_QUERY = scipy.linalg.get_lapack_funcs(("geev", "geev_lwork"),
                                                          dtype=np.float64)
 #: ``dgeev``'s optimal workspace per (order, eigenvectors wanted): a function of them alone.
 _GEEV_LWORK: dict = {}
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
 
 
 def _eig(A: np.ndarray, vectors: bool):

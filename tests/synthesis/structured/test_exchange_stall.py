@@ -30,20 +30,22 @@ def _scalar_round(theta):
 
 
 @pytest.mark.parametrize("radius", [0.05, 0.5])
-def test_a_boxed_solve_reaches_the_plain_solves_sampled_minimum_inside_the_box(radius):
-    """In units of the box (φ = rψ, |ψ| ≤ 1) SLSQP solves the same sampled problem: from
-    k = -4 both solves end inside |φ| ≤ r at the same sampled peak, below the start's (the
-    small box binds, the large one does not)."""
+def test_a_solve_in_other_units_reaches_the_same_sampled_minimum_inside_the_box(radius):
+    """In units of the box (φ = rψ, |ψ| ≤ 1), of a fraction of it or of a larger scale, SLSQP
+    solves the same sampled problem: from k = -4 every solve ends inside |φ| ≤ r at the same
+    sampled peak, below the start's (the small box binds, the large one does not), and none
+    reports its iteration limit."""
     _, rnd, f = _scalar_round(-4.0)
     peaks = {}
-    for boxed in (False, True):
-        phi, used = rnd.solve(f, radius, unit=radius if boxed else 1.0)
-        assert 0 < used <= exchange.SLSQP_ITERATIONS
+    for unit in (1.0, radius, 0.3 * radius, 7.0):
+        phi, used, limited = rnd.solve(f, radius, unit=unit)
+        assert 0 < used <= exchange.SLSQP_ITERATIONS and not limited
         assert np.abs(phi).max() <= radius * (1 + 1e-9)
-        peaks[boxed] = float(rnd.evaluate(phi, False)[0].max())
+        peaks[unit] = float(rnd.evaluate(phi, False)[0].max())
     start = float(rnd.evaluate(np.zeros(1), False)[0].max())
-    assert peaks[True] == pytest.approx(peaks[False], rel=1e-7)
-    assert peaks[True] < start * (1 - 1e-3)
+    for unit in (radius, 0.3 * radius, 7.0):
+        assert peaks[unit] == pytest.approx(peaks[1.0], rel=1e-7)
+    assert peaks[1.0] < start * (1 - 1e-3)
 
 
 def test_a_stall_far_inside_the_box_is_solved_again_in_units_of_the_box(monkeypatch):
