@@ -139,36 +139,20 @@ def test_a_round_reports_whether_its_slsqp_ended_at_the_limit(monkeypatch):
 @pytest.mark.slow
 @pytest.mark.skipif(not COMPLEIB.is_file(), reason="COMPleib data lives in ../shared "
                     "beside the repository")
-def test_the_nn4_polish_walks_on_past_its_stall():
+@pytest.mark.parametrize("name, below", [("NN4", 1.35868), ("DIS4", 0.7320)])
+def test_the_polish_goes_on_past_stalls_and_limited_rounds(name, below):
     """COMPleib NN4 (static 2 × 3 gain): the polish stalled at γ 1.35932 (a round gaining 7e-8
-    in 5 SLSQP iterations, a step 3e-6 of its box) and now goes on below 1.3588; python-control
-    agrees with the verified γ, and the poles stay under the cap."""
+    in 5 SLSQP iterations, a step 3e-6 of its box); DIS4 (4 × 6): every plain round ended at
+    its 300 SLSQP iterations gaining 1e-3 or less, and the polish stopped at 0.73278. With
+    boxed rounds after stalls and rounds in units of a fraction of a limited round's step both
+    go on below the two-step heuristic refined from its own gain (1.358687 and 0.732226).
+    python-control agrees with the verified γ, and the poles stay under the cap."""
     from hinfblocks.synthesis.models.compleib import compleib_problem, load_compleib
 
-    problem = compleib_problem(load_compleib(COMPLEIB)["problems"]["NN4"])
+    problem = compleib_problem(load_compleib(COMPLEIB)["problems"][name])
     design = structured_synthesis(problem, starts=4, seed=0)
     assert design.certified and design.stable
-    assert design.verified_value < 1.3588
-    assert _control_norm(problem.plant, design.controller) == pytest.approx(
-        design.verified_value, rel=1e-6)
-    speed = problem.natural_frequency()
-    assert np.abs(design.poles).max() <= 1e4 * speed
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(not COMPLEIB.is_file(), reason="COMPleib data lives in ../shared "
-                    "beside the repository")
-def test_the_dis4_polish_goes_on_where_its_rounds_end_at_their_limit():
-    """COMPleib DIS4 (static 4 × 6 gain): every plain round ended at its 300 SLSQP iterations
-    gaining 1e-3 or less, and the polish stopped at γ 0.73278, above the two-step heuristic
-    refined from its own gain (0.732226); in units of a fraction of the last step it goes on
-    below 0.7320. python-control agrees with the verified γ; the poles stay under the cap."""
-    from hinfblocks.synthesis.models.compleib import compleib_problem, load_compleib
-
-    problem = compleib_problem(load_compleib(COMPLEIB)["problems"]["DIS4"])
-    design = structured_synthesis(problem, starts=4, seed=0)
-    assert design.certified and design.stable
-    assert design.verified_value < 0.7320
+    assert design.verified_value < below
     assert _control_norm(problem.plant, design.controller) == pytest.approx(
         design.verified_value, rel=1e-6)
     assert np.abs(design.poles).max() <= 1e4 * problem.natural_frequency()
