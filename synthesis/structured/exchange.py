@@ -105,7 +105,7 @@ BOXED_ITERATIONS = 40
 #: round ended at its limit gaining 1e-3 or less, the steps growing to some 500 units as the
 #: gain grew; in units of 0.3 × the last step the polish reaches γ 0.73158 instead of 0.73278
 #: (AC3 3.39936 instead of 3.39998, DIS3 1.06113 instead of 1.06135, NN4 1.358666 instead of
-#: 1.358709; lower or equal on all 27 problems, 27 → 34 s before the evaluation was made
+#: 1.358709; lower or equal on all 27 problems, 28.9 → 33.7 s before the evaluation was made
 #: faster). The fraction is a measured choice, and DIS4's γ is sensitive to it: 0.2 and 0.5
 #: lower the same problems but leave DIS4 at 0.73244 (the two-step heuristic refined: 0.73223).
 #: A boxed round (after a stall) that gains at its :data:`BOXED_ITERATIONS` limit counts too:
