@@ -268,10 +268,10 @@ class _Round:
         its tolerance is relative) inside the box ``radius`` (none: ``None``); the φ it ends
         at, its iterations and whether it stopped at ``max_iterations`` (SLSQP's status 9, not
         a count: SLSQP can converge on its last allowed iteration). SLSQP's variable is φ in
-        units of ``unit``,
-        :math:`\\varphi = u\\psi`, so that its first Hessian (the identity) has that scale:
-        the box's own size for a round after a stalled one, a fraction of the last step
-        after one that ended at its iteration limit (see :func:`exchange_polish`)."""
+        units of ``unit``, :math:`\\varphi = u\\psi`, so that its first Hessian (the
+        identity) has that scale: the box's own size for a round after a stalled one, a
+        fraction of the last step after one that ended at its iteration limit (see
+        :func:`exchange_polish`)."""
         r = self.W.shape[1]
         scale = float(unit)
 
